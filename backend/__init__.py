@@ -1,0 +1,1 @@
+"""The console's server: FastAPI service, database, worker supervision, exports, and the ``sonospine`` CLI."""

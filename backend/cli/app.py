@@ -1,0 +1,26 @@
+"""``sonospine``: the single entry point. Each command group lives in its own module and is added here."""
+
+from __future__ import annotations
+
+import typer
+
+app = typer.Typer(
+    name="sonospine",
+    help="SonoSpine: robotic ultrasound scoliosis assessment (simulation, control, imaging, console).",
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+)
+bench_app = typer.Typer(help="Benchmarks; each prints JSON with medians (this machine is noisy).", no_args_is_help=True)
+app.add_typer(bench_app, name="bench")
+
+
+def _register() -> None:
+    # Command groups register themselves on `app` / `bench_app` when imported.
+    from backend.cli import demo  # noqa: F401
+
+
+_register()
+
+
+def main() -> None:
+    app()

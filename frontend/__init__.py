@@ -1,0 +1,1 @@
+"""Browser console (static pages, live view) and the viser scene."""
