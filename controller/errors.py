@@ -32,3 +32,61 @@ class RobotNotConnected(RobotError):
 
 class ModelError(ControllerError):
     """The robot description (URDF) lacks something the controller needs, e.g. the probe frame."""
+
+
+# --- safety layer (controller/safety) ---
+
+
+class SafetyConfigError(ConfigError):
+    """A safety limit is outside what is allowed (e.g. a stop force above the 30 N hard ceiling)."""
+
+
+class ProtectionDisabled(SafetyConfigError):
+    """A scan was asked to start while a protection is switched off; scans run with every protection on."""
+
+
+class SafetyNotAcknowledged(ControllerError):
+    """The safety monitor is latched in a stop; a person must acknowledge it before anything moves again."""
+
+
+# --- hardware drivers (controller/robots/xarm, controller/robots/ft300) ---
+
+
+class XArmError(RobotError):
+    """The xArm (or its SDK) refused, failed or reported a fault."""
+
+
+class XArmSdkMissing(XArmError):
+    """The optional ``xarm-python-sdk`` is not installed (``pip install .[xarm]``)."""
+
+
+class XArmConnectFailed(XArmError):
+    """The SDK could not reach the arm's controller."""
+
+
+class XArmConnectionLost(XArmError):
+    """The connection to the arm dropped while in use; the arm's own protections now hold it."""
+
+
+class XArmCommandFailed(XArmError):
+    """An SDK call returned a non-zero code."""
+
+
+class XArmFaulted(XArmError):
+    """The arm's controller reports an error; commands are refused until a person resets it."""
+
+
+class XArmProtectionMismatch(XArmError):
+    """The arm's own protections (collision sensitivity, reduced mode) did not read back as set."""
+
+
+class FT300Error(RobotError):
+    """The Robotiq FT300 sensor could not be started or its stream is unusable."""
+
+
+class QpError(ControllerError):
+    """The inner-loop QP could not produce a command this tick (infeasible, iteration limit, non-finite data)."""
+
+    def __init__(self, message: str, status: object = None) -> None:
+        self.status = status
+        super().__init__(message)

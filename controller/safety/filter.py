@@ -1,0 +1,171 @@
+"""Filter on the commanded joint accelerations: the commanded probe motion stays in the workspace box, under
+the speed cap, inside the joint range, within the joint acceleration limits.
+
+Dependency-free (NumPy only): the worker passes q, q̇, the QP's q̈ and the probe's linear Jacobian as arrays, so
+any dynamics model can feed it.
+
+How it works. The command is integrated as the position-streamed backends do (semi-implicit Euler):
+q̇⁺ = q̇ + q̈ dt, q⁺ = q + q̇⁺ dt, and the tip moves by J q̇⁺ dt. Two candidate next velocities are formed,
+
+* the command, q̇⁺_c, with q̈ clipped to ±q̈_max (and q̇⁺ to ±q̇_max),
+* the brake, q̇⁺_b = β q̇ with β = max(0, 1 - dt / T), T = max_j |q̇_j| / q̈_max,j: every joint slows in
+  proportion, as fast as the slowest-to-stop joint allows, so the tip keeps its direction and slows linearly,
+
+and the filter sends q̇⁺(s) = q̇⁺_b + s (q̇⁺_c - q̇⁺_b) with the largest s in [0, 1] it can show safe. Both ends
+respect the acceleration limits, so every s does. "Safe" means: the tip speed |J q̇⁺| is under the cap, and the
+point where braking from q̇⁺ would end, x + y (dt + T⁺/2) with y the next velocity, lies inside the box, for the
+tip (x = p) and for each joint (x = q, box = joint range). From a safe state the brake (s = 0) is safe again, so
+once safe the commanded motion stays safe for good.
+
+The guarantee is exact when the tip moves linearly in q (J constant over a tick and over the braking
+distance); for a real arm the error is second order in the step (|q̇|² dt² times the curvature of the
+kinematics), which is why the workspace box keeps a margin (``FilterLimits.margin_m``).
+
+For torque-controlled backends the worker must correct the torques to the filtered accelerations, e.g.
+τ_f = τ + M (q̈_f - q̈), when ``limited`` is true.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from controller.errors import SafetyConfigError
+from controller.safety.config import Box, SafetyConfig
+
+FloatArray = npt.NDArray[np.float64]
+
+_BISECTION_STEPS = 16  # s resolution 1.5e-5
+
+
+@dataclass(frozen=True)
+class FilterLimits:
+    """What the filter enforces. Per-joint values are (n,) tuples [rad, rad/s, rad/s²]."""
+
+    workspace: Box
+    speed_cap_m_s: float
+    ddq_max_rad_s2: tuple[float, ...]
+    dq_max_rad_s: tuple[float, ...]
+    joint_limits_rad: tuple[tuple[float, float], ...]
+    margin_m: float = 0.002  # shrinks the box: room for the kinematics' curvature within a tick
+
+    def __post_init__(self) -> None:
+        n = len(self.ddq_max_rad_s2)
+        if len(self.dq_max_rad_s) != n or len(self.joint_limits_rad) != n:
+            raise SafetyConfigError(
+                f"FilterLimits: ddq_max_rad_s2 ({n}), dq_max_rad_s ({len(self.dq_max_rad_s)}) and joint_limits_rad "
+                f"({len(self.joint_limits_rad)}) must have one entry per joint"
+            )
+        if not all(a > 0 for a in self.ddq_max_rad_s2) or not all(v > 0 for v in self.dq_max_rad_s):
+            raise SafetyConfigError("FilterLimits: joint speed and acceleration limits must be > 0")
+        if not self.speed_cap_m_s > 0:
+            raise SafetyConfigError(f"FilterLimits.speed_cap_m_s={self.speed_cap_m_s} must be > 0")
+        lo, hi = self.workspace.lo_m, self.workspace.hi_m
+        if any(h - lo_ <= 2 * self.margin_m for lo_, h in zip(lo, hi, strict=True)):
+            raise SafetyConfigError(f"FilterLimits.margin_m={self.margin_m} leaves no room in the box {self.workspace}")
+
+    @classmethod
+    def from_safety(
+        cls,
+        config: SafetyConfig,
+        *,
+        near_patient: bool,
+        ddq_max_rad_s2: tuple[float, ...],
+        dq_max_rad_s: tuple[float, ...],
+        margin_m: float = 0.002,
+    ) -> FilterLimits:
+        """The monitor's workspace, speed cap and joint range (with its margin) for the filter."""
+        m = config.motion
+        margin = m.joint_margin_rad
+        return cls(
+            workspace=m.workspace,
+            speed_cap_m_s=m.speed_near_patient_m_s if near_patient else m.speed_far_m_s,
+            ddq_max_rad_s2=ddq_max_rad_s2,
+            dq_max_rad_s=dq_max_rad_s,
+            joint_limits_rad=tuple((lo + margin, hi - margin) for lo, hi in m.joint_limits_rad),
+            margin_m=margin_m,
+        )
+
+
+@dataclass(frozen=True)
+class FilteredCommand:
+    ddq_rad_s2: FloatArray  # (n,) the accelerations to send
+    scale: float  # s: 1 = the command unchanged (apart from clipping), 0 = full brake
+    limited: bool  # the command was changed (clipped or scaled)
+    feasible: bool  # False when even the brake cannot keep the limits (the state was already outside them)
+
+
+class CommandFilter:
+    """Scales the commanded joint accelerations so the commanded motion keeps ``FilterLimits``."""
+
+    def __init__(self, limits: FilterLimits, dt_s: float) -> None:
+        if not dt_s > 0:
+            raise SafetyConfigError(f"CommandFilter dt_s={dt_s} must be > 0")
+        self.limits, self.dt_s = limits, dt_s
+        self._a = np.asarray(limits.ddq_max_rad_s2, dtype=float)
+        self._v = np.asarray(limits.dq_max_rad_s, dtype=float)
+        m = limits.margin_m
+        box_lo = np.asarray(limits.workspace.lo_m) + m
+        box_hi = np.asarray(limits.workspace.hi_m) - m
+        joints = np.asarray(limits.joint_limits_rad, dtype=float)
+        self._lo = np.concatenate([box_lo, joints[:, 0]])
+        self._hi = np.concatenate([box_hi, joints[:, 1]])
+        self._cap2 = (limits.speed_cap_m_s * (1 + 1e-12)) ** 2
+
+    def apply(
+        self,
+        q_rad: FloatArray,
+        dq_rad_s: FloatArray,
+        ddq_rad_s2: FloatArray,
+        J_lin_world: FloatArray,
+        p_world_probe_m: FloatArray,
+        speed_cap_m_s: float | None = None,
+    ) -> FilteredCommand:
+        """Filter one tick's command. ``J_lin_world`` is the (3, n) linear part of the probe-tip Jacobian [m/rad]."""
+        dt, a = self.dt_s, self._a
+        dq = np.asarray(dq_rad_s, dtype=float)
+        cap2 = self._cap2 if speed_cap_m_s is None else (speed_cap_m_s * (1 + 1e-12)) ** 2
+
+        ddq_in = np.asarray(ddq_rad_s2, dtype=float)
+        command_finite = bool(np.all(np.isfinite(ddq_in)))
+        t_now = float(np.max(np.abs(dq) / a))
+        beta = max(0.0, 1.0 - dt / t_now) if t_now > 0 else 0.0
+        dq_brake = beta * dq
+        if command_finite:
+            dq_cmd = dq + np.clip(ddq_in, -a, a) * dt
+            dq_cmd = np.clip(np.clip(dq_cmd, -self._v, self._v), dq - a * dt, dq + a * dt)
+        else:
+            dq_cmd = dq_brake  # a NaN command brakes
+
+        x = np.concatenate([np.asarray(p_world_probe_m, dtype=float), np.asarray(q_rad, dtype=float)])
+        y0 = np.concatenate([J_lin_world @ dq_brake, dq_brake])
+        y1 = np.concatenate([J_lin_world @ (dq_cmd - dq_brake), dq_cmd - dq_brake])
+
+        def safe(s: float) -> bool:
+            y = y0 + s * y1
+            v_tip = y[:3]
+            if float(v_tip @ v_tip) > cap2:
+                return False
+            t_stop = float(np.max(np.abs(y[3:]) / a))
+            end = x + y * (dt + 0.5 * t_stop)
+            return bool(np.all(((y <= 0) | (end <= self._hi)) & ((y >= 0) | (end >= self._lo))))
+
+        if safe(1.0):
+            s, feasible = 1.0, True
+        elif not safe(0.0):
+            s, feasible = 0.0, False
+        else:
+            lo_s, hi_s = 0.0, 1.0
+            for _ in range(_BISECTION_STEPS):
+                mid = 0.5 * (lo_s + hi_s)
+                if safe(mid):
+                    lo_s = mid
+                else:
+                    hi_s = mid
+            s, feasible = lo_s, True
+        dq_next = dq_brake + s * (dq_cmd - dq_brake)
+        ddq_out = (dq_next - dq) / dt
+        limited = s < 1.0 or not command_finite or not np.allclose(ddq_out, ddq_in, rtol=0.0, atol=1e-12)
+        return FilteredCommand(ddq_rad_s2=ddq_out, scale=s, limited=limited, feasible=feasible)
