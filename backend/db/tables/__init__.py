@@ -1,0 +1,48 @@
+"""All tables; importing this module registers them on ``Base.metadata`` (alembic's target)."""
+
+from backend.db.tables.audit import AuditEvent
+from backend.db.tables.demonstrations import Demonstration, DemonstrationSession
+from backend.db.tables.enums import (
+    ACTIVE_SCAN_STATES,
+    FINAL_SCAN_STATES,
+    ForceSource,
+    GainModelState,
+    RobotKind,
+    Role,
+    ScanEventKind,
+    ScanState,
+    SessionState,
+    Sex,
+    SubjectKind,
+)
+from backend.db.tables.gain_models import GainModel
+from backend.db.tables.patients import Patient
+from backend.db.tables.presets import ForcePreset
+from backend.db.tables.robots import Robot
+from backend.db.tables.scans import Scan, ScanArtifact, ScanEvent
+from backend.db.tables.users import User
+
+__all__ = [
+    "ACTIVE_SCAN_STATES",
+    "FINAL_SCAN_STATES",
+    "AuditEvent",
+    "Demonstration",
+    "DemonstrationSession",
+    "ForcePreset",
+    "ForceSource",
+    "GainModel",
+    "GainModelState",
+    "Patient",
+    "Robot",
+    "RobotKind",
+    "Role",
+    "Scan",
+    "ScanArtifact",
+    "ScanEvent",
+    "ScanEventKind",
+    "ScanState",
+    "SessionState",
+    "Sex",
+    "SubjectKind",
+    "User",
+]

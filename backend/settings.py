@@ -1,0 +1,117 @@
+"""Typed settings from ``SONOSPINE_*`` environment variables, an optional TOML file and defaults.
+
+Precedence (highest first): values passed to ``Settings(...)``, environment variables, the TOML file named by
+``SONOSPINE_SETTINGS_FILE``, defaults. Nested groups use ``__`` in environment names, e.g.
+``SONOSPINE_WORKER__HEARTBEAT_S=0.05``.
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+from pathlib import Path
+from typing import Any
+
+import platformdirs
+from pydantic import BaseModel, Field, SecretStr, field_validator
+from pydantic_settings import (
+    BaseSettings,
+    PydanticBaseSettingsSource,
+    SettingsConfigDict,
+    TomlConfigSettingsSource,
+)
+
+# The safety layer's hard limit on the pressing force. Settings may lower it, never raise it.
+HARD_FORCE_CEILING_N = 30.0
+
+SETTINGS_FILE_ENV = "SONOSPINE_SETTINGS_FILE"
+
+
+class WorkerSettings(BaseModel):
+    """How the backend runs and watches control workers (one process per active scan)."""
+
+    heartbeat_s: float = Field(0.05, gt=0, le=0.1, description="period of the backend's heartbeat to the worker")
+    backend_silence_s: float = Field(
+        0.2, gt=0, le=0.2, description="the worker stops its job by itself after this long without a message"
+    )
+    worker_timeout_s: float = Field(
+        2.0, gt=0, le=30, description="a worker silent this long is killed and its scan aborted"
+    )
+    stop_grace_s: float = Field(
+        15.0, gt=0, le=120, description="time a stopping worker gets to retract before it is killed"
+    )
+    telemetry_hz: float = Field(100.0, ge=50, le=1000, description="telemetry publishing and recording rate")
+    realtime: bool = Field(True, description="pace the control job at its own dt (off: as fast as it can run)")
+    scan_job: str = Field("board", description="control job a scan runs (see controller.worker.jobs)")
+    python: str | None = Field(None, description="interpreter for workers (default: the one running the backend)")
+
+
+class Settings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="SONOSPINE_", env_nested_delimiter="__", extra="ignore")
+
+    data_dir: Path = Field(default_factory=lambda: platformdirs.user_data_path("sonospine"))
+    database_url: str | None = Field(None, description="SQLAlchemy URL; default: SQLite in data_dir")
+    artifact_dir: Path | None = Field(None, description="artifact store root; default: data_dir/artifacts")
+    secret_key: SecretStr | None = Field(None, description="token signing key; default: generated in data_dir")
+    token_ttl_s: int = Field(900, ge=60, le=86_400, description="lifetime of an access token")
+    setup_token: SecretStr | None = Field(
+        None, description="one-time token for creating the first admin; default: random, printed at start"
+    )
+    force_ceiling_n: float = Field(
+        HARD_FORCE_CEILING_N, gt=0, le=HARD_FORCE_CEILING_N, description="highest pressing force any scan may use"
+    )
+    worker: WorkerSettings = Field(default_factory=WorkerSettings)
+
+    @field_validator("database_url")
+    @classmethod
+    def _known_dialect(cls, url: str | None) -> str | None:
+        if url is not None and not url.startswith(("sqlite", "postgresql")):
+            raise ValueError(f"database_url={url!r}: only sqlite:/// and postgresql+psycopg:// URLs are supported")
+        return url
+
+    @classmethod
+    def settings_customise_sources(
+        cls,
+        settings_cls: type[BaseSettings],
+        init_settings: PydanticBaseSettingsSource,
+        env_settings: PydanticBaseSettingsSource,
+        dotenv_settings: PydanticBaseSettingsSource,
+        file_secret_settings: PydanticBaseSettingsSource,
+    ) -> tuple[PydanticBaseSettingsSource, ...]:
+        sources: list[PydanticBaseSettingsSource] = [init_settings, env_settings]
+        file = os.environ.get(SETTINGS_FILE_ENV)
+        if file:
+            if not Path(file).is_file():
+                raise FileNotFoundError(f"{SETTINGS_FILE_ENV}={file!r} does not name a readable TOML file")
+            sources.append(TomlConfigSettingsSource(settings_cls, toml_file=Path(file)))
+        return tuple(sources)
+
+    # Derived values -----------------------------------------------------------------------------------------
+
+    @property
+    def resolved_database_url(self) -> str:
+        return self.database_url or f"sqlite:///{self.data_dir / 'sonospine.db'}"
+
+    @property
+    def resolved_artifact_dir(self) -> Path:
+        return self.artifact_dir or self.data_dir / "artifacts"
+
+    def signing_key(self) -> str:
+        """The token key: from the settings, else a random key kept in ``data_dir`` (0600) across restarts."""
+        if self.secret_key is not None:
+            return self.secret_key.get_secret_value()
+        path = self.data_dir / "secret_key"
+        if not path.exists():
+            self.data_dir.mkdir(parents=True, exist_ok=True)
+            try:
+                fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+            except FileExistsError:  # another process made it first; use theirs
+                pass
+            else:
+                with os.fdopen(fd, "w") as f:
+                    f.write(secrets.token_urlsafe(48))
+        return path.read_text().strip()
+
+
+def load_settings(**overrides: Any) -> Settings:
+    return Settings(**overrides)

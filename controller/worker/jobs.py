@@ -1,0 +1,22 @@
+"""Which control jobs a worker can run, by name; each is imported only when asked for."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from controller.errors import UnknownChoice
+from controller.worker.job import ControlJob
+
+JOB_NAMES: tuple[str, ...] = ("board", "hold")
+
+
+def make_job(name: str, params: dict[str, Any]) -> ControlJob:
+    if name == "hold":  # test job: holds still; used by the backend's tests of supervision
+        from controller.worker.testing import HoldJob
+
+        return HoldJob.from_params(params)
+    if name == "board":
+        from controller.worker.board_job import make_board_job
+
+        return make_board_job(params)
+    raise UnknownChoice("job", name, allowed=JOB_NAMES)

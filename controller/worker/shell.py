@@ -1,0 +1,219 @@
+"""The worker process shell: link, heartbeats both ways, pacing, telemetry and recording around a ``ControlJob``.
+
+Life of a worker: send ``Hello``; wait for ``Start``; build and start the job; loop one ``step()`` per tick at the
+job's ``dt_s`` until the job says ``done``; write the result and finish the artifacts; send ``Done``; exit.
+
+While the loop runs, a reader thread takes commands off the link. ``Stop``/``Abort`` (and a backend silent for
+more than ``backend_silence_s``, or a closed link) make the loop call ``job.request_stop`` at the next tick; the
+job then lifts off and retracts by itself and still reports ``done``. The loop never writes to the link or the
+disk itself: it hands ticks to the ``Outbox`` (drop-oldest telemetry) and the ``ArtifactWriter`` (queue).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from controller.worker.artifacts import ArtifactWriter
+from controller.worker.job import ControlJob, JobTick
+from controller.worker.link import Link
+from controller.worker.outbox import Outbox
+from controller.worker.protocol import (
+    Abort,
+    Done,
+    Error,
+    Heartbeat,
+    Hello,
+    ProtocolError,
+    SafetyNotice,
+    Start,
+    StateChanged,
+    Stop,
+    WorkerHeartbeat,
+)
+from controller.worker.watchdog import BackendWatchdog
+
+log = logging.getLogger(__name__)
+
+JobFactory = Callable[[str, dict[str, Any]], ControlJob]
+
+EXIT_OK = 0
+EXIT_JOB_FAILED = 1
+EXIT_NO_START = 2
+HEARTBEAT_PERIOD_S = 0.05
+
+
+@dataclass(frozen=True)
+class StopRequest:
+    reason: str
+    abort: bool
+    source: str  # "backend" or "watchdog"
+
+
+class WorkerShell:
+    def __init__(
+        self,
+        link: Link,
+        make_job: JobFactory,
+        start_timeout_s: float = 30.0,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self._link = link
+        self._make_job = make_job
+        self._start_timeout_s = start_timeout_s
+        self._clock = clock
+        self._outbox = Outbox(link)
+        self._started = threading.Event()
+        self._start: Start | None = None
+        self._stop: StopRequest | None = None  # set by the reader thread, read by the loop (one assignment)
+        self._watchdog = BackendWatchdog(0.2, clock)
+
+    # reader thread -----------------------------------------------------------------------------------------------
+
+    def _read_commands(self) -> None:
+        try:
+            for command in self._link.receive():
+                self._watchdog.heard()
+                if isinstance(command, Start) and self._start is None:
+                    self._start = command
+                    self._started.set()
+                elif isinstance(command, Stop | Abort) and self._stop is None:
+                    self._stop = StopRequest(command.reason, isinstance(command, Abort), "backend")
+                elif isinstance(command, Heartbeat):
+                    pass
+        except ProtocolError as e:
+            log.error("bad command from the backend: %s", e)
+            self._outbox.put_event(Error("protocol", str(e)))
+        finally:
+            self._watchdog.link_closed()
+            self._started.set()  # unblock a worker still waiting for Start
+
+    # main --------------------------------------------------------------------------------------------------------
+
+    def run(self) -> int:
+        self._outbox.start()
+        self._outbox.put_event(Hello(pid=os.getpid()))
+        threading.Thread(target=self._read_commands, name="worker-commands", daemon=True).start()
+        try:
+            if not self._started.wait(self._start_timeout_s) or self._start is None:
+                log.error("no start command within %.0f s (or the link closed); exiting", self._start_timeout_s)
+                return EXIT_NO_START
+            return self._run_job(self._start)
+        finally:
+            self._outbox.close()
+            self._link.close()
+
+    def _fail(self, kind: str, error: BaseException) -> int:
+        log.exception("control job failed (%s)", kind)
+        self._outbox.put_event(Error(kind, f"{type(error).__name__}: {error}"))
+        return EXIT_JOB_FAILED
+
+    def _run_job(self, start: Start) -> int:
+        self._watchdog.timeout_s = start.backend_silence_s
+        try:
+            job = self._make_job(start.job, start.params)
+        except Exception as e:
+            return self._fail("job_config", e)
+        writer = ArtifactWriter(Path(start.artifact_dir))
+        writer.start()
+        try:
+            job.start()
+            stats = self._loop(job, writer, start)
+            result = job.result()
+        except Exception as e:
+            writer.close()  # keep what was recorded (as .partial) for the backend to register
+            return self._fail("job_failed", e)
+        try:
+            artifacts = writer.finish(result)
+        except Exception as e:
+            return self._fail("artifacts", e)
+        stats["frames"] = writer.frames_written
+        stats["samples"] = writer.samples_written
+        stop = self._stop
+        self._outbox.put_event(
+            Done(result=result, artifacts=artifacts, stop_reason=stop.reason if stop else None, loop=stats)
+        )
+        return EXIT_OK
+
+    def _request_stop(self, job: ControlJob, tick: JobTick | None) -> None:
+        """Forward the first stop request (from the backend or the watchdog) to the job, once."""
+        stop = self._stop
+        if stop is None and self._watchdog.expired():
+            silent_ms = 1e3 * self._watchdog.silent_for_s()
+            stop = self._stop = StopRequest(
+                f"backend silent for {silent_ms:.0f} ms (limit {1e3 * self._watchdog.timeout_s:.0f} ms)",
+                abort=True,
+                source="watchdog",
+            )
+            self._outbox.put_event(
+                SafetyNotice(
+                    kind="backend_silent",
+                    message=stop.reason + "; controlled stop and retract",
+                    time_s=tick.time_s if tick else 0.0,
+                    data={"silent_ms": silent_ms, "limit_ms": 1e3 * self._watchdog.timeout_s},
+                )
+            )
+        if stop is not None:
+            job.request_stop(stop.reason)
+
+    def _loop(self, job: ControlJob, writer: ArtifactWriter, start: Start) -> dict[str, Any]:
+        dt_s = job.dt_s
+        publish_period_s = 1.0 / start.telemetry_hz
+        step_us: list[float] = []
+        overruns = 0
+        tick: JobTick | None = None
+        state: str | None = None
+        stop_forwarded = False
+        next_publish_s = 0.0
+        heartbeat_seq = 0
+        next_heartbeat = self._clock()
+        next_tick = self._clock()
+        while True:
+            if not stop_forwarded and (self._stop is not None or self._watchdog.expired()):
+                self._request_stop(job, tick)
+                stop_forwarded = True
+            t0 = time.perf_counter()
+            tick = job.step()
+            step_us.append(1e6 * (time.perf_counter() - t0))
+            if tick.state != state:
+                state = tick.state
+                self._outbox.put_event(StateChanged(state, tick.time_s))
+            for event in tick.safety_events:
+                self._outbox.put_event(SafetyNotice(event.kind, event.message, tick.time_s, dict(event.data)))
+            if tick.frame is not None:
+                writer.record_frame(tick.frame)
+            if tick.time_s + 0.5 * dt_s >= next_publish_s or tick.done:
+                self._outbox.offer_telemetry(tick)
+                writer.record_sample(tick)
+                next_publish_s = max(next_publish_s + publish_period_s, tick.time_s)
+            now = self._clock()
+            if now >= next_heartbeat:
+                heartbeat_seq += 1
+                self._outbox.put_event(WorkerHeartbeat(heartbeat_seq, len(step_us), tick.time_s))
+                next_heartbeat = now + HEARTBEAT_PERIOD_S
+            if tick.done:
+                break
+            if start.realtime:
+                next_tick += dt_s
+                delay = next_tick - self._clock()
+                if delay > 0:
+                    time.sleep(delay)
+                elif delay < -dt_s:  # fell behind by more than a tick: count it, don't try to catch up
+                    overruns += 1
+                    next_tick = self._clock()
+        steps = np.asarray(step_us)
+        return {
+            "ticks": len(step_us),
+            "overruns": overruns,
+            "step_median_us": float(np.median(steps)),
+            "step_p99_us": float(np.percentile(steps, 99)),
+            "telemetry_dropped": self._outbox.dropped,
+        }
