@@ -76,8 +76,12 @@ def _backtrack(D: FloatArray) -> tuple[IntArray, IntArray]:
     return np.array(ref[::-1], dtype=np.intp), np.array(query[::-1], dtype=np.intp)
 
 
-def dtw(reference: FloatArray, query: FloatArray) -> WarpPath:
-    """Align ``query`` (m, f) to ``reference`` (n, f) on standardised features; returns the optimal path."""
+def dtw(reference: FloatArray, query: FloatArray, standardise: bool = True) -> WarpPath:
+    """Align ``query`` (m, f) to ``reference`` (n, f); returns the optimal path.
+
+    ``standardise`` scales each feature column by its spread over both sequences (for features of mixed
+    units); pass False when the features share a unit and their relative sizes matter (positions in metres).
+    """
     reference = np.asarray(reference, dtype=np.float64)
     query = np.asarray(query, dtype=np.float64)
     if reference.ndim == 1:
@@ -88,7 +92,7 @@ def dtw(reference: FloatArray, query: FloatArray) -> WarpPath:
         )
     if min(len(reference), len(query)) < 2:
         raise DemonstrationError(f"DTW needs at least 2 samples per sequence; got {len(reference)} and {len(query)}")
-    a, b = _standardise(reference, query)
+    a, b = _standardise(reference, query) if standardise else (reference, query)
     cost = np.sqrt(((a[:, None, :] - b[None, :, :]) ** 2).sum(axis=2))
     D = cumulative_cost(cost)
     ref_index, query_index = _backtrack(D)
