@@ -1,0 +1,81 @@
+"""Vertebra dimensions per level, T1–L5, from published anthropometry.
+
+Sources (adult means, rounded to the millimetre; levels between the tabulated ones are interpolated linearly):
+
+- Panjabi MM, Takata K, Goel V, et al. *Thoracic human vertebrae: quantitative three-dimensional anatomy.*
+  Spine 1991;16(8):888–901 — endplate width/depth, posterior body height, spinal canal depth/width,
+  spinous-process length and inclination, transverse-process span (T1–T12).
+- Panjabi MM, Goel V, Oxland T, et al. *Human lumbar vertebrae: quantitative three-dimensional anatomy.*
+  Spine 1992;17(3):299–306 — the same quantities for L1–L5.
+- Disc heights: Pooni JS, Hukins DWL, et al. *Comparison of the structure of human intervertebral discs in the
+  cervical, thoracic and lumbar regions of the spine.* Surg Radiol Anat 1986;8:175–182 (thoracic ≈ 4–7 mm,
+  lumbar ≈ 9–12 mm).
+
+The spinous-process tip height/width and lamina height are not tabulated by Panjabi in this form; they are
+typical textbook values (thoracic tips are small tubercles, lumbar tips broad plates) and are documented here
+as modelling choices, not measurements. ``sp_length_mm`` is the lamina-junction-to-tip length (Panjabi's
+spinous-process length less the lamina thickness), so the tip stands 20–30 mm behind the laminae as it does
+in transverse sonograms.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+THORACIC = tuple(f"T{i}" for i in range(1, 13))
+LUMBAR = tuple(f"L{i}" for i in range(1, 6))
+LEVEL_NAMES: tuple[str, ...] = THORACIC + LUMBAR
+"""All levels the phantom knows, cranial to caudal (index 0 = T1, 16 = L5)."""
+
+
+@dataclass(frozen=True)
+class VertebraDimensions:
+    """Sizes of one vertebra [mm, deg]; see the module docstring for the sources."""
+
+    body_height_mm: float  # posterior vertebral-body height
+    disc_below_mm: float  # height of the disc below this vertebra
+    endplate_width_mm: float  # lateral
+    endplate_depth_mm: float  # antero-posterior
+    canal_depth_mm: float
+    canal_width_mm: float
+    sp_length_mm: float  # lamina junction -> spinous-process tip
+    sp_inclination_deg: float  # SP axis below the transverse plane (0 = straight posterior)
+    sp_tip_height_mm: float  # cranio-caudal size of the tip
+    sp_tip_width_mm: float  # lateral size of the tip
+    tp_span_mm: float  # transverse process tip to tip
+    lamina_height_mm: float  # cranio-caudal
+    lumbar_weight: float  # 0 = thoracic shape (posterior TPs, steep SP), 1 = lumbar shape
+
+    def scaled(self, factor: float) -> VertebraDimensions:
+        """All lengths times ``factor``; angles and the shape weight unchanged."""
+        values = {f.name: getattr(self, f.name) for f in fields(self)}
+        for name in values:
+            if name.endswith("_mm"):
+                values[name] *= factor
+        return VertebraDimensions(**values)
+
+
+# Tabulated levels (Panjabi 1991/1992 means, rounded). Columns follow VertebraDimensions.
+_TABLE: dict[str, tuple[float, ...]] = {
+    #      VBH   disc  EPW   EPD   SCD   SCW   SPL   incl  tipH  tipW  TPW   lamH  lumbar
+    "T1": (14.0, 4.0, 26.0, 16.0, 15.0, 17.0, 48.0, 35.0, 8.0, 7.0, 74.0, 12.0, 0.0),
+    "T4": (16.0, 4.5, 25.0, 21.0, 15.0, 15.0, 50.0, 55.0, 8.0, 7.0, 62.0, 12.0, 0.0),
+    "T8": (18.0, 5.0, 30.0, 26.0, 15.0, 15.0, 46.0, 58.0, 8.0, 7.0, 56.0, 13.0, 0.0),
+    "T11": (21.0, 6.5, 37.0, 30.0, 16.0, 17.0, 37.0, 30.0, 11.0, 8.0, 50.0, 14.0, 0.2),
+    "T12": (22.0, 8.0, 40.0, 31.0, 17.0, 19.0, 33.0, 15.0, 14.0, 8.0, 48.0, 15.0, 0.6),
+    "L1": (24.0, 9.5, 42.0, 33.0, 18.0, 22.0, 30.0, 8.0, 16.0, 9.0, 70.0, 16.0, 1.0),
+    "L3": (26.0, 11.0, 47.0, 35.0, 17.0, 23.0, 29.0, 5.0, 17.0, 9.0, 86.0, 17.0, 1.0),
+    "L5": (26.0, 12.0, 51.0, 35.0, 18.0, 25.0, 26.0, 12.0, 15.0, 9.0, 90.0, 17.0, 1.0),
+}
+
+
+def dimensions(level: str) -> VertebraDimensions:
+    """Dimensions of ``level`` (one of ``LEVEL_NAMES``), interpolated between the tabulated levels."""
+    index = LEVEL_NAMES.index(level)
+    known = sorted((LEVEL_NAMES.index(name), row) for name, row in _TABLE.items())
+    xs = np.array([k for k, _ in known], dtype=float)
+    rows = np.array([row for _, row in known], dtype=float)
+    values = [float(np.interp(index, xs, rows[:, j])) for j in range(rows.shape[1])]
+    return VertebraDimensions(*values)

@@ -1,0 +1,102 @@
+"""The back's skin: a smooth height field z = skin(x, y) in the patient frame P.
+
+Along the midline the skin runs at ``tissue_depth_mm`` above the spinous-process tips (a monotone cubic through
+the tips, so it follows both the scoliotic and the sagittal curve). Across the back, with ``u = x - x_mid(y)``::
+
+    z = z_mid(y) + groove · (1 - exp(-(u / w)²)) - u² / (2 R) + rib(y, u)
+
+- the midline groove between the paraspinal muscles (``groove`` 1–6 mm, shallower as BMI rises),
+- the torso's transverse curvature (radius ``R`` 120–300 mm, flatter as BMI rises),
+- a rib hump on the convex side over thoracic levels, proportional to the local axial rotation.
+
+It is a height field (one z per (x, y)) because the patient lies prone under a probe coming from above;
+:meth:`SkinSurface.grid` samples it on a regular grid for the triangle mesh / PyBullet heightfield.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import PchipInterpolator
+
+
+@dataclass(frozen=True)
+class SkinSurface:
+    """The skin height field; lengths in mm unless a name says ``_m``."""
+
+    y_grid_mm: np.ndarray  # (K,) 1 mm samples of the midline
+    x_mid_mm: np.ndarray  # (K,)
+    z_mid_mm: np.ndarray  # (K,)
+    rib_slope: np.ndarray  # (K,) dz/du of the rib hump at small u [-]
+    groove_mm: float
+    groove_width_mm: float
+    radius_mm: float
+
+    @classmethod
+    def over_tips(
+        cls, tips_mm: np.ndarray, rotation_deg: np.ndarray, thoracic: np.ndarray, tissue_depth_mm: float, bmi: float
+    ) -> SkinSurface:
+        """Skin over spinous-process tips (N, 3) whose vertebrae have axial rotation (N,) [deg]."""
+        order = np.argsort(tips_mm[:, 1])
+        y, x, z = tips_mm[order, 1], tips_mm[order, 0], tips_mm[order, 2] + tissue_depth_mm
+        grid = np.arange(np.floor(y[0]) - 80.0, np.ceil(y[-1]) + 81.0, 1.0)
+        inside = np.clip(grid, y[0], y[-1])
+        rib = -0.5 * np.sin(np.radians(rotation_deg[order])) * thoracic[order]
+        return cls(
+            y_grid_mm=grid,
+            x_mid_mm=PchipInterpolator(y, x)(inside),
+            z_mid_mm=PchipInterpolator(y, z)(inside),
+            rib_slope=np.interp(grid, y, rib),
+            groove_mm=float(np.clip(5.0 - 0.25 * (bmi - 20.0), 1.0, 6.0)),
+            groove_width_mm=22.0,
+            radius_mm=float(np.clip(160.0 + 6.0 * (bmi - 21.0), 120.0, 300.0)),
+        )
+
+    def midline_mm(self, y_mm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(x_mid, z_mid) of the skin's midline at ``y_mm``."""
+        return np.interp(y_mm, self.y_grid_mm, self.x_mid_mm), np.interp(y_mm, self.y_grid_mm, self.z_mid_mm)
+
+    def height_mm(self, x_mm: np.ndarray | float, y_mm: np.ndarray | float) -> np.ndarray:
+        """Skin z [mm] at (x, y) [mm]; broadcasts like numpy."""
+        x, y = np.asarray(x_mm, dtype=float), np.asarray(y_mm, dtype=float)
+        x_mid, z_mid = self.midline_mm(y)
+        u = x - x_mid
+        rib = np.interp(y, self.y_grid_mm, self.rib_slope) * u * np.exp(-((u / 90.0) ** 2))
+        groove = self.groove_mm * (1.0 - np.exp(-((u / self.groove_width_mm) ** 2)))
+        return z_mid + groove - u**2 / (2.0 * self.radius_mm) + rib
+
+    def normal(self, x_mm: np.ndarray | float, y_mm: np.ndarray | float) -> np.ndarray:
+        """(..., 3) unit outward (posterior-pointing) normal at (x, y) [mm], by central differences (h = 0.25 mm)."""
+        x, y = np.asarray(x_mm, dtype=float), np.asarray(y_mm, dtype=float)
+        h = 0.25
+        dzdx = (self.height_mm(x + h, y) - self.height_mm(x - h, y)) / (2 * h)
+        dzdy = (self.height_mm(x, y + h) - self.height_mm(x, y - h)) / (2 * h)
+        n = np.stack(np.broadcast_arrays(-dzdx, -dzdy, np.ones_like(dzdx)), axis=-1)
+        return n / np.linalg.norm(n, axis=-1, keepdims=True)
+
+    def grid(
+        self, half_width_mm: float = 120.0, step_x_mm: float = 4.0, step_y_mm: float = 5.0
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Regular samples (xs (nx,), ys (ny,), z (ny, nx)) [mm] covering the back."""
+        xs = np.arange(-half_width_mm, half_width_mm + 1e-9, step_x_mm)
+        ys = np.arange(self.y_grid_mm[0] + 20.0, self.y_grid_mm[-1] - 20.0 + 1e-9, step_y_mm)
+        X, Y = np.meshgrid(xs, ys)
+        return xs, ys, self.height_mm(X, Y)
+
+
+def grid_triangles(nx: int, ny: int) -> np.ndarray:
+    """(2 (nx-1)(ny-1), 3) vertex indices of a row-major (ny, nx) grid, counter-clockwise seen from +z."""
+    i, j = np.meshgrid(np.arange(nx - 1), np.arange(ny - 1))
+    a = (j * nx + i).ravel()
+    b, c, d = a + 1, a + nx, a + nx + 1
+    return np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)])
+
+
+def write_obj(path: str, vertices: np.ndarray, faces: np.ndarray, header: str) -> None:
+    """Write a triangle mesh as Wavefront OBJ (1-based indices)."""
+    lines = [f"# {line}" for line in header.splitlines()]
+    lines += [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in vertices]
+    lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in faces]
+    with open(path, "w") as f:
+        f.write("\n".join(lines) + "\n")

@@ -1,0 +1,174 @@
+"""The phantom spec, schema ``sonospine.phantom/1``: a validated pydantic model.
+
+Example::
+
+    {"schema": "sonospine.phantom/1", "name": "right-thoracic-30",
+     "levels": {"from": "T1", "to": "L5"},
+     "curves": [{"upper": "T5", "lower": "T12", "cobb_deg": 30.0}],
+     "tissue_depth_mm": 20.0, "bmi": 21.0, "seed": 7}
+
+Required: ``schema``, ``name``, ``levels``, ``curves`` (may be ``[]``), ``tissue_depth_mm``, ``bmi``, ``seed``.
+Optional, with defaults:
+
+- ``kyphosis_deg`` = 30 (T12→T2 sagittal angle; prone patients flatten it somewhat),
+- ``lordosis_deg`` = 35 (L5→L1),
+- ``vertebra_scale`` = 1.0 (multiplies every length of every vertebra; 0.7–1.3),
+- per curve ``apex_rotation_deg`` = 0.2·|cobb_deg| (axial rotation of the apical vertebra; bodies turn to the
+  convex side, the spinous processes to the concave side, as in Nash–Moe grades I–II).
+
+``cobb_deg`` is signed: positive = convex to the patient's right. Curves may share an end vertebra (double
+curves) but may not overlap otherwise. Every error raised by :func:`parse_spec` is a
+:class:`models.errors.SpecError` that names the field, the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from models.errors import SpecError
+from models.phantom.anatomy import LEVEL_NAMES
+
+SPEC_SCHEMA = "sonospine.phantom/1"
+_ALLOWED_LEVELS = f"{LEVEL_NAMES[0]}..{LEVEL_NAMES[11]}, {LEVEL_NAMES[12]}..{LEVEL_NAMES[-1]}"
+
+
+def _check_level(value: str) -> str:
+    if value not in LEVEL_NAMES:
+        raise ValueError(f"unknown level {value!r}; allowed: {_ALLOWED_LEVELS}")
+    return value
+
+
+class LevelRange(BaseModel):
+    """The scanned stretch of spine, cranial end ``from`` to caudal end ``to`` (inclusive)."""
+
+    model_config = ConfigDict(extra="forbid", populate_by_name=True, frozen=True)
+    from_: str = Field(alias="from")
+    to: str
+
+    _level_from = field_validator("from_")(_check_level)
+    _level_to = field_validator("to")(_check_level)
+
+    @model_validator(mode="after")
+    def _cranial_first(self) -> LevelRange:
+        if LEVEL_NAMES.index(self.from_) >= LEVEL_NAMES.index(self.to):
+            raise ValueError(f"'from' ({self.from_}) must be cranial to 'to' ({self.to}), e.g. from T1 to L5")
+        return self
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return LEVEL_NAMES[LEVEL_NAMES.index(self.from_) : LEVEL_NAMES.index(self.to) + 1]
+
+
+class CurveSpec(BaseModel):
+    """One lateral curve between two end vertebrae; ``cobb_deg`` > 0 is convex to the patient's right."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    upper: str
+    lower: str
+    cobb_deg: float = Field(ge=-90.0, le=90.0)
+    apex_rotation_deg: float | None = Field(default=None, ge=0.0, le=45.0)
+
+    _level_upper = field_validator("upper")(_check_level)
+    _level_lower = field_validator("lower")(_check_level)
+
+    @model_validator(mode="after")
+    def _upper_above_lower(self) -> CurveSpec:
+        if LEVEL_NAMES.index(self.upper) >= LEVEL_NAMES.index(self.lower):
+            raise ValueError(
+                f"'upper' ({self.upper}) must be cranial to 'lower' ({self.lower}); e.g. upper T5, lower T12"
+            )
+        return self
+
+    @property
+    def rotation_deg(self) -> float:
+        """Apical axial rotation magnitude [deg] (the default is 0.2·|Cobb|)."""
+        return 0.2 * abs(self.cobb_deg) if self.apex_rotation_deg is None else self.apex_rotation_deg
+
+
+class PhantomSpec(BaseModel):
+    """A validated ``sonospine.phantom/1`` document; see the module docstring for fields and defaults."""
+
+    model_config = ConfigDict(extra="forbid", populate_by_name=True, frozen=True)
+    schema_: Literal["sonospine.phantom/1"] = Field(alias="schema")
+    name: str = Field(min_length=1, max_length=120)
+    levels: LevelRange
+    curves: list[CurveSpec]
+    tissue_depth_mm: float = Field(ge=5.0, le=80.0)
+    bmi: float = Field(ge=12.0, le=60.0)
+    seed: int = Field(ge=0)
+    kyphosis_deg: float = Field(default=30.0, ge=-20.0, le=90.0)
+    lordosis_deg: float = Field(default=35.0, ge=-20.0, le=90.0)
+    vertebra_scale: float = Field(default=1.0, ge=0.7, le=1.3)
+
+    @model_validator(mode="after")
+    def _curves_inside_and_apart(self) -> PhantomSpec:
+        first, last = LEVEL_NAMES.index(self.levels.from_), LEVEL_NAMES.index(self.levels.to)
+        spans = []
+        for i, curve in enumerate(self.curves):
+            up, low = LEVEL_NAMES.index(curve.upper), LEVEL_NAMES.index(curve.lower)
+            if up < first or low > last:
+                raise ValueError(
+                    f"curves[{i}] ({curve.upper}–{curve.lower}) lies outside levels "
+                    f"{self.levels.from_}–{self.levels.to}; curves must be inside the scanned levels"
+                )
+            spans.append((up, low, i))
+        spans.sort()
+        for (up_a, low_a, i), (up_b, low_b, j) in itertools.pairwise(spans):
+            if up_b < low_a:  # sharing one end vertebra (up_b == low_a) is a double curve, allowed
+                raise ValueError(
+                    f"curves[{i}] ({LEVEL_NAMES[up_a]}–{LEVEL_NAMES[low_a]}) and curves[{j}] "
+                    f"({LEVEL_NAMES[up_b]}–{LEVEL_NAMES[low_b]}) overlap; curves may share at most one end vertebra"
+                )
+        return self
+
+    def to_json_dict(self) -> dict[str, Any]:
+        """The spec as a JSON-ready dict with the public field names (``schema``, ``from``)."""
+        return self.model_dump(by_alias=True, mode="json")
+
+
+def _field_path(loc: tuple[int | str, ...]) -> str:
+    path = ""
+    for part in loc:
+        if isinstance(part, int):
+            path += f"[{part}]"
+        else:
+            name = {"from_": "from", "schema_": "schema"}.get(part, part)
+            path += f".{name}" if path else name
+    return path or "(document)"
+
+
+def parse_spec(document: dict[str, Any]) -> PhantomSpec:
+    """Validate a phantom spec given as a dict; raise :class:`SpecError` naming every bad field."""
+    if not isinstance(document, dict):
+        raise SpecError(f"phantom spec must be a JSON object, got {type(document).__name__}")
+    try:
+        return PhantomSpec.model_validate(document)
+    except ValidationError as exc:
+        problems = []
+        for err in exc.errors():
+            field = _field_path(tuple(err["loc"]))
+            message = err["msg"].removeprefix("Value error, ")
+            if field == "(document)" and message.startswith("curves["):
+                field = "curves"
+            if err["type"] == "missing":
+                message = "required field is missing"
+            elif err["type"] == "literal_error":
+                message = f"got {err.get('input')!r}; allowed: '{SPEC_SCHEMA}'"
+            elif isinstance(err.get("input"), str | int | float):
+                message = f"{message} (got {err['input']!r})"
+            problems.append(f"'{field}': {message}")
+        raise SpecError("phantom spec is invalid: " + "; ".join(problems)) from None
+
+
+def load_spec(path: Path) -> PhantomSpec:
+    """Read and validate a spec file; a file that is not JSON is a :class:`SpecError` too."""
+    try:
+        document = json.loads(Path(path).read_text())
+    except json.JSONDecodeError as exc:
+        raise SpecError(f"phantom spec {path} is not valid JSON: {exc}") from None
+    return parse_spec(document)

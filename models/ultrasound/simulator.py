@@ -1,0 +1,330 @@
+"""B-mode image formation from a probe pose in a phantom: ``UltrasoundSimulator(phantom).render(T, force)``.
+
+Per frame, one ray per scanline (image column) leaves the probe face along probe +z:
+
+1. **Coupling.** Where the ray meets the undeformed skin is found by fixed-point iteration on the height
+   field. A scanline is coupled if the face is in the tissue or the gap is small enough for gel plus tissue
+   that the contact force pushes against the face to fill (``gel_mm + conformity_mm_per_n · force``);
+   uncoupled scanlines show only ring-down reverberation. Below ``full_coupling_force_n`` the whole image loses
+   gain and gains near-field reverberation (poor contact), down to nothing at ``no_coupling_force_n``.
+2. **Tissue.** Dermis (bright), subcutaneous fat (dark), the thoracolumbar fascia (a bright specular line), then
+   muscle; each layer's echo level times speckle from a texture fixed in tissue coordinates
+   (:mod:`models.ultrasound.speckle`), so the same pose gives the same image and nearby poses share speckle.
+3. **Bone.** The ray is intersected in closed form with every bone ellipsoid near the image plane; the first
+   hit is a bright band whose brightness follows the specular reflection of a smooth surface
+   (``cos³`` of the incidence angle), and everything below it is acoustic shadow (bone reflects or absorbs
+   nearly all of the energy).
+4. **Attenuation, TGC, log compression.** Round-trip attenuation ``2·α·f·z`` (α = 0.5 dB/cm/MHz, 7.5 MHz),
+   85 % of it given back by time-gain compensation, a small focal-zone gain; the image is formed in dB and
+   mapped over a 60 dB dynamic range onto 0–255, above a noise floor fixed in the probe (electronic noise).
+
+``render_scale`` < 1 forms the image at a coarser pixel and upsamples it bilinearly to 640 × 480 (the
+benchmark reports which). The ground-truth spinous process in the plane is computed analytically from the
+plane–ellipsoid cut (the top of the cross-section) and reported only if no other bone hides it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from PIL import Image
+
+from models.errors import PoseError
+from models.phantom import Phantom
+from models.ultrasound.frame import SpinousTruth, UltrasoundFrame
+from models.ultrasound.geometry import ProbeGeometry
+from models.ultrasound.speckle import SpeckleTexture, speckle_texture
+
+# Echo levels [dB re. white]; the display shows [-dynamic_range, 0].
+_L_DERMIS = -16.0
+_L_FAT = -36.0
+_L_MUSCLE = -25.0
+_FASCIA_DB = 15.0
+_BONE_DB = -1.0
+_NOISE_DB = -57.0
+_SP_PARTS = ("sp_tip", "sp_shaft")
+
+
+@dataclass(frozen=True)
+class UltrasoundConfig:
+    """Settings of the simulated scanner; defaults match the paper's 7.5 MHz, 6 cm, 640 × 480 probe."""
+
+    render_scale: float = 1.0  # 1 = form the image at 0.125 mm; 0.5 = at 0.25 mm, then upsample
+    frequency_mhz: float = 7.5
+    attenuation_db_per_cm_mhz: float = 0.5
+    tgc_fraction: float = 0.85
+    dynamic_range_db: float = 60.0
+    gain_db: float = 0.0
+    speckle_seed: int = 0
+    gel_mm: float = 0.5
+    conformity_mm_per_n: float = 0.6
+    no_coupling_force_n: float = 0.5
+    full_coupling_force_n: float = 5.0
+
+    def __post_init__(self) -> None:
+        if self.render_scale not in (0.25, 0.5, 1.0):
+            raise ValueError(f"render_scale={self.render_scale} is not allowed; allowed: 1.0, 0.5, 0.25")
+
+
+@dataclass(frozen=True)
+class _Bones:
+    centre: np.ndarray  # (K, 3) mm
+    A: np.ndarray  # (K, 3, 3) 1/mm
+    radius: np.ndarray  # (K,)
+    level: tuple[str, ...]
+    is_sp: np.ndarray  # (K,) bool
+
+
+class UltrasoundSimulator:
+    """The simulated probe for one phantom; build once, then ``render`` as often as needed (≈ 30 µs set-up
+    per call is numpy, the rest is proportional to the pixel count)."""
+
+    def __init__(self, phantom: Phantom, config: UltrasoundConfig | None = None, geometry: ProbeGeometry | None = None):
+        self.phantom = phantom
+        self.config = config or UltrasoundConfig()
+        self.geometry = geometry or ProbeGeometry()
+        cfg, g = self.config, self.geometry
+        bones = phantom.bones
+        self._bones = _Bones(
+            centre=np.array([b.centre_mm for b in bones]),
+            A=np.array([b.A_per_mm for b in bones]),
+            radius=np.array([b.radius_mm for b in bones]),
+            level=tuple(b.level for b in bones),
+            is_sp=np.array([b.part in _SP_PARTS for b in bones]),
+        )
+        self._texture: SpeckleTexture = speckle_texture(cfg.speckle_seed)
+        # Each phantom gets its own stretch of the periodic texture.
+        rng = np.random.default_rng(np.random.SeedSequence([phantom.spec.seed, 0x0FF5]))
+        self._texture_shift = rng.integers(0, 1 << 20, size=3)
+
+        self._w = round(g.width_px * cfg.render_scale)
+        self._h = round(g.height_px * cfg.render_scale)
+        self._pix_mm = g.pixel_mm / cfg.render_scale
+        self._xs_mm = (np.arange(self._w) - (self._w - 1) / 2.0) * self._pix_mm
+        self._zs_mm = (np.arange(self._h) + 0.5) * self._pix_mm
+        alpha_db_mm = 2.0 * cfg.attenuation_db_per_cm_mhz * cfg.frequency_mhz / 10.0
+        focus = 3.0 * np.exp(-(((self._zs_mm - 30.0) / 15.0) ** 2))
+        self._row_gain_db = (cfg.gain_db - alpha_db_mm * (1.0 - cfg.tgc_fraction) * self._zs_mm + focus).astype(
+            np.float32
+        )
+        noise_rng = np.random.default_rng(np.random.SeedSequence([cfg.speckle_seed, 0xE1EC]))
+        self._noise_db = (_NOISE_DB + 4.0 * noise_rng.standard_normal((self._h, self._w))).astype(np.float32)
+        rings = np.zeros(self._h, dtype=np.float32)
+        for k in range(1, 9):
+            rings += np.exp(-(((self._zs_mm - 1.6 * k) / 0.25) ** 2)).astype(np.float32) * (1.0 - k / 10.0)
+        self._reverb_db = np.where(rings > 1e-3, -14.0 + 20.0 * np.log10(rings + 1e-6), -200.0).astype(np.float32)
+        self._tex_rows = self._zs_mm[:, None]
+
+    # ------------------------------------------------------------------ public
+    def render(self, T_patient_probe: np.ndarray, contact_force_n: float) -> UltrasoundFrame:
+        """The frame for the probe at ``T_patient_probe`` (4, 4) [m, frame P] pressing with ``contact_force_n``."""
+        T = _checked_pose(T_patient_probe)
+        R, origin = T[:3, :3], T[:3, 3] * 1000.0
+        ex, ey, ez = R[:, 0], R[:, 1], R[:, 2]
+        face = origin + self._xs_mm[:, None] * ex
+
+        cfg = self.config
+        force = max(float(contact_force_n), 0.0)
+        t_skin = self._skin_entry_mm(face, ez)
+        coupled = t_skin <= cfg.gel_mm + cfg.conformity_mm_per_n * force
+        span = cfg.full_coupling_force_n - cfg.no_coupling_force_n
+        u = float(np.clip((force - cfg.no_coupling_force_n) / span, 0.0, 1.0))
+        force_factor = u * u * (3.0 - 2.0 * u)
+
+        t_bone, cos_inc, sel, a, b, v = self._cast_bones(origin, ex, ey, ez)
+        spinous = self._spinous(sel, a, b, v, t_bone, coupled)
+        image = self._form_image(face, ez, t_skin, coupled, t_bone, cos_inc, force_factor)
+        return UltrasoundFrame(
+            image=image,
+            geometry=self.geometry,
+            T_patient_probe=T,
+            contact_force_n=force,
+            spinous=spinous,
+            coupled_fraction=float(np.mean(coupled)),
+            force_factor=force_factor,
+        )
+
+    # ------------------------------------------------------------------ steps
+    def _skin_entry_mm(self, face: np.ndarray, ez: np.ndarray) -> np.ndarray:
+        """(W,) distance along each scanline from the face to the undeformed skin; < 0 = face inside tissue."""
+        dz = min(ez[2], -0.2)  # the probe looks down into the back
+        t = np.zeros(len(face))
+        for _ in range(3):
+            p = face + t[:, None] * ez
+            above = self.phantom.skin.height_mm(p[:, 0], p[:, 1]) - p[:, 2]
+            t = t + above / dz
+        return t
+
+    def _cast_bones(
+        self, origin: np.ndarray, ex: np.ndarray, ey: np.ndarray, ez: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """First bone hit per scanline: depth t (W,) [mm, inf = none], |cos incidence| (W,), and the ray terms."""
+        bones, xs = self._bones, self._xs_mm
+        d = bones.centre - origin
+        half = self.geometry.aperture_mm / 2.0
+        near = (
+            (np.abs(d @ ey) <= bones.radius)
+            & (np.abs(d @ ex) <= half + bones.radius)
+            & (d @ ez >= -bones.radius)
+            & (d @ ez <= self.geometry.depth_mm + bones.radius)
+        )
+        sel = np.flatnonzero(near)
+        if sel.size == 0:
+            empty = np.empty((0, 3))
+            return np.full(len(xs), np.inf), np.zeros(len(xs)), sel, empty, empty, empty
+        Ak = bones.A[sel]
+        a = np.einsum("kij,kj->ki", Ak, -d[sel])  # A (o - c)
+        b = Ak @ ex
+        v = Ak @ ez
+        qa = np.einsum("ki,ki->k", v, v)[:, None]
+        qb = np.einsum("ki,ki->k", a, v)[:, None] + np.einsum("ki,ki->k", b, v)[:, None] * xs
+        qc = (
+            np.einsum("ki,ki->k", a, a)[:, None]
+            + 2.0 * np.einsum("ki,ki->k", a, b)[:, None] * xs
+            + np.einsum("ki,ki->k", b, b)[:, None] * xs**2
+            - 1.0
+        )
+        disc = qb * qb - qa * qc
+        root = np.sqrt(np.maximum(disc, 0.0))
+        t_in = (-qb - root) / qa
+        t_out = (-qb + root) / qa
+        t = np.where((disc > 0.0) & (t_out > 0.0), np.maximum(t_in, 0.0), np.inf)
+        k = np.argmin(t, axis=0)
+        cols = np.arange(len(xs))
+        t_hit = t[k, cols]
+        hit = np.isfinite(t_hit)
+        th = np.where(hit, t_hit, 0.0)
+        u = a[k] + xs[:, None] * b[k] + th[:, None] * v[k]
+        n = np.einsum("wji,wj->wi", Ak[k], u)  # gradient direction A^T u
+        cos = np.abs(n @ ez) / np.maximum(np.linalg.norm(n, axis=1), 1e-12)
+        return t_hit, np.where(hit, cos, 0.0), sel, a, b, v
+
+    def _spinous(
+        self, sel: np.ndarray, a: np.ndarray, b: np.ndarray, v: np.ndarray, t_bone: np.ndarray, coupled: np.ndarray
+    ) -> SpinousTruth | None:
+        """The visible spinous-process cut with the most superficial top, from the plane–ellipsoid conic."""
+        g = self.geometry
+        best: dict[str, tuple[float, float, float]] = {}  # level -> (depth, lateral, half width)
+        for i, k in enumerate(sel):
+            if not self._bones.is_sp[k]:
+                continue
+            w0, w1, w2 = a[i], b[i], v[i]
+            G = np.array([[w1 @ w1, w1 @ w2], [w1 @ w2, w2 @ w2]])
+            gv = np.array([w0 @ w1, w0 @ w2])
+            Gi = np.linalg.inv(G)
+            m = -Gi @ gv
+            r = 1.0 - w0 @ w0 + gv @ Gi @ gv
+            if r <= 0.0:
+                continue
+            top = m - np.sqrt(r) * Gi[:, 1] / np.sqrt(Gi[1, 1])
+            half_width = float(np.sqrt(r * Gi[0, 0]))
+            level = self._bones.level[k]
+            lateral, depth = float(top[0]), float(top[1])
+            if level not in best or depth < best[level][0]:
+                best[level] = (depth, lateral, max(half_width, best.get(level, (0, 0, 0))[2]))
+            else:
+                best[level] = (best[level][0], best[level][1], max(half_width, best[level][2]))
+        found: SpinousTruth | None = None
+        for level, (depth, lateral, half_width) in best.items():
+            col = lateral / g.pixel_mm + g.centre_col
+            if not (0.0 <= col <= g.width_px - 1 and 0.0 <= depth <= g.depth_mm):
+                continue
+            c = round(lateral / self._pix_mm + (self._w - 1) / 2.0)
+            c = min(max(c, 0), self._w - 1)
+            if abs(t_bone[c] - depth) > 1.5:  # another bone lies above it
+                continue
+            if found is None or depth < found.depth_mm:
+                found = SpinousTruth(level, depth / g.pixel_mm - 0.5, col, lateral, depth, half_width)
+        return found
+
+    def _form_image(
+        self,
+        face: np.ndarray,
+        ez: np.ndarray,
+        t_skin: np.ndarray,
+        coupled: np.ndarray,
+        t_bone: np.ndarray,
+        cos_inc: np.ndarray,
+        force_factor: float,
+    ) -> np.ndarray:
+        cfg, pix, H, W = self.config, self._pix_mm, self._h, self._w
+        layers = self.phantom.layers
+        cos_axis = max(abs(ez[2]), 0.2)
+        fat = layers.fat_mm / cos_axis
+        fascia = np.maximum(t_skin + fat, 0.4 * fat)  # the face compresses the fat it presses into
+
+        D = self._tex_rows
+        img = np.where(fascia[None, :] > D, np.float32(_L_FAT), np.float32(_L_MUSCLE))
+        n_dermis = max(int(layers.dermis_mm / pix), 1)
+        img[:n_dermis] = _L_DERMIS
+        img += self._speckle_db(face, ez)
+
+        cols = np.arange(W)
+        fascia_row = np.round(fascia / pix - 0.5).astype(int)
+        for off, amp in zip(range(-2, 3), (0.3, 0.75, 1.0, 0.75, 0.3), strict=True):
+            rows = fascia_row + off
+            ok = (rows >= 0) & (rows < H)
+            img[rows[ok], cols[ok]] += _FASCIA_DB * amp
+
+        hit = np.isfinite(t_bone)
+        img = np.where(np.where(hit, t_bone, np.inf)[None, :] <= D, np.float32(-200.0), img)
+        bone_row = np.where(hit, np.floor(t_bone / pix - 0.5), -1).astype(int) + 1
+        # Specular + a little diffuse backscatter, smeared over the beam width (~0.6 mm) across scanlines.
+        bone_db = _BONE_DB + 20.0 * np.log10(0.12 + 0.88 * _beam_smooth(cos_inc, 0.6 / pix) ** 2)
+        band_px = max(round(1.4 / pix), 3)
+        for j in range(band_px):
+            rows = bone_row + j
+            ok = hit & (rows >= 0) & (rows < H)
+            img[rows[ok], cols[ok]] = bone_db[ok] - 12.0 * (j / band_px) ** 2
+        img += self._row_gain_db[:, None]
+        img += np.float32(-32.0 * (1.0 - force_factor))
+        img[:, ~coupled] = -200.0
+        np.maximum(img, self._noise_db, out=img)
+        reverb = self._reverb_db[:, None] + np.float32(-8.0 * force_factor)
+        reverb_cols = np.where(coupled, 1.0 - force_factor, 1.0)
+        if np.any(reverb_cols > 0.05):
+            np.maximum(img, reverb + np.float32(20.0) * np.log10(np.maximum(reverb_cols, 1e-3))[None, :], out=img)
+
+        lo = -cfg.dynamic_range_db
+        img -= np.float32(lo)
+        img *= np.float32(255.0 / cfg.dynamic_range_db)
+        np.clip(img, 0.0, 255.0, out=img)
+        out = img.astype(np.uint8)
+        if cfg.render_scale != 1.0:
+            g = self.geometry
+            out = np.asarray(Image.fromarray(out).resize((g.width_px, g.height_px), Image.Resampling.BILINEAR))
+        return out
+
+    def _speckle_db(self, face: np.ndarray, ez: np.ndarray) -> np.ndarray:
+        """(H, W) speckle [dB] at every pixel's position in P (nearest voxel of the tissue-fixed texture)."""
+        tex, shift = self._texture, self._texture_shift
+        idx = []
+        for axis in range(3):
+            vox = tex.voxel_mm[axis]
+            col_part = (np.floor(face[:, axis] / vox) + shift[axis]).astype(np.int32)
+            row_part = np.floor(self._zs_mm * (ez[axis] / vox)).astype(np.int32)
+            idx.append(row_part[:, None] + col_part[None, :])  # power-of-two wrap makes negatives fine
+        return tex.lookup(idx[0], idx[1], idx[2])
+
+
+def _beam_smooth(values: np.ndarray, sigma_px: float) -> np.ndarray:
+    """Gaussian smoothing across scanlines (the lateral beam width)."""
+    radius = max(int(3 * sigma_px), 1)
+    kernel = np.exp(-0.5 * (np.arange(-radius, radius + 1) / max(sigma_px, 1e-3)) ** 2)
+    kernel /= kernel.sum()
+    return np.convolve(np.pad(values, radius, mode="edge"), kernel, mode="valid")
+
+
+def _checked_pose(T: np.ndarray) -> np.ndarray:
+    T = np.asarray(T, dtype=float)
+    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+        raise PoseError(f"T_patient_probe must be a finite (4, 4) homogeneous transform, got shape {T.shape}")
+    R = T[:3, :3]
+    if not np.allclose(R.T @ R, np.eye(3), atol=1e-4) or np.linalg.det(R) < 0.0:
+        raise PoseError("T_patient_probe[:3, :3] must be a rotation (orthonormal, det +1)")
+    if abs(T[:3, 3]).max() > 2.0:
+        raise PoseError(
+            f"T_patient_probe translation {T[:3, 3].round(3).tolist()} m is far outside the phantom (|t| <= 2 m)"
+        )
+    return T
