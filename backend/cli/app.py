@@ -17,6 +17,8 @@ app.add_typer(bench_app, name="bench")
 def _register() -> None:
     # Command groups register themselves on `app` / `bench_app` when imported.
     from backend.cli import demo  # noqa: F401
+    from backend.cli import demos  # noqa: F401
+    from backend.cli import gains  # noqa: F401
 
 
 _register()

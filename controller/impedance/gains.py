@@ -168,14 +168,14 @@ def closed_loop_damping_ratio(stiffness: FloatArray, damping: FloatArray, mass: 
     Taken from the eigenvalues λ of [[0, I], [−K/m, −D/m]] as min(−Re λ / |λ|), so it is 1 for an overdamped
     loop and needs no assumption that D and K share axes.
     """
-    K = np.asarray(stiffness).reshape(-1, 3, 3)
-    D = np.asarray(damping).reshape(-1, 3, 3)
-    out = np.empty(len(K))
-    for t in range(len(K)):
-        A = np.block([[np.zeros((3, 3)), np.eye(3)], [-K[t] / mass, -D[t] / mass]])
-        lam = np.linalg.eigvals(A)
-        out[t] = float(np.min(-lam.real / np.abs(lam)))
-    return out
+    K = np.asarray(stiffness, dtype=np.float64).reshape(-1, 3, 3)
+    D = np.asarray(damping, dtype=np.float64).reshape(-1, 3, 3)
+    A = np.zeros((len(K), 6, 6))
+    A[:, :3, 3:] = np.eye(3)
+    A[:, 3:, :3] = -K / mass
+    A[:, 3:, 3:] = -D / mass
+    lam = np.linalg.eigvals(A)
+    return np.asarray(np.min(-lam.real / np.abs(lam), axis=1), dtype=np.float64)
 
 
 @dataclass(frozen=True)
