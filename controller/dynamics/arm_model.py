@@ -1,0 +1,182 @@
+"""The arm's rigid-body model from the shipped URDF, evaluated with pinocchio in one pass per control tick.
+
+Twists and wrenches are 6-vectors ``[linear; angular]`` (pinocchio's order, the paper's ``[v; ω]``).
+``LOCAL`` quantities are expressed in the probe-tip frame E; ``world`` quantities at the tip origin with world axes
+(pinocchio's LOCAL_WORLD_ALIGNED).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from controller.errors import ModelError
+from controller.robots.assets import XARM6_PROBE_URDF
+from controller.robots.base import FloatArray
+
+TIP_FRAME = "probe_tip"
+
+
+@dataclass
+class DynamicsState:
+    """Model terms at (q, q̇). Buffers are reused: the values are valid until the next ``ArmModel.update``."""
+
+    M: FloatArray  # (n, n) [kg·m²] joint-space inertia, symmetric
+    M_inv: FloatArray  # (n, n)
+    h: FloatArray  # (n,) [N·m] Coriolis + centrifugal + gravity, c(q, q̇) + g(q)
+    T_world_tip: FloatArray  # (4, 4)
+    J_local: FloatArray  # (6, n) tip body twist [v; ω] in frame E
+    J_world: FloatArray  # (6, n) tip twist at the tip origin, world axes
+    dJdq_local: FloatArray  # (6,) J̇q̇ of the body twist (derivative of the tip twist in frame E)
+    dJdq_world: FloatArray  # (6,) classical acceleration bias of the tip, world axes
+
+    @classmethod
+    def empty(cls, n: int) -> DynamicsState:
+        return cls(
+            M=np.zeros((n, n)),
+            M_inv=np.zeros((n, n)),
+            h=np.zeros(n),
+            T_world_tip=np.eye(4),
+            J_local=np.zeros((6, n)),
+            J_world=np.zeros((6, n)),
+            dJdq_local=np.zeros(6),
+            dJdq_world=np.zeros(6),
+        )
+
+
+@dataclass(frozen=True)
+class IkSolution:
+    q_rad: FloatArray
+    converged: bool
+    iterations: int
+    position_error_m: float
+    orientation_error_rad: float
+
+
+@dataclass
+class ArmModel:
+    """Pinocchio model of the xArm 6 with the F/T sensor and probe (fixed links merged into link6)."""
+
+    urdf_path: Path = XARM6_PROBE_URDF
+    tip_frame: str = TIP_FRAME
+    gravity_m_s2: float = 9.81
+    base_xyz_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # robot base in the world frame
+    model: pin.Model = field(init=False, repr=False)
+    data: pin.Data = field(init=False, repr=False)
+    tip_frame_id: int = field(init=False)
+    state: DynamicsState = field(init=False, repr=False)
+    _lower: tuple[np.ndarray, np.ndarray] = field(init=False, repr=False)
+    _upper: tuple[np.ndarray, np.ndarray] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if not Path(self.urdf_path).is_file():
+            raise ModelError(f"URDF not found: {self.urdf_path}")
+        self.model = pin.buildModelFromUrdf(str(self.urdf_path))
+        self.model.gravity.linear = np.array([0.0, 0.0, -self.gravity_m_s2])
+        self._place_base(pin.SE3(np.eye(3), np.asarray(self.base_xyz_m, dtype=float)))
+        if not self.model.existFrame(self.tip_frame):
+            frames = ", ".join(f.name for f in self.model.frames if f.name not in ("universe",))
+            raise ModelError(
+                f"URDF {self.urdf_path} has no frame {self.tip_frame!r} (the probe tip the controller regulates); "
+                f"frames present: {frames}"
+            )
+        self.data = self.model.createData()
+        self.tip_frame_id = self.model.getFrameId(self.tip_frame)
+        self.state = DynamicsState.empty(self.model.nv)
+        rows, cols = np.tril_indices(self.model.nv, -1)
+        self._lower = (rows, cols)
+        self._upper = (cols, rows)
+
+    def _place_base(self, T_world_base: pin.SE3) -> None:
+        """Mount the base at T_world_base: everything attached to the universe moves with it."""
+        self.model.jointPlacements[1] = T_world_base * self.model.jointPlacements[1]
+        for frame in self.model.frames:
+            if frame.parentJoint == 0 and frame.name != "universe":
+                frame.placement = T_world_base * frame.placement
+
+    @property
+    def n(self) -> int:
+        return int(self.model.nv)
+
+    @property
+    def q_lower_rad(self) -> FloatArray:
+        return np.asarray(self.model.lowerPositionLimit)
+
+    @property
+    def q_upper_rad(self) -> FloatArray:
+        return np.asarray(self.model.upperPositionLimit)
+
+    @property
+    def tau_limit_nm(self) -> FloatArray:
+        return np.asarray(self.model.effortLimit)
+
+    def update(self, q_rad: FloatArray, dq_rad_s: FloatArray) -> DynamicsState:
+        """Evaluate every term the controller needs at (q, q̇) in one pinocchio pass (plus J̇ and M⁻¹)."""
+        model, data, fid, s = self.model, self.data, self.tip_frame_id, self.state
+        pin.computeAllTerms(model, data, q_rad, dq_rad_s)
+        pin.computeJointJacobiansTimeVariation(model, data, q_rad, dq_rad_s)
+        pin.computeMinverse(model, data, q_rad)
+        pin.updateFramePlacement(model, data, fid)
+        # crba and computeMinverse fill the upper triangles only.
+        np.copyto(s.M, data.M)
+        s.M[self._lower] = s.M[self._upper]
+        np.copyto(s.M_inv, data.Minv)
+        s.M_inv[self._lower] = s.M_inv[self._upper]
+        np.copyto(s.h, data.nle)
+        np.copyto(s.T_world_tip, data.oMf[fid].homogeneous)
+        np.copyto(s.J_local, pin.getFrameJacobian(model, data, fid, pin.LOCAL))
+        np.copyto(s.J_world, pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED))
+        np.dot(pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL), dq_rad_s, out=s.dJdq_local)
+        # In pinocchio >= 3 the LOCAL_WORLD_ALIGNED time variation times q̇ is the classical acceleration bias.
+        np.dot(pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL_WORLD_ALIGNED), dq_rad_s, out=s.dJdq_world)
+        return s
+
+    # Convenience evaluations (allocate; for set-up and tests, not the control tick).
+
+    def tip_pose(self, q_rad: FloatArray) -> FloatArray:
+        """(4, 4) T_world_tip at q."""
+        pin.framesForwardKinematics(self.model, self.data, q_rad)
+        return np.array(self.data.oMf[self.tip_frame_id].homogeneous)
+
+    def tip_jacobian(self, q_rad: FloatArray, *, world: bool = True) -> FloatArray:
+        """(6, n) tip Jacobian at q, world-aligned (default) or in the tip frame."""
+        frame = pin.LOCAL_WORLD_ALIGNED if world else pin.LOCAL
+        return np.array(pin.computeFrameJacobian(self.model, self.data, q_rad, self.tip_frame_id, frame))
+
+    def gravity_torque(self, q_rad: FloatArray) -> FloatArray:
+        return np.array(pin.computeGeneralizedGravity(self.model, self.data, q_rad))
+
+    def inverse_kinematics(
+        self,
+        T_world_tip: FloatArray,
+        q0_rad: FloatArray,
+        *,
+        tolerance: float = 1e-10,
+        max_iterations: int = 500,
+        damping: float = 1e-6,
+    ) -> IkSolution:
+        """Damped least-squares IK on SE(3) (errors in the tip frame), clamped to the joint limits."""
+        target = pin.SE3(T_world_tip[:3, :3], T_world_tip[:3, 3])
+        q = np.array(q0_rad, dtype=float)
+        err = np.zeros(6)
+        iteration = 0
+        while iteration < max_iterations:
+            iteration += 1
+            pin.framesForwardKinematics(self.model, self.data, q)
+            err = pin.log6(self.data.oMf[self.tip_frame_id].actInv(target)).vector
+            if float(err @ err) < tolerance**2:
+                break
+            J = pin.computeFrameJacobian(self.model, self.data, q, self.tip_frame_id, pin.LOCAL)
+            J = pin.Jlog6(self.data.oMf[self.tip_frame_id].actInv(target)) @ J
+            dq = J.T @ np.linalg.solve(J @ J.T + damping * np.eye(6), err)
+            q = np.clip(pin.integrate(self.model, q, dq), self.q_lower_rad, self.q_upper_rad)
+        return IkSolution(
+            q_rad=q,
+            converged=bool(np.linalg.norm(err) < max(tolerance, 1e-9) * 10),
+            iterations=iteration,
+            position_error_m=float(np.linalg.norm(err[:3])),
+            orientation_error_rad=float(np.linalg.norm(err[3:])),
+        )

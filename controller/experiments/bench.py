@@ -1,0 +1,64 @@
+"""``sonospine bench controller``: the cost of one controller tick on the board run, against the paper's path.
+
+A tick is what the real-time loop pays for control: dynamics (one pinocchio pass), the outer loop, building
+the QP and solving it. It is timed inside the running board experiment (the simulator step in between keeps the
+caches as cold as in the real loop), over both references, in the same process for the fast path and the
+paper's path (``qpsolvers.solve_qp(..., solver="osqp")``) so that their ratio is meaningful on a noisy machine.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from controller.control import ControllerConfig
+from controller.experiments.board import BoardConfig, BoardExperiment
+
+
+def _timed_ticks(solver: str, min_ticks: int, on_tick: Callable[[], None] | None) -> list[float]:
+    samples: list[float] = []
+    references = ("sine", "step")
+    run = 0
+    while len(samples) < min_ticks:
+        config = BoardConfig(reference=references[run % 2], controller=ControllerConfig(solver=solver))
+        experiment = BoardExperiment(config)
+        experiment.start()
+        step = experiment.controller.step
+
+        def timed(*args: object, step: Callable[..., object] = step) -> object:
+            t0 = time.perf_counter()
+            out = step(*args)
+            samples.append((time.perf_counter() - t0) * 1e6)
+            if on_tick is not None:
+                on_tick()
+            return out
+
+        experiment.controller.step = timed  # type: ignore[method-assign]
+        try:
+            while not experiment.done:
+                experiment.step()
+        finally:
+            experiment.close()
+        run += 1
+    return samples
+
+
+def bench_controller(min_ticks: int = 10_000, on_tick: Callable[[], None] | None = None) -> dict[str, object]:
+    fast = np.asarray(_timed_ticks("daqp", min_ticks, on_tick))
+    paper = np.asarray(_timed_ticks("osqp", min_ticks, on_tick))
+    return {
+        "tick_median_us": float(np.median(fast)),
+        "tick_p99_us": float(np.percentile(fast, 99)),
+        "ticks": int(fast.size),
+        "solver": "daqp",
+        "paper_path_tick_median_us": float(np.median(paper)),
+        "paper_path_tick_p99_us": float(np.percentile(paper, 99)),
+        "paper_path_ticks": int(paper.size),
+        "paper_path_solver": "qpsolvers.solve_qp(..., solver='osqp')",
+        "speedup": float(np.median(paper) / np.median(fast)),
+        "tick_contents": "dynamics (pinocchio) + outer loop (7) + QP build (13) + solve",
+        "board": dataclasses.asdict(BoardConfig())["reference"] + "+step",
+    }

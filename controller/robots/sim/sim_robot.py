@@ -1,0 +1,232 @@
+"""``SimRobot``: the xArm 6 in PyBullet, torque-controlled at the physics rate, with an F/T sensor at the probe.
+
+The plant loads the same corrected URDF as the pinocchio model (``controller.dynamics``), with inertias taken from
+the file, joint damping/friction zero and PyBullet's default link damping switched off, so that plant and model
+agree to numerical precision (see tests/controller/robots/sim/test_agreement.py).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pybullet as pb
+
+from controller.errors import ConfigError, ModelError, RobotError, RobotNotConnected
+from controller.robots.assets import XARM6_PROBE_URDF
+from controller.robots.base import Action, FloatArray, Observation, Robot
+from controller.robots.config import BoardSpec, BodySpec, ContactSettings, MeshBodySpec, SimConfig
+from controller.robots.sim.ft_sensor import ProbeInertial, contact_wrench_world
+
+ARM_JOINTS = ("joint1", "joint2", "joint3", "joint4", "joint5", "joint6")
+SENSOR_JOINT = "ft_sensor_joint"
+PROBE_LINK = "probe"
+TIP_LINK = "probe_tip"
+
+
+@dataclass(frozen=True)
+class ContactReading:
+    """The independent witness of the contact: PyBullet's contact points between the probe and a body."""
+
+    normal_force_n: float  # sum of the contact points' normal forces
+    points: int
+    friction_force_world_n: FloatArray  # (3,) sum of the lateral friction forces on the probe
+
+
+class SimRobot(Robot):
+    def __init__(self, config: SimConfig | None = None, urdf_path: Path = XARM6_PROBE_URDF) -> None:
+        self.config = config or SimConfig()
+        if self.config.dt_s <= 0 or self.config.dt_s > 0.01:
+            raise ConfigError(f"sim.dt_s={self.config.dt_s} s is not allowed; use 0 < dt_s <= 0.01 s")
+        self.urdf_path = urdf_path
+        self._client: int | None = None
+        self.body_ids: dict[str, int] = {}
+        self._time_s = 0.0
+        self._seq = 0
+        self._wrench = np.zeros(6)
+        self._gravity = np.array([0.0, 0.0, -self.config.gravity_m_s2])
+
+    # --- lifecycle -------------------------------------------------------------------------------------------
+
+    def connect(self) -> None:
+        if self._client is not None:
+            return
+        self._client = pb.connect(pb.GUI if self.config.gui else pb.DIRECT)
+        c = self._client
+        pb.setGravity(*self._gravity, physicsClientId=c)  # before any inverse-dynamics call
+        pb.setTimeStep(self.config.dt_s, physicsClientId=c)
+        pb.setPhysicsEngineParameter(
+            numSolverIterations=self.config.solver_iterations,
+            solverResidualThreshold=self.config.solver_residual_threshold,
+            physicsClientId=c,
+        )
+        self.robot_id = pb.loadURDF(
+            str(self.urdf_path),
+            basePosition=self.config.base_xyz_m,
+            useFixedBase=True,
+            flags=pb.URDF_USE_INERTIA_FROM_FILE,
+            physicsClientId=c,
+        )
+        self._index_joints()
+        for link in range(-1, pb.getNumJoints(self.robot_id, physicsClientId=c)):
+            pb.changeDynamics(self.robot_id, link, linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
+        pb.changeDynamics(self.robot_id, self.probe_link, lateralFriction=1.0, physicsClientId=c)
+        # The default velocity motors would fight the torque commands.
+        pb.setJointMotorControlArray(
+            self.robot_id, self.arm_joints, pb.VELOCITY_CONTROL, forces=[0.0] * self.dof, physicsClientId=c
+        )
+        pb.enableJointForceTorqueSensor(self.robot_id, self.sensor_joint, True, physicsClientId=c)
+        dynamics = pb.getDynamicsInfo(self.robot_id, self.probe_link, physicsClientId=c)
+        com_in_probe = np.asarray(dynamics[3])
+        # A child joint's parentFramePos is relative to the parent's centre of mass, not its link frame.
+        tip_from_com = np.asarray(pb.getJointInfo(self.robot_id, self.tip_link, physicsClientId=c)[14])
+        self.probe_inertial = ProbeInertial(
+            mass_kg=float(dynamics[0]), com_in_probe_m=com_in_probe, tip_in_probe_m=com_in_probe + tip_from_com
+        )
+        self._tau_limit = np.array([pb.getJointInfo(self.robot_id, j, physicsClientId=c)[10] for j in self.arm_joints])
+        for body in self.config.bodies:
+            self.add_body(body)
+        self.reset_joint_state(np.asarray(self.config.q_initial_rad, dtype=float))
+
+    def disconnect(self) -> None:
+        if self._client is not None:
+            pb.disconnect(physicsClientId=self._client)
+            self._client = None
+            self.body_ids.clear()
+
+    @property
+    def is_connected(self) -> bool:
+        return self._client is not None
+
+    # --- Robot interface -------------------------------------------------------------------------------------
+
+    def get_observation(self) -> Observation:
+        c = self._require_client()
+        states = pb.getJointStates(self.robot_id, self.arm_joints, physicsClientId=c)
+        q = np.array([s[0] for s in states])
+        dq = np.array([s[1] for s in states])
+        tip = pb.getLinkState(self.robot_id, self.tip_link, computeForwardKinematics=True, physicsClientId=c)
+        T = np.eye(4)
+        T[:3, :3] = np.reshape(pb.getMatrixFromQuaternion(tip[5]), (3, 3))
+        T[:3, 3] = tip[4]
+        reaction = np.asarray(pb.getJointState(self.robot_id, self.sensor_joint, physicsClientId=c)[2])
+        contact_wrench_world(reaction, T[:3, :3], self.probe_inertial, self._gravity, self._wrench)
+        return Observation(
+            time_s=self._time_s,
+            q_rad=q,
+            dq_rad_s=dq,
+            T_world_probe=T,
+            wrench_world=self._wrench.copy(),
+            wrench_seq=self._seq,
+        )
+
+    def send_action(self, action: Action) -> Action:
+        """Apply the joint torques (clipped to the URDF's effort limits) and advance the physics one step."""
+        c = self._require_client()
+        tau = np.clip(action.tau_nm, -self._tau_limit, self._tau_limit)
+        if not np.all(np.isfinite(tau)):
+            raise RobotError(f"refusing a non-finite torque command {action.tau_nm}")
+        pb.setJointMotorControlArray(self.robot_id, self.arm_joints, pb.TORQUE_CONTROL, forces=tau, physicsClientId=c)
+        pb.stepSimulation(physicsClientId=c)
+        self._time_s += self.config.dt_s
+        self._seq += 1
+        return Action(tau_nm=tau, ddq_rad_s2=action.ddq_rad_s2)
+
+    # --- simulation-only ------------------------------------------------------------------------------------
+
+    @property
+    def time_s(self) -> float:
+        return self._time_s
+
+    @property
+    def client_id(self) -> int:
+        return self._require_client()
+
+    def reset_joint_state(self, q_rad: FloatArray, dq_rad_s: FloatArray | None = None) -> None:
+        """Teleport the arm (set-up only: it bypasses the dynamics)."""
+        c = self._require_client()
+        dq = np.zeros(self.dof) if dq_rad_s is None else dq_rad_s
+        for joint, qi, dqi in zip(self.arm_joints, q_rad, dq, strict=True):
+            pb.resetJointState(self.robot_id, joint, float(qi), float(dqi), physicsClientId=c)
+
+    def add_body(self, spec: BodySpec) -> int:
+        """Add a static touched body (board or mesh) with compliant contact; returns its PyBullet id."""
+        c = self._require_client()
+        if spec.name in self.body_ids:
+            raise ConfigError(f"a body named {spec.name!r} already exists; body names must be unique")
+        if isinstance(spec, BoardSpec):
+            shape = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=spec.half_extents_m, physicsClientId=c)
+            visual = pb.createVisualShape(
+                pb.GEOM_BOX, halfExtents=spec.half_extents_m, rgbaColor=(0.8, 0.7, 0.5, 1), physicsClientId=c
+            )
+            position = (spec.face_x_m + spec.half_extents_m[0], 0.0, spec.center_z_m)
+            body = pb.createMultiBody(0.0, shape, visual, basePosition=position, physicsClientId=c)
+        elif isinstance(spec, MeshBodySpec):
+            T = np.asarray(spec.T_world_body, dtype=float)
+            shape = pb.createCollisionShape(
+                pb.GEOM_MESH, fileName=spec.obj_path, flags=pb.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=c
+            )
+            quat = _quaternion_xyzw(T[:3, :3])
+            body = pb.createMultiBody(0.0, shape, -1, basePosition=T[:3, 3], baseOrientation=quat, physicsClientId=c)
+        else:  # pragma: no cover - the union is closed
+            raise ConfigError(f"unknown body spec {spec!r}")
+        self._set_contact(body, spec.contact)
+        self.body_ids[spec.name] = body
+        return body
+
+    def contact_reading(self, body_name: str) -> ContactReading:
+        """Sum PyBullet's contact points between the probe and the named body (the force witness)."""
+        c = self._require_client()
+        points = pb.getContactPoints(self.robot_id, self.body_ids[body_name], self.probe_link, -1, physicsClientId=c)
+        friction = np.zeros(3)
+        normal = 0.0
+        for point in points:
+            normal += point[9]
+            # Lateral friction forces act on the probe (body A) along the reported directions.
+            friction += point[10] * np.asarray(point[11]) + point[12] * np.asarray(point[13])
+        return ContactReading(normal_force_n=normal, points=len(points), friction_force_world_n=friction)
+
+    # --- internals ----------------------------------------------------------------------------------------
+
+    def _require_client(self) -> int:
+        if self._client is None:
+            raise RobotNotConnected("SimRobot is not connected; call connect() first")
+        return self._client
+
+    def _index_joints(self) -> None:
+        c = self._require_client()
+        joints: dict[str, int] = {}
+        links: dict[str, int] = {}
+        for j in range(pb.getNumJoints(self.robot_id, physicsClientId=c)):
+            info = pb.getJointInfo(self.robot_id, j, physicsClientId=c)
+            joints[info[1].decode()] = j
+            links[info[12].decode()] = j
+        missing = [name for name in (*ARM_JOINTS, SENSOR_JOINT) if name not in joints]
+        missing += [name for name in (PROBE_LINK, TIP_LINK) if name not in links]
+        if missing:
+            raise ModelError(
+                f"URDF {self.urdf_path} lacks {', '.join(missing)}; the simulation needs joints {ARM_JOINTS}, "
+                f"the sensor joint {SENSOR_JOINT!r} and links {PROBE_LINK!r}, {TIP_LINK!r}"
+            )
+        self.arm_joints = [joints[name] for name in ARM_JOINTS]
+        self.sensor_joint = joints[SENSOR_JOINT]
+        self.probe_link = links[PROBE_LINK]
+        self.tip_link = links[TIP_LINK]
+
+    def _set_contact(self, body: int, contact: ContactSettings) -> None:
+        pb.changeDynamics(
+            body,
+            -1,
+            lateralFriction=contact.friction,
+            contactStiffness=contact.stiffness_n_m,
+            contactDamping=contact.damping_n_s_m,
+            physicsClientId=self._require_client(),
+        )
+
+
+def _quaternion_xyzw(R: FloatArray) -> tuple[float, float, float, float]:
+    from scipy.spatial.transform import Rotation
+
+    x, y, z, w = Rotation.from_matrix(R).as_quat()
+    return float(x), float(y), float(z), float(w)

@@ -1,0 +1,49 @@
+"""Orientation task: the third block of (7) with the rotation error e_R of (8)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from controller.qp.contact import ContactModel
+from controller.robots.base import FloatArray
+from controller.tasks.base import MotionTask, TickContext
+from controller.tasks.position import _as_gain_matrix
+
+
+def rotation_error(R: FloatArray, R_d: FloatArray) -> FloatArray:
+    """e_R of (8): ½ (Rᵀ R_d − R_dᵀ R)^∨, in the current tip frame [rad-like].
+
+    For R_d = R exp(δ^) it equals δ to first order: it points from the current towards the desired
+    orientation. (7) subtracts K_R^P e_R; with this sign convention that would push away from R_d, so the
+    task adds it (equivalently, it subtracts Lee's e_R = ½ (R_dᵀR − RᵀR_d)^∨ = −e_R).
+    """
+    E = R.T @ R_d
+    return 0.5 * np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
+
+
+class OrientationTask(MotionTask):
+    name = "orientation"
+
+    def __init__(self, kp_per_s2: float | FloatArray, kd_per_s: float | FloatArray, weight: float) -> None:
+        super().__init__(weight)
+        self.K_P = _as_gain_matrix(kp_per_s2)  # (3, 3) [1/s²]
+        self.K_D = _as_gain_matrix(kd_per_s)  # (3, 3) [1/s]
+
+    def set_impedance(self, K_P_nm_rad: FloatArray, K_D_nms_rad: FloatArray, apparent_inertia_kgm2: float) -> None:
+        np.divide(K_P_nm_rad, apparent_inertia_kgm2, out=self.K_P)
+        np.divide(K_D_nms_rad, apparent_inertia_kgm2, out=self.K_D)
+
+    def dim(self, contact: ContactModel) -> int:
+        return 3
+
+    def virtual_input(self, ctx: TickContext, out: FloatArray) -> None:
+        r, o = ctx.ref, ctx.obs
+        R = o.R_world_probe
+        omega = ctx.dyn.J_world[3:] @ o.dq_rad_s
+        e_world = R @ rotation_error(R, r.R)
+        np.subtract(r.domega_rad_s2, self.K_D @ (omega - r.omega_rad_s), out=out)
+        out += self.K_P @ e_world
+
+    def jacobian(self, ctx: TickContext, S_out: FloatArray, d_out: FloatArray) -> None:
+        S_out[:] = ctx.dyn.J_world[3:]
+        d_out[:] = ctx.dyn.dJdq_world[3:]
