@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import typer
 
@@ -14,12 +15,33 @@ demos_app = typer.Typer(help="Kinesthetic demonstrations (sonospine.demo/1 files
 app.add_typer(demos_app, name="demos")
 
 
+def _back(back: str, phantom_dir: Path | None) -> tuple[Any, str]:
+    from controller.impedance.back import ParametricBack, PhantomBack, default_phantom_back
+
+    if back == "parametric":
+        return ParametricBack(), "parametric-back"
+    if back != "phantom":
+        typer.echo(f"error: --back={back!r}; allowed: phantom, parametric", err=True)
+        raise typer.Exit(code=2)
+    if phantom_dir is None:
+        surface = default_phantom_back()
+    else:
+        from models.phantom import load_phantom
+
+        surface = PhantomBack(load_phantom(phantom_dir))
+    return surface, str(surface.phantom.spec.name)
+
+
 @demos_app.command("record")
 def record(
     out: Path = typer.Option(..., "--out", help="Folder for the *.demo.json files."),
     sim: bool = typer.Option(False, "--sim", help="Demonstrate with the simulated expert (the only source yet)."),
     count: int = typer.Option(5, "--count", help="How many demonstrations (paper: M = 5)."),
     seed: int = typer.Option(0, "--seed", help="Seed of the simulated expert: the same seed gives the same demos."),
+    back: str = typer.Option("phantom", help="Back to scan: 'phantom' (models.phantom) or 'parametric'."),
+    phantom_dir: Path | None = typer.Option(
+        None, help="A phantom folder (`sonospine phantom make`); default built in."
+    ),
     kinematic: bool = typer.Option(
         False, "--kinematic", help="Sample the expert's hand pose directly instead of the simulated arm in teach mode."
     ),
@@ -31,11 +53,12 @@ def record(
     if not sim:
         typer.echo("error: only --sim recording exists yet (a real arm's teach mode is not wired)", err=True)
         raise typer.Exit(code=2)
-    expert = SimulatedExpert(seed=seed)
+    surface, phantom_name = _back(back, phantom_dir)
+    expert = SimulatedExpert(back=surface, seed=seed)
     demos = []
     with typer.progressbar(range(count), label="demonstrating") as bar:
         for m in bar:
-            demos.append(expert.demonstration(m))
+            demos.append(expert.demonstration(m, phantom=phantom_name))
     try:
         paths = save_demonstrations(demos, out)
     except ImpedanceError as exc:
@@ -46,6 +69,8 @@ def record(
         "files": [p.name for p in paths],
         "durations_s": [d.duration_s for d in demos],
         "sample_rate_hz": demos[0].sample_rate_hz if demos else None,
+        "phantom": phantom_name,
         "seed": seed,
+        "mode": "kinematic",
     }
     typer.echo(json.dumps(summary, indent=2))

@@ -19,7 +19,7 @@ spine; ``bony_weight(y)`` goes smoothly from 0 (thick soft tissue) to 1 (bone ju
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -107,3 +107,57 @@ class ParametricBack:
     def soft_tissue_depth_m(self, y_m: FloatArray) -> FloatArray:
         thick, thin = self.soft_tissue_m
         return thick + (thin - thick) * self.bony_weight(y_m)
+
+
+@dataclass(frozen=True)
+class PhantomBack:
+    """A ``models.phantom.Phantom``'s back, with the expert's tissue map read from its vertebral levels.
+
+    The phantom's soft tissue over the spinous processes has one depth along the spine, but a back does not
+    feel the same everywhere: over the thoracic spine ribs and spinous processes lie under thin tissue, the
+    lumbar region is padded by the paraspinal muscle mass. ``bony_weight`` is 0 caudal of ``soft_end_level``'s
+    spinous-process tip, 1 cranial of ``bony_start_level``'s, smooth in between (the thoracolumbar junction).
+    """
+
+    phantom: Any
+    soft_end_level: str = "L2"
+    bony_start_level: str = "T11"
+
+    @property
+    def length_m(self) -> float:
+        return float(self.phantom.y_range_mm[1]) / 1000.0
+
+    def skin_height_m(self, x_m: FloatArray, y_m: FloatArray) -> FloatArray:
+        return np.asarray(self.phantom.skin_height_m(x_m, y_m), dtype=np.float64)
+
+    def skin_normal(self, x_m: FloatArray, y_m: FloatArray) -> FloatArray:
+        return np.asarray(self.phantom.skin_normal(x_m, y_m), dtype=np.float64)
+
+    def midline_x_m(self, y_m: FloatArray) -> FloatArray:
+        x_mid_mm, _ = self.phantom.skin.midline_mm(np.asarray(y_m, dtype=float) * 1000.0)
+        return np.asarray(x_mid_mm, dtype=np.float64) / 1000.0
+
+    def _tip_y_m(self, level: str) -> float:
+        return float(self.phantom.vertebra(level).sp_tip_mm[1]) / 1000.0
+
+    def bony_weight(self, y_m: FloatArray) -> FloatArray:
+        lo, hi = self._tip_y_m(self.soft_end_level), self._tip_y_m(self.bony_start_level)
+        return _smoothstep((np.asarray(y_m, dtype=float) - lo) / (hi - lo))
+
+
+def default_phantom_back() -> PhantomBack:
+    """The simulated expert's default patient: a right thoracic curve of 25° over T5–T12, scanned T3–L5."""
+    from models.phantom import build_phantom, parse_spec
+
+    spec = parse_spec(
+        {
+            "schema": "sonospine.phantom/1",
+            "name": "demo-right-thoracic-25",
+            "levels": {"from": "T3", "to": "L5"},
+            "curves": [{"upper": "T5", "lower": "T12", "cobb_deg": 25.0}],
+            "tissue_depth_mm": 20.0,
+            "bmi": 22.0,
+            "seed": 0,
+        }
+    )
+    return PhantomBack(build_phantom(spec))

@@ -13,8 +13,9 @@ What varies between demonstrations, and how (all seeded, so a seed reproduces th
 - **force**: the pressing force wanders around ``force_n`` by ``force_jitter_n``; the probe sinks into the
   tissue by force / tissue stiffness (soft where tissue is thick).
 
-``target_pose(m, t)`` is the pose the expert's hand holds at time t: the kinematic demonstration samples it
-at 20 Hz, and teach mode uses it as the guiding input of the arm.
+``guide(m, t)`` is the pose the expert's hand holds at time t (on the skin) and how hard it presses: teach mode
+uses it as the guiding input of the arm. ``demonstration(m)`` samples the same hand at 20 Hz directly, with the
+probe sunk into the tissue by force / stiffness (a kinematic demonstration, no robot in the loop).
 """
 
 from __future__ import annotations
@@ -35,14 +36,15 @@ FloatArray = npt.NDArray[np.float64]
 _DIFF_STEP_S = 1e-4  # central differences of the analytic pose for the recorded velocities
 
 
-def default_T_world_patient() -> FloatArray:
+def default_T_world_patient(length_m: float = 0.40) -> FloatArray:
     """Prone patient in front of the arm: P's z (posterior) is world up, y (cranial) along world y.
 
-    Then x (patient right) = y × z is world x. The scan runs from (0.40, −0.20) to (0.40, 0.20) in world x–y
-    with the skin 0.15 m above the base, inside the xArm 6's reach with the probe pointing down.
+    Then x (patient right) = y × z is world x. The back's length is centred on world y = 0 at x = 0.40 m,
+    with P's origin (the skin at the caudal end) 0.15 m above the base: inside the xArm 6's reach with the
+    probe pointing down.
     """
     T = np.eye(4)
-    T[:3, 3] = (0.40, -0.20, 0.15)
+    T[:3, 3] = (0.40, -0.5 * length_m, 0.15)
     return T
 
 
@@ -84,9 +86,19 @@ class SimulatedExpert:
 
     back: BackSurface = field(default_factory=ParametricBack)
     config: ExpertConfig = field(default_factory=ExpertConfig)
-    T_world_patient: FloatArray = field(default_factory=default_T_world_patient)
+    T_world_patient: FloatArray | None = None  # default: ``default_T_world_patient(back.length_m)``
     seed: int = 0
     _draws: list[_Variation] = field(default_factory=list, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.T_world_patient is None:
+            self.T_world_patient = default_T_world_patient(self.back.length_m)
+
+    @property
+    def T_world_P(self) -> FloatArray:
+        """(4, 4) the patient frame P in world."""
+        assert self.T_world_patient is not None  # set in __post_init__
+        return self.T_world_patient
 
     def _draw(self, m: int) -> _Variation:
         while len(self._draws) <= m:
@@ -131,13 +143,19 @@ class SimulatedExpert:
         lo, hi = self.config.y_margin_m, self.back.length_m - self.config.y_margin_m
         return lo + (hi - lo) * np.asarray(progress, dtype=float)
 
-    def pose_in_patient(self, m: int, t_s: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Probe-tip position (T, 3) [m], orientation (T, 3, 3) in P and pressing force (T,) [N] at times t."""
+    def pose_in_patient(
+        self, m: int, t_s: FloatArray, indent: bool = True
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Probe-tip position (T, 3) [m], orientation (T, 3, 3) in P and pressing force (T,) [N] at times t.
+
+        With ``indent`` the tip sits below the skin by force / tissue stiffness (the kinematic demonstration);
+        without, on the skin (the hand target of teach mode, where the simulated tissue does the indenting).
+        """
         v, c, back = self._draw(m), self.config, self.back
         y = self.sweep_y_m(self._progress(m, np.atleast_1d(t_s)))
         x = back.midline_x_m(y) + self._spread(c.lateral_sigma_m, y) * self._unit_series(v.lateral, y)
         force = c.force_n + c.force_jitter_n * self._unit_series(v.force, y)
-        depth = force / self._spread(c.tissue_stiffness_n_per_m, y)
+        depth = force / self._spread(c.tissue_stiffness_n_per_m, y) if indent else np.zeros_like(y)
         n = back.skin_normal(x, y)
         p = np.column_stack([x, y, back.skin_height_m(x, y)]) - depth[:, None] * n
         z_axis = -n  # the probe axis points into the patient
@@ -150,16 +168,16 @@ class SimulatedExpert:
         )
         return p, exp_map(tilt) @ R_nominal, force
 
-    def target_pose(self, m: int, t_s: float) -> FloatArray:
-        """(4, 4) T_world_probe the expert's hand holds at time ``t_s`` of demonstration m."""
-        p, R, _ = self.pose_in_patient(m, np.array([t_s]))
+    def guide(self, m: int, t_s: float) -> tuple[FloatArray, float]:
+        """The expert's hand at ``t_s`` of demonstration m: T_world_probe (4, 4) on the skin, pressing force [N]."""
+        p, R, force = self.pose_in_patient(m, np.array([t_s]), indent=False)
         T_pp = np.eye(4)
         T_pp[:3, :3], T_pp[:3, 3] = R[0], p[0]
-        return self.T_world_patient @ T_pp
+        return self.T_world_P @ T_pp, float(force[0])
 
     def _world(self, m: int, t_s: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         p, R, force = self.pose_in_patient(m, t_s)
-        R_wp, t_wp = self.T_world_patient[:3, :3], self.T_world_patient[:3, 3]
+        R_wp, t_wp = self.T_world_P[:3, :3], self.T_world_P[:3, 3]
         y = self.sweep_y_m(self._progress(m, t_s))
         x = p[:, 0]
         normal_world = self.back.skin_normal(x, y) @ R_wp.T

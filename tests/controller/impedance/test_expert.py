@@ -31,7 +31,7 @@ def test_skin_normal_matches_finite_differences() -> None:
 def test_probe_presses_into_the_skin_along_its_axis() -> None:
     expert = SimulatedExpert(seed=1)
     demo = expert.demonstration(0)
-    T_pw = np.linalg.inv(expert.T_world_patient)
+    T_pw = np.linalg.inv(expert.T_world_P)
     p_patient = demo.p_world_probe_m @ T_pw[:3, :3].T + T_pw[:3, 3]
     skin = expert.back.skin_height_m(p_patient[:, 0], p_patient[:, 1])
     depth_m = skin - p_patient[:, 2]

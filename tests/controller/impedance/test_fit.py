@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from controller.impedance.back import ParametricBack
+from controller.impedance.back import ParametricBack, default_phantom_back
 from controller.impedance.errors import DemonstrationError, GainsSchemaError
 from controller.impedance.expert import SimulatedExpert
 from controller.impedance.fit import FitConfig, GainsModel, fit_gains, orientation_coordinates
@@ -32,7 +32,7 @@ def fitted() -> tuple[SimulatedExpert, GainsModel]:
 
 def _regions(expert: SimulatedExpert, model: GainsModel) -> tuple[np.ndarray, np.ndarray]:
     """Masks over the schedule: where the mean path lies over thick soft tissue, and over bone."""
-    T_pw = np.linalg.inv(expert.T_world_patient)
+    T_pw = np.linalg.inv(expert.T_world_P)
     y_patient = (model.quantities["position"].gmr.mean @ T_pw[:3, :3].T + T_pw[:3, 3])[:, 1]
     weight = BACK.bony_weight(y_patient)
     return weight == 0.0, weight == 1.0
@@ -46,7 +46,7 @@ def test_stiffer_where_demonstrations_concentrate(seed: int) -> None:
     soft, bony = _regions(expert, model)
     assert soft.sum() > 20 and bony.sum() > 20
     table = model.schedule.table
-    lateral = expert.T_world_patient[:3, 0]  # the patient's right, in world axes
+    lateral = expert.T_world_P[:3, 0]  # the patient's right, in world axes
     K_lateral = np.einsum("i,tij,j->t", lateral, table[:, 0], lateral)
     assert np.median(K_lateral[soft]) > 2.0 * np.median(K_lateral[bony])
     assert K_lateral[soft].min() > K_lateral[bony].max()
@@ -148,3 +148,24 @@ def test_too_few_demonstrations_for_the_fit() -> None:
         fit_gains(demos)
     with pytest.raises(DemonstrationError, match="too few for K=60"):
         fit_gains(SimulatedExpert(back=BACK, seed=0).demonstrations(4), FitConfig(gmm=GmmConfig(n_components=60)))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_on_the_phantom_back_stiffness_follows_the_spread(seed: int) -> None:
+    # models.phantom's scoliotic back (25° right thoracic): its curves are larger than the parametric back's,
+    # so K = 4 components leave more of the mean's curvature in the orientation covariance; K = 6 is needed
+    # for the rotational ordering there (see docs/impedance/NOTES.md).
+    back = default_phantom_back()
+    expert = SimulatedExpert(back=back, seed=seed)
+    demos = expert.demonstrations(5)
+    lateral = expert.T_world_P[:3, 0]
+    for K in (4, 6):
+        model = fit_gains(demos, FitConfig(gmm=GmmConfig(n_components=K)))
+        T_pw = np.linalg.inv(expert.T_world_P)
+        y_patient = (model.quantities["position"].gmr.mean @ T_pw[:3, :3].T + T_pw[:3, 3])[:, 1]
+        soft, bony = back.bony_weight(y_patient) == 0.0, back.bony_weight(y_patient) == 1.0
+        K_lateral = np.einsum("i,tij,j->t", lateral, model.schedule.table[:, 0], lateral)
+        assert np.median(K_lateral[soft]) > 2.0 * np.median(K_lateral[bony]), K
+        if K == 6:
+            K_R_softest = np.linalg.eigvalsh(model.schedule.table[:, 2])[:, 0]
+            assert np.median(K_R_softest[soft]) > 1.3 * np.median(K_R_softest[bony])
