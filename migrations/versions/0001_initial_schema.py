@@ -161,6 +161,7 @@ def upgrade() -> None:
     sa.Column('state', sa.Enum('queued', 'running', 'stopping', 'done', 'aborted', name='scan_state', native_enum=False, create_constraint=True, length=16), nullable=False),
     sa.Column('abort_reason', sa.Text(), nullable=True),
     sa.Column('report', JSON_DOC, nullable=True),
+    sa.Column('max_cobb_estimate_deg', sa.Double(), nullable=True),
     sa.Column('created_by_id', sa.Integer(), nullable=False),
     sa.Column('created_at', sa.DateTime(timezone=True), nullable=False),
     sa.Column('started_at', sa.DateTime(timezone=True), nullable=True),

@@ -31,7 +31,8 @@ class Scan(Base):
     job: Mapped[str] = mapped_column(String(32))
     state: Mapped[ScanState] = mapped_column(db_enum(ScanState, "scan_state"), index=True)
     abort_reason: Mapped[str | None] = mapped_column(Text)
-    report: Mapped[dict[str, Any] | None] = mapped_column(JsonDoc)
+    report: Mapped[dict[str, Any] | None] = mapped_column(JsonDoc, deferred=True)
+    max_cobb_estimate_deg: Mapped[float | None]  # copied from the report, for lists and trends
     created_by_id: Mapped[int] = mapped_column(ForeignKey("users.id", ondelete="RESTRICT"))
     created_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
     started_at: Mapped[dt.datetime | None]

@@ -1,0 +1,107 @@
+"""``create_app``: the FastAPI application with its lifespan (database, artifact store, workers, fitter)."""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import APIRouter, FastAPI
+
+from backend.api import errors
+from backend.api.routers import (
+    audit,
+    auth,
+    demonstrations,
+    fhir,
+    gain_models,
+    health,
+    patients,
+    presets,
+    robots,
+    scans,
+    users,
+)
+from backend.api.state import AppState
+from backend.artifacts import ArtifactStore
+from backend.db import migrate
+from backend.db.engine import make_engine, make_session_factory, session_scope
+from backend.errors import ConfigError
+from backend.services import gain_models as gain_model_service
+from backend.services import scans as scan_service
+from backend.services import users as user_service
+from backend.services.gain_models import GainFitter
+from backend.services.supervisor import Supervisor
+from backend.services.telemetry import TelemetryHub
+from backend.settings import Settings
+
+log = logging.getLogger(__name__)
+
+API_PREFIX = "/api/v1"
+
+
+def build_state(settings: Settings) -> AppState:
+    engine = make_engine(settings.resolved_database_url)
+    sessions = make_session_factory(engine)
+    store = ArtifactStore(settings.resolved_artifact_dir)
+    hub = TelemetryHub()
+    state = AppState(
+        settings=settings,
+        engine=engine,
+        sessions=sessions,
+        store=store,
+        hub=hub,
+        supervisor=Supervisor(settings.worker, sessions, store, hub),
+        fitter=GainFitter(sessions, store),
+        signing_key=settings.signing_key(),
+    )
+    if settings.setup_token is not None:
+        state.setup_token = settings.setup_token.get_secret_value()
+    return state
+
+
+def _open(state: AppState) -> None:
+    revision, head = migrate.current_revision(state.engine), migrate.head_revision()
+    if revision != head:
+        raise ConfigError(
+            f"the database is at schema revision {revision!r}, this code needs {head!r}; run `sonospine db upgrade`"
+        )
+    state.store.ensure()
+    state.store.sweep_temporaries()
+    with session_scope(state.sessions) as db:
+        recovered = scan_service.recover_after_restart(db)
+        gain_model_service.fail_interrupted(db)
+        needs_admin = user_service.count(db) == 0
+    if recovered:
+        log.warning("scans %s were active when the backend stopped; marked aborted", recovered)
+    if needs_admin:
+        log.warning("no users yet: create the first admin with the setup token %s", state.setup_token)
+
+
+def create_app(settings: Settings | None = None, state: AppState | None = None) -> FastAPI:
+    state = state or build_state(settings or Settings())
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        _open(state)
+        state.hub.bind(asyncio.get_running_loop())
+        try:
+            yield
+        finally:
+            await asyncio.to_thread(state.supervisor.shutdown)
+            await asyncio.to_thread(state.fitter.shutdown)
+
+    app = FastAPI(
+        title="SonoSpine",
+        version="1.0.0",
+        summary="Clinical console for robotic ultrasound scoliosis assessment",
+        lifespan=lifespan,
+    )
+    app.state.sonospine = state
+    errors.install(app)
+    api = APIRouter(prefix=API_PREFIX)
+    for module in (auth, health, users, patients, presets, robots, demonstrations, gain_models, scans, fhir, audit):
+        api.include_router(module.router)
+    app.include_router(api)
+    return app

@@ -1,0 +1,104 @@
+"""Dependencies as type aliases: ``SessionDep``, ``CurrentUser`` and one alias per permission.
+
+Who may do what (the issue's rules): integration clients create/read patients and read reports, never start or
+stop a robot; technicians manage robots, presets, demonstrations and gain models, and see no patient records;
+clinicians run scans; admins do everything and alone manage users and read the audit trail.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from typing import Annotated
+
+from fastapi import Depends, Path, Query, Request
+from fastapi.security import OAuth2PasswordBearer
+from sqlalchemy.orm import Session
+
+from backend.api.state import AppState
+from backend.db.tables import Role, User
+from backend.errors import Forbidden, Unauthorized
+from backend.schemas.common import MAX_ID
+from backend.security import TokenClaims, read_token
+
+A, C, T, I = Role.admin, Role.clinician, Role.technician, Role.integration
+
+oauth2 = OAuth2PasswordBearer(tokenUrl="/api/v1/auth/token", auto_error=False)
+
+
+def get_state(request: Request) -> AppState:
+    return request.app.state.sonospine  # type: ignore[no-any-return]
+
+
+StateDep = Annotated[AppState, Depends(get_state)]
+
+
+def get_db(state: StateDep) -> Iterator[Session]:
+    with state.sessions() as db:
+        yield db
+
+
+SessionDep = Annotated[Session, Depends(get_db)]
+
+
+def get_claims(state: StateDep, token: Annotated[str | None, Depends(oauth2)]) -> TokenClaims:
+    if not token:
+        raise Unauthorized("sign in first: send 'Authorization: Bearer <token>' (POST /api/v1/auth/token)")
+    return read_token(token, state.signing_key)
+
+
+ClaimsDep = Annotated[TokenClaims, Depends(get_claims)]
+
+
+def get_user(db: SessionDep, claims: ClaimsDep) -> User:
+    user = db.get(User, claims.user_id)
+    if user is None or not user.is_active:
+        raise Unauthorized("this account no longer exists or is deactivated; ask an administrator")
+    return user
+
+
+CurrentUser = Annotated[User, Depends(get_user)]
+
+
+def allow(*roles: Role) -> Callable[[User], User]:
+    def check(user: CurrentUser) -> User:
+        if user.role not in roles:
+            allowed = ", ".join(r.value for r in roles)
+            raise Forbidden(f"role {user.role.value!r} may not do this; allowed roles: {allowed}")
+        return user
+
+    return check
+
+
+def allow_claims(*roles: Role) -> Callable[[TokenClaims], TokenClaims]:
+    """Role check from the token alone, without the database (for the robot stop, which must never wait)."""
+
+    def check(claims: ClaimsDep) -> TokenClaims:
+        if claims.role not in roles:
+            raise Forbidden(
+                f"role {claims.role.value!r} may not stop robots; allowed roles: admin, clinician, technician"
+            )
+        return claims
+
+    return check
+
+
+AnyUser = CurrentUser
+AdminOnly = Annotated[User, Depends(allow(A))]
+PatientReader = Annotated[User, Depends(allow(A, C, I))]
+PatientCreator = Annotated[User, Depends(allow(A, C, I))]
+PatientEditor = Annotated[User, Depends(allow(A, C))]
+PresetReader = Annotated[User, Depends(allow(A, C, T))]
+PresetEditor = Annotated[User, Depends(allow(A, T))]
+RobotReader = Annotated[User, Depends(allow(A, C, T))]
+RobotEditor = Annotated[User, Depends(allow(A, T))]
+RobotStopper = Annotated[TokenClaims, Depends(allow_claims(A, C, T))]
+Teacher = Annotated[User, Depends(allow(A, T))]
+GainReader = Annotated[User, Depends(allow(A, C, T))]
+GainEditor = Annotated[User, Depends(allow(A, T))]
+ScanReader = Annotated[User, Depends(allow(A, C, I))]
+ScanOperator = Annotated[User, Depends(allow(A, C))]
+ReportReader = Annotated[User, Depends(allow(A, C, I))]
+
+IdPath = Annotated[int, Path(ge=1, le=MAX_ID)]
+Limit = Annotated[int, Query(ge=1, le=500)]
+Offset = Annotated[int, Query(ge=0, le=1_000_000)]

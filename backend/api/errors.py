@@ -1,0 +1,74 @@
+"""Every error becomes JSON a person can act on: ``{"detail": "...", "code": "..."}`` (plus ``errors`` for 422)."""
+
+from __future__ import annotations
+
+import logging
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from sqlalchemy.exc import IntegrityError, OperationalError
+
+from backend.errors import BackendError
+
+log = logging.getLogger(__name__)
+
+# Constraint names (see backend.db.base.NAMING_CONVENTION) → what the person should know.
+_CONSTRAINTS = {
+    "uq_patients_mrn": "a patient with this MRN already exists",
+    "uq_users_username": "this user name is taken",
+    "uq_force_presets_name": "a preset with this name already exists",
+    "uq_robots_name": "a robot with this name already exists",
+    "uq_scans_active_robot": "the robot is already running a scan; wait for it to end or stop it",
+    "uq_demonstration_sessions_recording_robot": "the robot is already recording a teach session",
+}
+
+
+def _location(loc: tuple[Any, ...]) -> str:
+    return ".".join(str(p) for p in loc if p not in ("body",)) or "body"
+
+
+def _validation_message(errors: list[dict[str, Any]]) -> str:
+    parts = []
+    for error in errors[:5]:
+        message = str(error.get("msg", "invalid")).removeprefix("Value error, ")
+        value = error.get("input")
+        shown = "" if isinstance(value, dict | list) or value is None else f" (got {str(value)[:60]!r})"
+        parts.append(f"{_location(tuple(error.get('loc', ())))}: {message}{shown}")
+    more = f"; and {len(errors) - 5} more" if len(errors) > 5 else ""
+    return "; ".join(parts) + more
+
+
+def install(app: FastAPI) -> None:
+    @app.exception_handler(BackendError)
+    async def backend_error(_request: Request, exc: BackendError) -> JSONResponse:
+        return JSONResponse({"detail": exc.message, "code": exc.code}, status_code=exc.status_code)
+
+    @app.exception_handler(RequestValidationError)
+    async def validation_error(_request: Request, exc: RequestValidationError) -> JSONResponse:
+        errors = [
+            {"loc": list(e.get("loc", ())), "msg": str(e.get("msg", "")), "type": str(e.get("type", ""))}
+            for e in exc.errors()
+        ]
+        return JSONResponse(
+            {"detail": _validation_message(list(exc.errors())), "code": "invalid_input", "errors": errors},
+            status_code=422,
+        )
+
+    @app.exception_handler(IntegrityError)
+    async def integrity_error(_request: Request, exc: IntegrityError) -> JSONResponse:
+        text = str(exc.orig)
+        detail = next((msg for name, msg in _CONSTRAINTS.items() if name in text), None)
+        if detail is None:
+            log.warning("integrity error: %s", text)
+            detail = "the change conflicts with existing records (a referenced record is missing or in use)"
+        return JSONResponse({"detail": detail, "code": "conflict"}, status_code=409)
+
+    @app.exception_handler(OperationalError)
+    async def operational_error(_request: Request, exc: OperationalError) -> JSONResponse:
+        log.error("database unavailable: %s", exc.orig)
+        return JSONResponse(
+            {"detail": "the database is busy or unavailable; try again in a moment", "code": "unavailable"},
+            status_code=503,
+        )

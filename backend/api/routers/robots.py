@@ -1,0 +1,48 @@
+from __future__ import annotations
+
+from fastapi import APIRouter, Response
+from starlette.concurrency import run_in_threadpool
+
+from backend.api.deps import IdPath, Limit, Offset, RobotEditor, RobotReader, RobotStopper, SessionDep, StateDep
+from backend.schemas.common import Page
+from backend.schemas.robots import RobotCreate, RobotPublic, RobotStopResult, RobotUpdate
+from backend.services import robot_stop, robots
+
+router = APIRouter(prefix="/robots", tags=["robots"])
+
+
+@router.get("", response_model=Page[RobotPublic])
+def list_robots(db: SessionDep, _: RobotReader, limit: Limit = 100, offset: Offset = 0) -> Page[RobotPublic]:
+    return robots.list_robots(db, limit=limit, offset=offset)
+
+
+@router.post("", response_model=RobotPublic, status_code=201)
+def create_robot(body: RobotCreate, db: SessionDep, by: RobotEditor) -> RobotPublic:
+    return robots.create(db, body, by)
+
+
+@router.get("/{robot_id}", response_model=RobotPublic)
+def get_robot(robot_id: IdPath, db: SessionDep, _: RobotReader) -> RobotPublic:
+    return robots.public(db, robots.load(db, robot_id))
+
+
+@router.patch("/{robot_id}", response_model=RobotPublic)
+def update_robot(robot_id: IdPath, body: RobotUpdate, db: SessionDep, by: RobotEditor) -> RobotPublic:
+    return robots.update(db, robot_id, body, by)
+
+
+@router.delete("/{robot_id}", status_code=204)
+def delete_robot(robot_id: IdPath, db: SessionDep, by: RobotEditor) -> Response:
+    robots.delete(db, robot_id, by)
+    return Response(status_code=204)
+
+
+@router.post("/{robot_id}/stop", response_model=RobotStopResult, status_code=202)
+async def stop_robot(robot_id: IdPath, claims: RobotStopper, state: StateDep) -> RobotStopResult:
+    """Controlled stop of whatever the robot is doing. Always accepted.
+
+    Runs on the event loop (not the thread pool, which may be busy) and reaches the worker before any database
+    access; the record of it is written afterwards. This is not the hardware emergency stop.
+    """
+    reached_scan = state.supervisor.stop_robot(robot_id, f"robot stop requested (user {claims.user_id})")
+    return await run_in_threadpool(robot_stop.record, state, robot_id, claims, reached_scan)

@@ -1,0 +1,28 @@
+"""The resources an app instance holds for its lifetime (created in its lifespan, reached through deps)."""
+
+from __future__ import annotations
+
+import secrets
+from dataclasses import dataclass, field
+
+from sqlalchemy import Engine
+from sqlalchemy.orm import Session, sessionmaker
+
+from backend.artifacts import ArtifactStore
+from backend.services.gain_models import GainFitter
+from backend.services.supervisor import Supervisor
+from backend.services.telemetry import TelemetryHub
+from backend.settings import Settings
+
+
+@dataclass
+class AppState:
+    settings: Settings
+    engine: Engine
+    sessions: sessionmaker[Session]
+    store: ArtifactStore
+    hub: TelemetryHub
+    supervisor: Supervisor
+    fitter: GainFitter
+    signing_key: str
+    setup_token: str = field(default_factory=lambda: secrets.token_urlsafe(16))

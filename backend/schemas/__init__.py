@@ -1,0 +1,1 @@
+"""Request and response bodies in the ``XCreate / XUpdate / XPublic`` style."""

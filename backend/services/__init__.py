@@ -1,0 +1,1 @@
+"""Business rules, one module per resource; routers only translate HTTP to these calls."""

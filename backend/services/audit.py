@@ -1,0 +1,68 @@
+"""The audit trail: who did what to which record, and when (reads of patient data included).
+
+An entry is added to the caller's transaction, so it commits together with the change it describes (or, for a
+read, is committed by the caller right after).
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+from typing import Any
+
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+
+from backend.db.tables import AuditEvent, User
+from backend.schemas.audit import AuditEventPublic
+from backend.schemas.common import Page
+
+
+def record(
+    db: Session,
+    by: User | None,
+    action: str,
+    resource: str,
+    resource_id: object = None,
+    detail: dict[str, Any] | None = None,
+    *,
+    username: str | None = None,
+) -> None:
+    db.add(
+        AuditEvent(
+            user_id=by.id if by is not None else None,
+            username=by.username if by is not None else (username or "anonymous"),
+            action=action,
+            resource=resource,
+            resource_id=None if resource_id is None else str(resource_id),
+            detail=detail or {},
+        )
+    )
+
+
+def record_read(db: Session, by: User, resource: str, resource_id: object = None, **detail: Any) -> None:
+    record(db, by, "read", resource, resource_id, detail or None)
+    db.commit()
+
+
+def list_events(
+    db: Session,
+    *,
+    limit: int,
+    offset: int,
+    resource: str | None = None,
+    resource_id: str | None = None,
+    user_id: int | None = None,
+    since: dt.datetime | None = None,
+) -> Page[AuditEventPublic]:
+    query = select(AuditEvent)
+    if resource is not None:
+        query = query.where(AuditEvent.resource == resource)
+    if resource_id is not None:
+        query = query.where(AuditEvent.resource_id == resource_id)
+    if user_id is not None:
+        query = query.where(AuditEvent.user_id == user_id)
+    if since is not None:
+        query = query.where(AuditEvent.at >= since)
+    total = db.scalar(select(func.count()).select_from(query.subquery())) or 0
+    rows = db.scalars(query.order_by(AuditEvent.id.desc()).limit(limit).offset(offset)).all()
+    return Page(items=[AuditEventPublic.model_validate(r) for r in rows], total=total, limit=limit, offset=offset)

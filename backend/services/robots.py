@@ -1,0 +1,110 @@
+"""Robots: the simulated arm or real xArms, with what each is doing now."""
+
+from __future__ import annotations
+
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+
+from backend.db.tables import (
+    ACTIVE_SCAN_STATES,
+    DemonstrationSession,
+    Robot,
+    RobotKind,
+    Scan,
+    SessionState,
+    User,
+)
+from backend.errors import Conflict, InUse, InvalidInput, NotFound, RobotBusy
+from backend.schemas.common import Page
+from backend.schemas.robots import RobotCreate, RobotPublic, RobotUpdate
+from backend.services import audit
+
+
+def load(db: Session, robot_id: int) -> Robot:
+    robot = db.get(Robot, robot_id)
+    if robot is None:
+        raise NotFound("robot", robot_id)
+    return robot
+
+
+def active_scan_id(db: Session, robot_id: int) -> int | None:
+    return db.scalar(select(Scan.id).where(Scan.robot_id == robot_id, Scan.state.in_(ACTIVE_SCAN_STATES)))
+
+
+def recording_session_id(db: Session, robot_id: int) -> int | None:
+    return db.scalar(
+        select(DemonstrationSession.id).where(
+            DemonstrationSession.robot_id == robot_id, DemonstrationSession.state == SessionState.recording
+        )
+    )
+
+
+def public(db: Session, robot: Robot) -> RobotPublic:
+    scan_id, session_id = active_scan_id(db, robot.id), recording_session_id(db, robot.id)
+    activity = "scanning" if scan_id else "teaching" if session_id else "idle"
+    return RobotPublic.model_validate(
+        {
+            **{c: getattr(robot, c) for c in ("id", "name", "kind", "address", "calibration", "created_at")},
+            "activity": activity,
+            "active_scan_id": scan_id,
+            "recording_session_id": session_id,
+        }
+    )
+
+
+def create(db: Session, body: RobotCreate, by: User) -> RobotPublic:
+    if db.scalar(select(Robot.id).where(Robot.name == body.name)) is not None:
+        raise Conflict(f"a robot named {body.name!r} already exists; choose another name")
+    robot = Robot(
+        name=body.name,
+        kind=body.kind,
+        address=body.address,
+        calibration=body.calibration.model_dump(exclude_none=True),
+    )
+    db.add(robot)
+    db.flush()
+    audit.record(db, by, "create", "robot", robot.id, {"kind": body.kind.value, "address": body.address})
+    db.commit()
+    return public(db, robot)
+
+
+def update(db: Session, robot_id: int, body: RobotUpdate, by: User) -> RobotPublic:
+    robot = load(db, robot_id)
+    changes = body.model_dump(exclude_unset=True, exclude_none=True)
+    if "address" in changes and robot.kind == RobotKind.sim:
+        raise InvalidInput("address", changes["address"], "a sim robot has no address")
+    if active_scan_id(db, robot_id) or recording_session_id(db, robot_id):
+        raise RobotBusy(f"robot {robot.name!r} is in use; change it when it is idle")
+    if "name" in changes and changes["name"] != robot.name:
+        if db.scalar(select(Robot.id).where(Robot.name == changes["name"])) is not None:
+            raise Conflict(f"a robot named {changes['name']!r} already exists; choose another name")
+        robot.name = changes["name"]
+    if "address" in changes:
+        robot.address = changes["address"]
+    if body.calibration is not None:
+        robot.calibration = body.calibration.model_dump(exclude_none=True)
+    audit.record(db, by, "update", "robot", robot.id, {"fields": sorted(changes)})
+    db.commit()
+    return public(db, robot)
+
+
+def delete(db: Session, robot_id: int, by: User) -> None:
+    robot = load(db, robot_id)
+    used = db.scalar(select(func.count()).select_from(Scan).where(Scan.robot_id == robot_id)) or 0
+    sessions = (
+        db.scalar(
+            select(func.count()).select_from(DemonstrationSession).where(DemonstrationSession.robot_id == robot_id)
+        )
+        or 0
+    )
+    if used or sessions:
+        raise InUse(f"robot {robot.name!r} has {used} scan(s) and {sessions} teach session(s); it stays on record")
+    db.delete(robot)
+    audit.record(db, by, "delete", "robot", robot_id, {"name": robot.name})
+    db.commit()
+
+
+def list_robots(db: Session, *, limit: int, offset: int) -> Page[RobotPublic]:
+    total = db.scalar(select(func.count()).select_from(Robot)) or 0
+    rows = db.scalars(select(Robot).order_by(Robot.id).limit(limit).offset(offset)).all()
+    return Page(items=[public(db, r) for r in rows], total=total, limit=limit, offset=offset)

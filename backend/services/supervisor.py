@@ -1,0 +1,206 @@
+"""Runs scans: one control worker process per active scan, supervised, with its events recorded.
+
+``launch`` spawns the worker; its events become scan events (state, safety, errors) and, at the end, the
+report and the artifact rows; if it dies, the scan is aborted with the reason and whatever it recorded so far
+is registered (as incomplete) so it stays readable. ``stop_robot`` reaches the worker without touching the
+database first, so an emergency stop never waits behind anything else.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+from sqlalchemy.orm import Session, sessionmaker
+
+from backend.artifacts import ArtifactStore
+from backend.db.engine import session_scope
+from backend.db.tables import ScanEventKind
+from backend.errors import WorkerError
+from backend.services import scans
+from backend.services.telemetry import TelemetryHub
+from backend.services.worker_process import WorkerExit, WorkerProcess
+from backend.settings import WorkerSettings
+from controller.worker.artifacts import MEDIA_TYPES, PARTIAL_SUFFIX, sha256_of
+from controller.worker.protocol import Done, Error, Message, SafetyNotice, Start, StateChanged, Telemetry
+
+log = logging.getLogger(__name__)
+
+WORKER_LOG = "worker.log"
+
+
+class Supervisor:
+    def __init__(
+        self,
+        settings: WorkerSettings,
+        session_factory: sessionmaker[Session],
+        store: ArtifactStore,
+        hub: TelemetryHub,
+    ) -> None:
+        self._settings = settings
+        self._sessions = session_factory
+        self._store = store
+        self._hub = hub
+        self._lock = threading.Lock()
+        self._by_scan: dict[int, WorkerProcess] = {}
+        self._by_robot: dict[int, WorkerProcess] = {}
+        self._robot_of: dict[int, int] = {}
+
+    # commands ------------------------------------------------------------------------------------------------------
+
+    def launch(self, plan: scans.RunPlan) -> WorkerProcess:
+        directory = self._store.scan_dir(plan.scan_id)
+        directory.mkdir(parents=True, exist_ok=True)
+        start = Start(
+            scan_id=plan.scan_id,
+            job=plan.job,
+            params={**self._settings.job_params, **plan.params},
+            artifact_dir=str(directory),
+            telemetry_hz=self._settings.telemetry_hz,
+            backend_silence_s=self._settings.backend_silence_s,
+            realtime=self._settings.realtime,
+        )
+        worker = WorkerProcess(
+            start,
+            self._settings,
+            on_event=self._on_event,
+            on_telemetry=self._on_telemetry,
+            on_exit=self._on_exit,
+            log_path=directory / WORKER_LOG,
+        )
+        self._hub.reset(plan.scan_id)
+        with self._lock:
+            if plan.robot_id in self._by_robot:
+                raise WorkerError(f"robot {plan.robot_id} already has a worker (scan {self._robot_of[plan.robot_id]})")
+            self._by_scan[plan.scan_id] = worker
+            self._by_robot[plan.robot_id] = worker
+            self._robot_of[plan.robot_id] = plan.scan_id
+        try:
+            worker.launch()
+        except Exception:
+            self._forget(plan.scan_id)
+            raise
+        return worker
+
+    def stop_robot(self, robot_id: int, reason: str) -> int | None:
+        """Controlled stop of whatever the robot is doing; returns the scan id it reached, if any."""
+        with self._lock:
+            worker = self._by_robot.get(robot_id)
+        if worker is None:
+            return None
+        worker.request_stop(reason, abort=True)
+        return worker.scan_id
+
+    def stop_scan(self, scan_id: int, reason: str, *, abort: bool) -> bool:
+        with self._lock:
+            worker = self._by_scan.get(scan_id)
+        if worker is None:
+            return False
+        worker.request_stop(reason, abort=abort)
+        return True
+
+    def worker(self, scan_id: int) -> WorkerProcess | None:
+        with self._lock:
+            return self._by_scan.get(scan_id)
+
+    def active_scan_ids(self) -> list[int]:
+        with self._lock:
+            return list(self._by_scan)
+
+    def shutdown(self, timeout_s: float | None = None) -> None:
+        """Stop every running scan (controlled), wait for the workers, kill the ones that don't finish."""
+        with self._lock:
+            workers = list(self._by_scan.values())
+        for worker in workers:
+            worker.request_stop("the backend is shutting down", abort=True)
+        deadline = self._settings.stop_grace_s if timeout_s is None else timeout_s
+        for worker in workers:
+            if not worker.wait(deadline):
+                worker.kill("the backend is shutting down and the worker did not stop in time")
+                worker.wait(5.0)
+
+    # worker callbacks (worker threads) -------------------------------------------------------------------------------
+
+    def _forget(self, scan_id: int) -> None:
+        with self._lock:
+            worker = self._by_scan.pop(scan_id, None)
+            for robot_id, sid in list(self._robot_of.items()):
+                if sid == scan_id:
+                    del self._robot_of[robot_id]
+                    if self._by_robot.get(robot_id) is worker:
+                        del self._by_robot[robot_id]
+
+    def _on_telemetry(self, worker: WorkerProcess, message: Telemetry) -> None:
+        body = asdict(message)
+        body["type"] = message.TYPE
+        body["scan_id"] = worker.scan_id
+        self._hub.publish(worker.scan_id, body)
+
+    def _on_event(self, worker: WorkerProcess, message: Message) -> None:
+        scan_id = worker.scan_id
+        if isinstance(message, StateChanged):
+            kind, text, data = ScanEventKind.state, f"job state {message.state}", {}
+            self._hub.publish(scan_id, {"type": "state", "scan_id": scan_id, "state": message.state})
+            state, time_s = message.state, message.time_s
+        elif isinstance(message, SafetyNotice):
+            kind, text, data, state, time_s = ScanEventKind.safety, message.message, message.data, None, message.time_s
+            data = {"kind": message.kind, **data}
+            self._hub.publish(scan_id, {"type": "safety", "scan_id": scan_id, **asdict(message)})
+        elif isinstance(message, Error):
+            kind, text, data, state, time_s = ScanEventKind.error, message.message, {"kind": message.kind}, None, None
+        else:
+            return  # hello, heartbeats, done (handled at exit)
+        with session_scope(self._sessions) as db:
+            scans.record_worker_event(db, scan_id, kind, text, state=state, time_s=time_s, data=data)
+
+    def _on_exit(self, worker: WorkerProcess, info: WorkerExit) -> None:
+        scan_id = worker.scan_id
+        try:
+            with session_scope(self._sessions) as db:
+                self._register_artifacts(db, scan_id, info.done)
+                report = info.done.result if info.done is not None else None
+                if info.done is not None and info.returncode == 0 and not info.errors:
+                    reason = None
+                else:
+                    reason = info.reason
+                if info.done is not None:
+                    scans.record_worker_event(
+                        db, scan_id, ScanEventKind.state, "worker finished", data={"loop": info.done.loop}
+                    )
+                state = scans.finish(db, scan_id, report=report, reason=reason)
+            self._hub.end(scan_id, state.value, reason)
+            log.info("scan %s ended %s (%s)", scan_id, state.value, info.reason)
+        finally:
+            self._forget(scan_id)
+
+    def _register_artifacts(self, db: Session, scan_id: int, done: Done | None) -> None:
+        directory = self._store.scan_dir(scan_id)
+        reported: dict[str, Any] = {a.name: a for a in done.artifacts} if done else {}
+        for path in sorted(directory.iterdir()) if directory.exists() else []:
+            if not path.is_file() or path.name.startswith("."):
+                continue
+            name, complete = path.name, True
+            if name.endswith(PARTIAL_SUFFIX):  # recorded up to a crash: readable, marked incomplete
+                name, complete = name[: -len(PARTIAL_SUFFIX)], False
+            info = reported.get(name)
+            size = path.stat().st_size
+            sha = info.sha256 if info is not None and info.size_bytes == size else sha256_of(path)
+            scans.register_artifact(
+                db,
+                scan_id,
+                name=name,
+                relpath=self._store.relpath(path),
+                media_type=MEDIA_TYPES.get(name, _media_type(path)),
+                size_bytes=size,
+                sha256=sha,
+                complete=complete,
+            )
+
+
+def _media_type(path: Path) -> str:
+    return {".png": "image/png", ".json": "application/json", ".csv": "text/csv", ".log": "text/plain"}.get(
+        path.suffix, "application/octet-stream"
+    )

@@ -1,0 +1,231 @@
+"""One control worker seen from the backend: the child process, its link, and heartbeats both ways.
+
+Threads per worker: a *reader* (takes events off the link; telemetry goes straight to ``on_telemetry``, other
+events into an ordered queue), a *dispatcher* (hands those events to ``on_event`` — database writes happen
+here, never on the reader — and finally calls ``on_exit`` once), and a *pulse* (sends a heartbeat every
+``heartbeat_s``, kills a worker silent for ``worker_timeout_s`` or one that overruns its stop grace).
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from backend.errors import WorkerError
+from backend.settings import WorkerSettings
+from controller.worker.link import Link, LinkClosed
+from controller.worker.protocol import (
+    EVENTS,
+    PROTOCOL_VERSION,
+    Abort,
+    Done,
+    Error,
+    Heartbeat,
+    Hello,
+    Message,
+    ProtocolError,
+    Start,
+    Stop,
+    Telemetry,
+)
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class WorkerExit:
+    """How a worker ended: its exit code, whether it reported ``Done``, and a sentence saying why."""
+
+    returncode: int | None
+    done: Done | None
+    errors: tuple[Error, ...]
+    reason: str
+
+
+@dataclass
+class _Status:
+    last_heard: float = field(default_factory=time.monotonic)
+    stop_deadline: float | None = None
+    kill_reason: str | None = None
+    done: Done | None = None
+    errors: list[Error] = field(default_factory=list)
+    hello: Hello | None = None
+
+
+def _describe_exit(returncode: int | None, status: _Status) -> str:
+    if status.kill_reason:
+        return status.kill_reason
+    if status.errors:
+        return "; ".join(f"worker error ({e.kind}): {e.message}" for e in status.errors)
+    if returncode is not None and returncode < 0:
+        try:
+            name = signal.Signals(-returncode).name
+        except ValueError:
+            name = f"signal {-returncode}"
+        return f"worker process was killed by {name} before the scan finished"
+    if status.done is None:
+        return f"worker process exited with code {returncode} before the scan finished"
+    return "worker finished"
+
+
+class WorkerProcess:
+    def __init__(
+        self,
+        start: Start,
+        settings: WorkerSettings,
+        *,
+        on_event: Callable[[WorkerProcess, Message], None],
+        on_telemetry: Callable[[WorkerProcess, Telemetry], None],
+        on_exit: Callable[[WorkerProcess, WorkerExit], None],
+        log_path: Path,
+    ) -> None:
+        self.start_command = start
+        self.scan_id = start.scan_id
+        self._settings = settings
+        self._on_event, self._on_telemetry, self._on_exit = on_event, on_telemetry, on_exit
+        self._log_path = log_path
+        self._status = _Status()
+        self._events: queue.SimpleQueue[Message | None] = queue.SimpleQueue()
+        self._finished = threading.Event()
+        self._proc: subprocess.Popen[bytes] | None = None
+        self._link: Link | None = None
+
+    @property
+    def pid(self) -> int | None:
+        return self._proc.pid if self._proc else None
+
+    @property
+    def finished(self) -> bool:
+        return self._finished.is_set()
+
+    def launch(self) -> None:
+        """Spawn the process and hand it ``Start``; raises ``WorkerError`` if it can't be spawned."""
+        parent, child = socket.socketpair()
+        self._log_path.parent.mkdir(parents=True, exist_ok=True)
+        python = self._settings.python or sys.executable
+        try:
+            with self._log_path.open("ab") as log_file:
+                self._proc = subprocess.Popen(
+                    [python, "-m", "controller.worker", "--fd", str(child.fileno())],
+                    pass_fds=[child.fileno()],
+                    stdin=subprocess.DEVNULL,
+                    stdout=log_file,
+                    stderr=log_file,
+                    start_new_session=True,  # a Ctrl-C meant for the backend must not hit the robot's worker
+                )
+        except OSError as e:
+            parent.close()
+            raise WorkerError(f"could not start a control worker with {python!r}: {e}") from e
+        finally:
+            child.close()
+        self._link = Link(parent, EVENTS)
+        self._status.last_heard = time.monotonic()
+        self._link.send(self.start_command)
+        for target, name in ((self._read, "reader"), (self._dispatch, "dispatcher"), (self._pulse, "pulse")):
+            threading.Thread(target=target, name=f"worker-{self.scan_id}-{name}", daemon=True).start()
+
+    # commands ------------------------------------------------------------------------------------------------------
+
+    def request_stop(self, reason: str, abort: bool) -> None:
+        """Controlled stop (``abort`` only changes how the outcome is recorded). Never blocks for long."""
+        if self._status.stop_deadline is None:
+            self._status.stop_deadline = time.monotonic() + self._settings.stop_grace_s
+        link = self._link
+        if link is None:
+            return
+        try:
+            link.send(Abort(reason) if abort else Stop(reason))
+        except LinkClosed:
+            pass  # the worker is already gone; its exit is being handled
+
+    def kill(self, reason: str) -> None:
+        if self._status.kill_reason is None:
+            self._status.kill_reason = reason
+        if self._proc is not None and self._proc.poll() is None:
+            log.warning("killing worker of scan %s: %s", self.scan_id, reason)
+            self._proc.kill()
+
+    def wait(self, timeout_s: float) -> bool:
+        return self._finished.wait(timeout_s)
+
+    # threads -------------------------------------------------------------------------------------------------------
+
+    def _read(self) -> None:
+        assert self._link is not None
+        try:
+            for message in self._link.receive():
+                self._status.last_heard = time.monotonic()
+                if isinstance(message, Telemetry):
+                    self._on_telemetry(self, message)
+                    continue
+                if isinstance(message, Hello):
+                    self._status.hello = message
+                    if message.protocol != PROTOCOL_VERSION:
+                        self.kill(f"worker speaks protocol {message.protocol}, the backend {PROTOCOL_VERSION}")
+                elif isinstance(message, Done):
+                    self._status.done = message
+                elif isinstance(message, Error):
+                    self._status.errors.append(message)
+                self._events.put(message)
+        except ProtocolError as e:
+            self.kill(f"worker sent an invalid message: {e}")
+        except Exception:  # a bug in a callback must not leave the worker unsupervised
+            log.exception("worker %s reader failed", self.scan_id)
+            self.kill("backend error while reading the worker's messages")
+        finally:
+            self._events.put(None)
+
+    def _dispatch(self) -> None:
+        while True:
+            message = self._events.get()
+            if message is None:
+                break
+            try:
+                self._on_event(self, message)
+            except Exception:
+                log.exception("handling %s from worker %s failed", message.TYPE, self.scan_id)
+        returncode = self._reap()
+        info = WorkerExit(returncode, self._status.done, tuple(self._status.errors), "")
+        info = WorkerExit(info.returncode, info.done, info.errors, _describe_exit(returncode, self._status))
+        try:
+            self._on_exit(self, info)
+        except Exception:
+            log.exception("handling the exit of worker %s failed", self.scan_id)
+        finally:
+            self._finished.set()
+
+    def _reap(self) -> int | None:
+        assert self._proc is not None and self._link is not None
+        self._link.close()
+        try:
+            return self._proc.wait(timeout=5.0)
+        except subprocess.TimeoutExpired:
+            self.kill("worker closed its link but did not exit")
+            return self._proc.wait()
+
+    def _pulse(self) -> None:
+        seq = 0
+        period = self._settings.heartbeat_s
+        while not self._finished.wait(period):
+            seq += 1
+            try:
+                assert self._link is not None
+                self._link.send(Heartbeat(seq))
+            except LinkClosed:
+                return
+            now = time.monotonic()
+            silent_s = now - self._status.last_heard
+            if silent_s > self._settings.worker_timeout_s:
+                self.kill(f"worker silent for {silent_s:.1f} s (limit {self._settings.worker_timeout_s:g} s)")
+            deadline = self._status.stop_deadline
+            if deadline is not None and now > deadline:
+                self.kill(f"worker did not finish its controlled stop within {self._settings.stop_grace_s:g} s")
