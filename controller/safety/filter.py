@@ -37,7 +37,19 @@ from controller.safety.config import Box, SafetyConfig
 
 FloatArray = npt.NDArray[np.float64]
 
-_BISECTION_STEPS = 16  # s resolution 1.5e-5
+_BISECTION_STEPS = 14  # s resolution 6e-5
+
+
+def _largest_root_below_one(v0: FloatArray, v1: FloatArray, cap2: float) -> float:
+    """Largest s in [0, 1] with |v0 + s v1|² <= cap2, given s = 0 satisfies it (1.0 when all of [0, 1] does)."""
+    a = float(v1 @ v1)
+    b = float(v0 @ v1)
+    c = float(v0 @ v0) - cap2
+    if a <= 0.0 or a + 2 * b + c <= 0.0:
+        return 1.0
+    disc = max(b * b - a * c, 0.0)
+    root = (-b + disc**0.5) / a
+    return min(1.0, max(0.0, root * (1 - 1e-9)))
 
 
 @dataclass(frozen=True)
@@ -113,6 +125,8 @@ class CommandFilter:
         self._lo = np.concatenate([box_lo, joints[:, 0]])
         self._hi = np.concatenate([box_hi, joints[:, 1]])
         self._cap2 = (limits.speed_cap_m_s * (1 + 1e-12)) ** 2
+        size = 3 + len(joints)
+        self._x, self._y0, self._y1 = np.zeros(size), np.zeros(size), np.zeros(size)
 
     def apply(
         self,
@@ -124,33 +138,44 @@ class CommandFilter:
         speed_cap_m_s: float | None = None,
     ) -> FilteredCommand:
         """Filter one tick's command. ``J_lin_world`` is the (3, n) linear part of the probe-tip Jacobian [m/rad]."""
-        dt, a = self.dt_s, self._a
+        # Small arrays: np.clip and np.allclose cost several microseconds each here, so plain ufuncs are used.
+        dt, a, v_max = self.dt_s, self._a, self._v
         dq = np.asarray(dq_rad_s, dtype=float)
         cap2 = self._cap2 if speed_cap_m_s is None else (speed_cap_m_s * (1 + 1e-12)) ** 2
 
         ddq_in = np.asarray(ddq_rad_s2, dtype=float)
-        command_finite = bool(np.all(np.isfinite(ddq_in)))
-        t_now = float(np.max(np.abs(dq) / a))
+        command_finite = bool(np.isfinite(ddq_in).all())
+        t_now = float((np.abs(dq) / a).max())
         beta = max(0.0, 1.0 - dt / t_now) if t_now > 0 else 0.0
         dq_brake = beta * dq
         if command_finite:
-            dq_cmd = dq + np.clip(ddq_in, -a, a) * dt
-            dq_cmd = np.clip(np.clip(dq_cmd, -self._v, self._v), dq - a * dt, dq + a * dt)
+            a_dt = a * dt
+            dq_cmd = dq + np.minimum(np.maximum(ddq_in * dt, -a_dt), a_dt)
+            dq_cmd = np.minimum(np.maximum(dq_cmd, -v_max), v_max)
+            dq_cmd = np.minimum(np.maximum(dq_cmd, dq - a_dt), dq + a_dt)
         else:
             dq_cmd = dq_brake  # a NaN command brakes
 
-        x = np.concatenate([np.asarray(p_world_probe_m, dtype=float), np.asarray(q_rad, dtype=float)])
-        y0 = np.concatenate([J_lin_world @ dq_brake, dq_brake])
-        y1 = np.concatenate([J_lin_world @ (dq_cmd - dq_brake), dq_cmd - dq_brake])
+        n_tip = 3
+        x = self._x
+        x[:n_tip] = p_world_probe_m
+        x[n_tip:] = q_rad
+        delta = dq_cmd - dq_brake
+        y0, y1 = self._y0, self._y1
+        y0[:n_tip] = J_lin_world @ dq_brake
+        y0[n_tip:] = dq_brake
+        y1[:n_tip] = J_lin_world @ delta
+        y1[n_tip:] = delta
+        lo, hi = self._lo, self._hi
 
         def safe(s: float) -> bool:
             y = y0 + s * y1
-            v_tip = y[:3]
+            v_tip = y[:n_tip]
             if float(v_tip @ v_tip) > cap2:
                 return False
-            t_stop = float(np.max(np.abs(y[3:]) / a))
+            t_stop = float((np.abs(y[n_tip:]) / a).max())
             end = x + y * (dt + 0.5 * t_stop)
-            return bool(np.all(((y <= 0) | (end <= self._hi)) & ((y >= 0) | (end >= self._lo))))
+            return not (((y > 0) & (end > hi)) | ((y < 0) & (end < lo))).any()
 
         if safe(1.0):
             s, feasible = 1.0, True
@@ -158,14 +183,21 @@ class CommandFilter:
             s, feasible = 0.0, False
         else:
             lo_s, hi_s = 0.0, 1.0
-            for _ in range(_BISECTION_STEPS):
+            # The speed cap alone is a quadratic in s; when it is the binding limit its root is the answer.
+            s_speed = _largest_root_below_one(y0[:n_tip], y1[:n_tip], cap2)
+            if s_speed < 1.0:
+                if safe(s_speed):
+                    lo_s = hi_s = s_speed
+                else:
+                    hi_s = s_speed
+            for _ in range(_BISECTION_STEPS if hi_s > lo_s else 0):
                 mid = 0.5 * (lo_s + hi_s)
                 if safe(mid):
                     lo_s = mid
                 else:
                     hi_s = mid
             s, feasible = lo_s, True
-        dq_next = dq_brake + s * (dq_cmd - dq_brake)
+        dq_next = dq_brake + s * delta
         ddq_out = (dq_next - dq) / dt
-        limited = s < 1.0 or not command_finite or not np.allclose(ddq_out, ddq_in, rtol=0.0, atol=1e-12)
+        limited = s < 1.0 or not command_finite or bool((np.abs(ddq_out - ddq_in) > 1e-12).any())
         return FilteredCommand(ddq_rad_s2=ddq_out, scale=s, limited=limited, feasible=feasible)
