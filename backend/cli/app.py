@@ -19,6 +19,7 @@ def _register() -> None:
     from backend.cli import demo  # noqa: F401
     from backend.cli import demos  # noqa: F401
     from backend.cli import gains  # noqa: F401
+    from backend.cli import safety  # noqa: F401
 
 
 _register()
