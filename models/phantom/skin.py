@@ -23,12 +23,12 @@ from scipy.interpolate import PchipInterpolator
 
 @dataclass(frozen=True)
 class SkinSurface:
-    """The skin height field; lengths in mm unless a name says ``_m``."""
+    """The skin height field; lengths in mm unless a name says ``_m``. C1-smooth (monotone cubics along y)."""
 
-    y_grid_mm: np.ndarray  # (K,) 1 mm samples of the midline
-    x_mid_mm: np.ndarray  # (K,)
-    z_mid_mm: np.ndarray  # (K,)
-    rib_slope: np.ndarray  # (K,) dz/du of the rib hump at small u [-]
+    x_mid: PchipInterpolator  # midline x(y) over the tips' y range (constant beyond)
+    z_mid: PchipInterpolator  # midline z(y)
+    rib_slope: PchipInterpolator  # dz/du of the rib hump at small u [-]
+    y_range_mm: tuple[float, float]
     groove_mm: float
     groove_width_mm: float
     radius_mm: float
@@ -40,39 +40,49 @@ class SkinSurface:
         """Skin over spinous-process tips (N, 3) whose vertebrae have axial rotation (N,) [deg]."""
         order = np.argsort(tips_mm[:, 1])
         y, x, z = tips_mm[order, 1], tips_mm[order, 0], tips_mm[order, 2] + tissue_depth_mm
-        grid = np.arange(np.floor(y[0]) - 80.0, np.ceil(y[-1]) + 81.0, 1.0)
-        inside = np.clip(grid, y[0], y[-1])
         rib = -0.5 * np.sin(np.radians(rotation_deg[order])) * thoracic[order]
         return cls(
-            y_grid_mm=grid,
-            x_mid_mm=PchipInterpolator(y, x)(inside),
-            z_mid_mm=PchipInterpolator(y, z)(inside),
-            rib_slope=np.interp(grid, y, rib),
+            x_mid=PchipInterpolator(y, x),
+            z_mid=PchipInterpolator(y, z),
+            rib_slope=PchipInterpolator(y, rib),
+            y_range_mm=(float(y[0]), float(y[-1])),
             groove_mm=float(np.clip(5.0 - 0.25 * (bmi - 20.0), 1.0, 6.0)),
             groove_width_mm=22.0,
             radius_mm=float(np.clip(160.0 + 6.0 * (bmi - 21.0), 120.0, 300.0)),
         )
 
-    def midline_mm(self, y_mm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(x_mid, z_mid) of the skin's midline at ``y_mm``."""
-        return np.interp(y_mm, self.y_grid_mm, self.x_mid_mm), np.interp(y_mm, self.y_grid_mm, self.z_mid_mm)
+    def _clamped(self, y_mm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        y0, y1 = self.y_range_mm
+        return np.clip(y_mm, y0, y1), ((y_mm >= y0) & (y_mm <= y1)).astype(float)
+
+    def midline_mm(self, y_mm: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        """(x_mid, z_mid) of the skin's midline at ``y_mm`` (constant beyond the end tips)."""
+        yc, _ = self._clamped(np.asarray(y_mm, dtype=float))
+        return self.x_mid(yc), self.z_mid(yc)
+
+    def _terms(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(z, dz/dx, dz/dy) at (x, y) [mm]."""
+        yc, inside = self._clamped(y)
+        u = x - self.x_mid(yc)
+        w, g, R = self.groove_width_mm, self.groove_mm, self.radius_mm
+        gauss = np.exp(-((u / w) ** 2))
+        env = np.exp(-((u / 90.0) ** 2))
+        r = self.rib_slope(yc)
+        z = self.z_mid(yc) + g * (1.0 - gauss) - u**2 / (2.0 * R) + r * u * env
+        dzdu = g * 2.0 * u / w**2 * gauss - u / R + r * env * (1.0 - 2.0 * u**2 / 90.0**2)
+        dzdy = inside * (self.z_mid(yc, 1) - self.x_mid(yc, 1) * dzdu + self.rib_slope(yc, 1) * u * env)
+        return z, dzdu, dzdy
 
     def height_mm(self, x_mm: np.ndarray | float, y_mm: np.ndarray | float) -> np.ndarray:
         """Skin z [mm] at (x, y) [mm]; broadcasts like numpy."""
-        x, y = np.asarray(x_mm, dtype=float), np.asarray(y_mm, dtype=float)
-        x_mid, z_mid = self.midline_mm(y)
-        u = x - x_mid
-        rib = np.interp(y, self.y_grid_mm, self.rib_slope) * u * np.exp(-((u / 90.0) ** 2))
-        groove = self.groove_mm * (1.0 - np.exp(-((u / self.groove_width_mm) ** 2)))
-        return z_mid + groove - u**2 / (2.0 * self.radius_mm) + rib
+        x, y = np.broadcast_arrays(np.asarray(x_mm, dtype=float), np.asarray(y_mm, dtype=float))
+        return self._terms(x, y)[0]
 
     def normal(self, x_mm: np.ndarray | float, y_mm: np.ndarray | float) -> np.ndarray:
-        """(..., 3) unit outward (posterior-pointing) normal at (x, y) [mm], by central differences (h = 0.25 mm)."""
-        x, y = np.asarray(x_mm, dtype=float), np.asarray(y_mm, dtype=float)
-        h = 0.25
-        dzdx = (self.height_mm(x + h, y) - self.height_mm(x - h, y)) / (2 * h)
-        dzdy = (self.height_mm(x, y + h) - self.height_mm(x, y - h)) / (2 * h)
-        n = np.stack(np.broadcast_arrays(-dzdx, -dzdy, np.ones_like(dzdx)), axis=-1)
+        """(..., 3) unit outward (posterior-pointing) normal at (x, y) [mm], from the analytic gradient."""
+        x, y = np.broadcast_arrays(np.asarray(x_mm, dtype=float), np.asarray(y_mm, dtype=float))
+        _, dzdx, dzdy = self._terms(x, y)
+        n = np.stack([-dzdx, -dzdy, np.ones_like(dzdx)], axis=-1)
         return n / np.linalg.norm(n, axis=-1, keepdims=True)
 
     def grid(
@@ -80,7 +90,7 @@ class SkinSurface:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Regular samples (xs (nx,), ys (ny,), z (ny, nx)) [mm] covering the back."""
         xs = np.arange(-half_width_mm, half_width_mm + 1e-9, step_x_mm)
-        ys = np.arange(self.y_grid_mm[0] + 20.0, self.y_grid_mm[-1] - 20.0 + 1e-9, step_y_mm)
+        ys = np.arange(self.y_range_mm[0] - 60.0, self.y_range_mm[1] + 60.0 + 1e-9, step_y_mm)
         X, Y = np.meshgrid(xs, ys)
         return xs, ys, self.height_mm(X, Y)
 

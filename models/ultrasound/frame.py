@@ -30,8 +30,8 @@ class UltrasoundFrame:
 
     ``image`` (480, 640) uint8, row 0 at the probe face; ``geometry`` maps pixels to the probe frame
     (0.125 mm square pixels); ``spinous`` is the ground truth of the spinous process in the plane, or None.
-    ``coupled_fraction`` is the share of scanlines with acoustic contact, ``force_factor`` the image-quality
-    factor of the contact force (0 = no signal, 1 = full).
+    ``coupled_columns`` (640,) bool marks the scanlines with acoustic contact (``coupled_fraction`` is their
+    share); ``force_factor`` is the image-quality factor of the contact force (0 = no signal, 1 = full).
     """
 
     image: np.ndarray
@@ -39,8 +39,12 @@ class UltrasoundFrame:
     T_patient_probe: np.ndarray  # (4, 4) [m]
     contact_force_n: float
     spinous: SpinousTruth | None
-    coupled_fraction: float
+    coupled_columns: np.ndarray
     force_factor: float
+
+    @property
+    def coupled_fraction(self) -> float:
+        return float(np.mean(self.coupled_columns))
 
     @property
     def pixel_spacing_mm(self) -> tuple[float, float]:

@@ -141,7 +141,7 @@ class UltrasoundSimulator:
             T_patient_probe=T,
             contact_force_n=force,
             spinous=spinous,
-            coupled_fraction=float(np.mean(coupled)),
+            coupled_columns=np.repeat(coupled, self.geometry.width_px // self._w),
             force_factor=force_factor,
         )
 
