@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from controller.errors import ConfigError
+from controller.errors import ConfigError, UnknownChoice
+from controller.qp.solvers import SOLVERS
 
 HARD_FORCE_CEILING_N = 30.0  # no setting may command more contact force than this
 
@@ -34,6 +35,8 @@ class ControllerConfig:
                 f"force_max_n={self.force_max_n} N is not allowed; it must be in (0, {HARD_FORCE_CEILING_N}] N "
                 "(the hard ceiling no setting can raise)"
             )
+        if self.solver not in SOLVERS:
+            raise UnknownChoice("solver", self.solver, allowed=tuple(SOLVERS))
         for name in ("posture_weight", "position_weight", "orientation_weight", "force_weight"):
             if getattr(self, name) <= 0:
                 raise ConfigError(f"{name}={getattr(self, name)} is not allowed; weights must be positive")

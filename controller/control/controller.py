@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,7 +26,7 @@ from controller.tasks import (
 )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class ControlOutput:
     action: Action
     solution: QpSolution
@@ -61,45 +62,59 @@ class ForceMotionController:
         n = self.model.n
         dims = [task.dim(contact) for task in self.motion_tasks]
         m = sum(dims)
-        self._slices = []
-        start = 0
-        for dim in dims:
-            self._slices.append(slice(start, start + dim))
-            start += dim
-        self._S = np.zeros((m, n))
-        self._d = np.zeros(m)
-        self._v_motion = np.zeros(m)
-        self._w_motion = np.concatenate([np.full(d, t.weight) for d, t in zip(dims, self.motion_tasks, strict=True)])
-        self._v_force = np.zeros(contact.n_c)
-        self._w_force = np.full(contact.n_c, self.force.weight)
-        self._friction_per_n = np.zeros(3)
         self.builder = InverseDynamicsQp(n, contact, m, self.model.tau_limit_nm, self.config.force_max_n)
-        for task in (*self.motion_tasks, self.force):
-            task.reset()
+        self._v_motion = np.zeros(m)
+        self._v_force = np.zeros(contact.n_c)
+        self.builder.set_weights(
+            np.concatenate([np.full(d, t.weight) for d, t in zip(dims, self.motion_tasks, strict=True)]),
+            np.full(contact.n_c, self.force.weight),
+        )
+        self._friction_per_n = np.zeros(3)
+        self._slide_tip = np.zeros(3)
+        self._ctx = self._ctx_placeholder(contact)
+        self._ctx.U_world = np.zeros((3, contact.n_u_linear))
+        # Views of the stacked buffers, one (task, v*, S, d, S-changes-per-tick) per motion task.
+        self._bound: list[tuple[MotionTask, FloatArray, FloatArray, FloatArray, bool]] = []
+        start = 0
+        for task, dim in zip(self.motion_tasks, dims, strict=True):
+            rows = slice(start, start + dim)
+            start += dim
+            S, d = self.builder.S[rows], self.builder.d[rows]
+            if task.jacobian_is_constant:
+                task.jacobian(self._ctx, S, d)
+            self._bound.append((task, self._v_motion[rows], S, d, not task.jacobian_is_constant))
+        for each in (*self.motion_tasks, self.force):
+            each.reset()
         self.solver.reset()
+
+    def _ctx_placeholder(self, contact: ContactModel) -> TickContext:
+        n = self.model.n
+        empty = Observation(0.0, np.zeros(n), np.zeros(n), np.eye(4), np.zeros(6))
+        return TickContext(empty, self.model.state, References(), contact, 1e-3)
 
     def step(self, obs: Observation, ref: References, dt_s: float) -> ControlOutput:
         """Outer loop (7) then inner loop (13). Raises ``QpError`` when the QP gives no trustworthy command."""
         dyn = self.model.update(obs.q_rad, obs.dq_rad_s)
-        ctx = TickContext(obs, dyn, ref, self.contact, obs.R_world_probe @ self.contact.B_u_linear, dt_s)
-        for task, rows in zip(self.motion_tasks, self._slices, strict=True):
-            task.virtual_input(ctx, self._v_motion[rows])
-            task.jacobian(ctx, self._S[rows], self._d[rows])
+        ctx = self._ctx
+        ctx.obs, ctx.dyn, ctx.ref, ctx.dt_s = obs, dyn, ref, dt_s
+        np.dot(obs.T_world_probe[:3, :3], self.contact.B_u_linear, out=ctx.U_world)
+        np.dot(dyn.J_world, obs.dq_rad_s, out=ctx.twist_world)
+        for task, v, S, d, per_tick in self._bound:
+            task.virtual_input(ctx, v)
+            if per_tick:
+                task.jacobian(ctx, S, d)
         if self.contact.n_c:
             self.force.virtual_input(ctx, self._v_force)
             self._friction_model(ctx)
-        problem = self.builder.build(
-            dyn, self._S, self._d, self._v_motion, self._w_motion, self._v_force, self._w_force, self._friction_per_n
-        )
+        problem = self.builder.build(dyn, self._v_motion, self._v_force, self._friction_per_n)
         solution = self.solver.solve(problem)
         if not solution.status.ok:
             raise QpError(
                 f"inner-loop QP failed with status {solution.status.value} ({solution.solver})", solution.status
             )
-        u = solution.u
-        n = self.model.n
-        action = Action(tau_nm=u[:n].copy(), ddq_rad_s2=self.builder.joint_acceleration(u))
-        return ControlOutput(action, solution, u[n:].copy(), self.force.measured.copy())
+        u, n = solution.u, self.model.n
+        action = Action(tau_nm=u[:n], ddq_rad_s2=self.builder.joint_acceleration(u))
+        return ControlOutput(action, solution, u[n:], self.force.measured.copy())
 
     def _friction_model(self, ctx: TickContext) -> None:
         """f_u of (4a) per newton of normal force: −μ ŝ, ŝ the known sliding direction in the face plane (frame E)."""
@@ -107,7 +122,10 @@ class ForceMotionController:
         if mu == 0.0 or not ctx.ref.sliding_dir_world.any():
             self._friction_per_n[:] = 0.0
             return
-        slide_tip = ctx.obs.R_world_probe.T @ ctx.ref.sliding_dir_world
-        slide_tip[2] = 0.0  # friction lies in the face's plane
-        norm = np.linalg.norm(slide_tip)
-        np.multiply(slide_tip, -mu / norm if norm > 0 else 0.0, out=self._friction_per_n)
+        slide = self._slide_tip
+        np.dot(ctx.ref.sliding_dir_world, ctx.obs.T_world_probe[:3, :3], out=slide)  # Rᵀ ŝ
+        x, y = float(slide[0]), float(slide[1])  # friction lies in the face's plane
+        norm = math.hypot(x, y)
+        scale = -mu / norm if norm > 0 else 0.0
+        f = self._friction_per_n
+        f[0], f[1], f[2] = scale * x, scale * y, 0.0

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from controller.dynamics import DynamicsState
+from controller.dynamics import ArmModel
 from controller.errors import ConfigError, QpError
 from controller.qp.contact import ContactModel
 from controller.robots.base import Action, FloatArray
@@ -36,12 +36,20 @@ class QpFailurePolicy:
         self.consecutive_failures = 0
 
     def on_failure(
-        self, error: QpError, dyn: DynamicsState, dq_rad_s: FloatArray, contact: ContactModel, force_last: FloatArray
+        self,
+        error: QpError,
+        model: ArmModel,
+        q_rad: FloatArray,
+        dq_rad_s: FloatArray,
+        contact: ContactModel,
+        force_last: FloatArray,
     ) -> HoldDecision:
+        """The hold command at (q, q̇); ``model.state`` must hold the terms at this (q, q̇)."""
         self.consecutive_failures += 1
         self.total_failures += 1
+        dyn = model.state
         ddq = -self.brake_per_s * dq_rad_s
-        tau = dyn.M @ ddq + dyn.h
+        tau = model.mass_matrix(q_rad) @ ddq + dyn.h
         if contact.n_c and force_last.shape == (contact.n_c,):
             tau -= dyn.J_local.T @ (contact.B_c @ force_last)
         stop = self.consecutive_failures >= self.max_hold_ticks

@@ -22,12 +22,10 @@ TIP_FRAME = "probe_tip"
 
 @dataclass
 class DynamicsState:
-    """Model terms at (q, q̇). Buffers are reused: the values are valid until the next ``ArmModel.update``."""
+    """Model terms at (q, q̇). Arrays are pinocchio's or reused buffers: valid until the next ``update``."""
 
-    M: FloatArray  # (n, n) [kg·m²] joint-space inertia, symmetric
-    M_inv: FloatArray  # (n, n)
+    M_inv: FloatArray  # (n, n) [1/(kg·m²)] inverse joint-space inertia, symmetric
     h: FloatArray  # (n,) [N·m] Coriolis + centrifugal + gravity, c(q, q̇) + g(q)
-    T_world_tip: FloatArray  # (4, 4)
     J_local: FloatArray  # (6, n) tip body twist [v; ω] in frame E
     J_world: FloatArray  # (6, n) tip twist at the tip origin, world axes
     dJdq_local: FloatArray  # (6,) J̇q̇ of the body twist (derivative of the tip twist in frame E)
@@ -36,10 +34,8 @@ class DynamicsState:
     @classmethod
     def empty(cls, n: int) -> DynamicsState:
         return cls(
-            M=np.zeros((n, n)),
             M_inv=np.zeros((n, n)),
             h=np.zeros(n),
-            T_world_tip=np.eye(4),
             J_local=np.zeros((6, n)),
             J_world=np.zeros((6, n)),
             dJdq_local=np.zeros(6),
@@ -68,8 +64,9 @@ class ArmModel:
     data: pin.Data = field(init=False, repr=False)
     tip_frame_id: int = field(init=False)
     state: DynamicsState = field(init=False, repr=False)
-    _lower: tuple[np.ndarray, np.ndarray] = field(init=False, repr=False)
-    _upper: tuple[np.ndarray, np.ndarray] = field(init=False, repr=False)
+    _lower_flat: np.ndarray = field(init=False, repr=False)
+    _upper_flat: np.ndarray = field(init=False, repr=False)
+    _q_of_state: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         if not Path(self.urdf_path).is_file():
@@ -87,8 +84,9 @@ class ArmModel:
         self.tip_frame_id = self.model.getFrameId(self.tip_frame)
         self.state = DynamicsState.empty(self.model.nv)
         rows, cols = np.tril_indices(self.model.nv, -1)
-        self._lower = (rows, cols)
-        self._upper = (cols, rows)
+        self._lower_flat = rows * self.model.nv + cols
+        self._upper_flat = cols * self.model.nv + rows
+        self._q_of_state = np.zeros(self.model.nq)
 
     def _place_base(self, T_world_base: pin.SE3) -> None:
         """Mount the base at T_world_base: everything attached to the universe moves with it."""
@@ -114,25 +112,34 @@ class ArmModel:
         return np.asarray(self.model.effortLimit)
 
     def update(self, q_rad: FloatArray, dq_rad_s: FloatArray) -> DynamicsState:
-        """Evaluate every term the controller needs at (q, q̇) in one pinocchio pass (plus J̇ and M⁻¹)."""
+        """Evaluate what the control tick needs at (q, q̇): kinematics, J and J̇ in one pass, then h and M⁻¹.
+
+        M itself is not needed by the QP (only M⁻¹ is); it is filled on demand by ``mass_matrix``.
+        """
         model, data, fid, s = self.model, self.data, self.tip_frame_id, self.state
-        pin.computeAllTerms(model, data, q_rad, dq_rad_s)
-        pin.computeJointJacobiansTimeVariation(model, data, q_rad, dq_rad_s)
-        pin.computeMinverse(model, data, q_rad)
-        pin.updateFramePlacement(model, data, fid)
-        # crba and computeMinverse fill the upper triangles only.
-        np.copyto(s.M, data.M)
-        s.M[self._lower] = s.M[self._upper]
-        np.copyto(s.M_inv, data.Minv)
-        s.M_inv[self._lower] = s.M_inv[self._upper]
-        np.copyto(s.h, data.nle)
-        np.copyto(s.T_world_tip, data.oMf[fid].homogeneous)
-        np.copyto(s.J_local, pin.getFrameJacobian(model, data, fid, pin.LOCAL))
-        np.copyto(s.J_world, pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED))
+        pin.computeJointJacobiansTimeVariation(model, data, q_rad, dq_rad_s)  # forward kinematics, J and J̇
+        s.h = pin.nonLinearEffects(model, data, q_rad, dq_rad_s)
+        pin.computeMinverse(model, data, q_rad)  # fills the upper triangle
+        s.M_inv = data.Minv
+        s.M_inv.reshape(-1)[self._lower_flat] = s.M_inv.reshape(-1)[self._upper_flat]
+        s.J_local = pin.getFrameJacobian(model, data, fid, pin.LOCAL)
+        s.J_world = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
         np.dot(pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL), dq_rad_s, out=s.dJdq_local)
         # In pinocchio >= 3 the LOCAL_WORLD_ALIGNED time variation times q̇ is the classical acceleration bias.
         np.dot(pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL_WORLD_ALIGNED), dq_rad_s, out=s.dJdq_world)
+        self._q_of_state = q_rad
         return s
+
+    def mass_matrix(self, q_rad: FloatArray) -> FloatArray:
+        """(n, n) M(q), symmetric (allocates; for set-up, tests and the hold policy, not the QP)."""
+        M = np.array(pin.crba(self.model, self.data, q_rad))
+        M.reshape(-1)[self._lower_flat] = M.reshape(-1)[self._upper_flat]
+        return M
+
+    def tip_pose_of_state(self) -> FloatArray:
+        """(4, 4) T_world_tip at the q of the last ``update``."""
+        pin.updateFramePlacement(self.model, self.data, self.tip_frame_id)
+        return np.array(self.data.oMf[self.tip_frame_id].homogeneous)
 
     # Convenience evaluations (allocate; for set-up and tests, not the control tick).
 

@@ -36,7 +36,7 @@ def _timed_ticks(solver: str, min_ticks: int, on_tick: Callable[[], None] | None
                 on_tick()
             return out
 
-        experiment.controller.step = timed  # type: ignore[method-assign]
+        experiment.controller.step = timed  # type: ignore[method-assign, assignment]
         try:
             while not experiment.done:
                 experiment.step()
@@ -62,3 +62,34 @@ def bench_controller(min_ticks: int = 10_000, on_tick: Callable[[], None] | None
         "tick_contents": "dynamics (pinocchio) + outer loop (7) + QP build (13) + solve",
         "board": dataclasses.asdict(BoardConfig())["reference"] + "+step",
     }
+
+
+def bench_solvers(repeats: int = 2000) -> dict[str, object]:
+    """Solve one board-run QP (mid-slide, sine reference) repeatedly with every solver; compare to quadprog."""
+    from controller.qp.solvers import SOLVERS, make_solver
+
+    experiment = BoardExperiment(BoardConfig(reference="sine"))
+    experiment.start()
+    try:
+        while experiment.time_s < 1.0:
+            experiment.step()
+    finally:
+        experiment.close()
+    problem = experiment.controller.builder.problem
+    reference = make_solver("quadprog").solve(problem).u
+    results: dict[str, object] = {"variables": problem.nu, "inequalities": problem.n_in, "equalities": problem.n_eq}
+    for name in SOLVERS:
+        solver = make_solver(name)
+        times, solution = [], None
+        for _ in range(repeats if name != "osqp" else max(100, repeats // 10)):
+            t0 = time.perf_counter()
+            solution = solver.solve(problem)
+            times.append((time.perf_counter() - t0) * 1e6)
+        assert solution is not None
+        results[name] = {
+            "median_us": float(np.median(times)),
+            "p99_us": float(np.percentile(times, 99)),
+            "max_abs_diff_vs_quadprog": float(np.abs(solution.u - reference).max()),
+            "status": solution.status.value,
+        }
+    return results

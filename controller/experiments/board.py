@@ -21,6 +21,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Literal
 
 import numpy as np
+import numpy.typing as npt
 
 from controller.control import ControllerConfig, ForceMotionController, QpFailurePolicy
 from controller.dynamics import ArmModel
@@ -53,6 +54,7 @@ class BoardConfig:
     contact_damping_n_s_m: float = 1.0e3
     contact_model: Literal["normal", "face"] = "normal"
     force_ceiling_n: float = 25.0
+    snapshots: bool = False  # render the scene at the start and the end of the slide (for the figure)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
 
     def __post_init__(self) -> None:
@@ -122,6 +124,7 @@ class BoardExperiment:
         self.dt_s = self.config.dt_s
         self.trace = BoardTrace()
         self.qp_failures = 0
+        self.snapshots: dict[str, npt.NDArray[np.uint8]] = {}
         self.stop_reason: str | None = None
         self._started = False
         self._done = False
@@ -132,6 +135,7 @@ class BoardExperiment:
         c = self.config
         board = BoardSpec(
             face_x_m=c.start_m[0],
+            half_extents_m=(0.02, 0.15, 0.3),
             center_z_m=c.start_m[2] + 0.15,
             contact=ContactSettings(c.contact_stiffness_n_m, c.contact_damping_n_s_m, c.friction_mu),
         )
@@ -154,6 +158,8 @@ class BoardExperiment:
         self._refs = References(q_rad=self.q_start.copy(), R=R_DESIRED.copy(), force_n=np.zeros(contact.n_c))
         self._p_start = np.asarray(c.start_m, dtype=float)
         self._force_last = np.zeros(contact.n_c)
+        if c.snapshots:
+            self._add_markers()
         self._started = True
 
     @property
@@ -185,14 +191,18 @@ class BoardExperiment:
         except QpError as error:
             self.qp_failures += 1
             decision = self.failure_policy.on_failure(
-                error, self.controller.dynamics, obs.dq_rad_s, self.controller.contact, self._force_last
+                error, self.model, obs.q_rad, obs.dq_rad_s, self.controller.contact, self._force_last
             )
             action, solve_us, qp_ok = decision.action, float("nan"), False
             if decision.stop:
                 self.request_stop(decision.reason)
+        if self.config.snapshots and abs(t) < 0.5 * self.dt_s:
+            self.snapshots["start of the slide"] = self._render()
         self.robot.send_action(action)
         if t >= self.config.duration_s - 0.5 * self.dt_s:
             self._done = True
+            if self.config.snapshots:
+                self.snapshots["end"] = self._render()
         tick = BoardTick(
             time_s=t,
             phase="settle" if t < 0 else ("done" if self._done else "slide"),
@@ -229,6 +239,24 @@ class BoardExperiment:
     @property
     def total_ticks(self) -> int:
         return round((self.config.settle_s + self.config.duration_s) / self.dt_s) + 1
+
+    def _add_markers(self) -> None:
+        start, length = self._p_start, self.config.speed_m_s * self.config.duration_s
+        face = self.config.start_m[0] - 0.002  # just in front of the board
+        self.robot.add_marker(np.array([face, start[1], start[2]]), np.array([0.002, 0.012, 0.012]), (0.1, 0.8, 0.1, 1))
+        self.robot.add_marker(
+            np.array([face, start[1], start[2] + length / 2]), np.array([0.001, 0.003, length / 2]), (0.9, 0.1, 0.1, 1)
+        )
+        base = np.asarray(self.config.base_xyz_m)
+        if base[2] > 0:  # the pedestal the robot stands on
+            self.robot.add_marker(
+                np.array([base[0], base[1], base[2] / 2]), np.array([0.09, 0.09, base[2] / 2]), (0.55, 0.55, 0.6, 1)
+            )
+
+    def _render(self) -> npt.NDArray[np.uint8]:
+        return self.robot.render_rgb(
+            eye_m=(-0.05, -1.25, 1.0), target_m=(0.42, 0.0, 0.66), width_px=560, height_px=420, fov_deg=38.0
+        )
 
     # --- references and metrics ---------------------------------------------------------------------------
 

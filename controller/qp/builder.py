@@ -39,70 +39,93 @@ class InverseDynamicsQp:
         self.n, self.contact, self.m = n, contact, m_motion
         n_c = contact.n_c
         self.nu = n + n_c
-        self.problem = QpProblem.zeros(self.nu, contact.C.shape[0], n_c)
-        self.problem.lb[:n] = -tau_limit_nm
-        self.problem.ub[:n] = tau_limit_nm
+        self.problem = p = QpProblem(self.nu, contact.C.shape[0], n_c)
+        p.lb[:n] = -tau_limit_nm
+        p.ub[:n] = tau_limit_nm
         if n_c:
-            self.problem.lb[n] = 0.0  # the surface only pushes
-            self.problem.ub[n] = force_max_n
-            self.problem.G[:, n:] = contact.C
+            p.lb[n] = 0.0  # the surface only pushes
+            p.ub[n] = force_max_n
+            p.G[:, n:] = contact.C
+            p.h[:] = 0.0
         self.regularization = regularization
-        self.X = np.zeros((n, self.nu))  # q̈ = X u + Γ
+        m_c = m_motion + n_c
+        # Stacked rows [S; J_c]: motion tasks then the contact constraint, so A and E come from one product.
+        self.S_ext = np.zeros((m_c, n))
+        self.d_ext = np.zeros(m_c)
+        # Xᵀ, stored transposed so that both blocks are written in place: q̈ = X u + Γ.
+        self.X_T = np.zeros((self.nu, n))
         self.Gamma = np.zeros(n)
-        self.J_c = np.zeros((n_c, n))
-        self.W_c = contact.B_c.copy()  # (6, n_c) wrench map including friction
+        self.W_c = contact.B_c.copy()  # (6, n_c) the surface's wrench on the probe per unit f_c, friction included
+        self._B_c_T = np.ascontiguousarray(contact.B_c.T)
+        self._B_c_normal_linear = contact.B_c[:3, 0].copy() if n_c else np.zeros(3)
         self._JWc = np.zeros((n, n_c))
-        self._Minv_JWc = np.zeros((n, n_c))
-        self._A = np.zeros((m_motion, self.nu))
-        self._b = np.zeros(m_motion)
-        self._AW = np.zeros((self.nu, m_motion))
-        self._reg = regularization * np.eye(self.nu)
+        # Objective rows [motion (m); constraint (n_c, weight 0); force (n_c)]: one AᵀWA covers all tasks.
+        self._A = np.zeros((m_c + n_c, self.nu))
+        self._A[m_c:, n:] = np.eye(n_c)  # the force task selects f_c
+        self._b = np.zeros(m_c + n_c)
+        self._w = np.zeros(m_c + n_c)
+        self._AW = np.zeros((self.nu, m_c + n_c))
+        self._H0 = np.eye(self.nu) * regularization
+        self._m_c = m_c
+
+    @property
+    def S(self) -> FloatArray:
+        """(m, n) the motion tasks' rows, written by the tasks before ``build``."""
+        return self.S_ext[: self.m]
+
+    @property
+    def d(self) -> FloatArray:
+        return self.d_ext[: self.m]
+
+    @property
+    def X(self) -> FloatArray:
+        """(n, n + n_c) q̈ = X u + Γ at the last build."""
+        return self.X_T.T
+
+    def set_weights(self, w_motion: FloatArray, w_force: FloatArray) -> None:
+        """Per-row weights W of (11a) (the constraint rows carry weight 0: E u = e is a hard constraint)."""
+        self._w[: self.m] = w_motion
+        self._w[self._m_c :] = w_force
 
     def build(
         self,
         dyn: DynamicsState,
-        S: FloatArray,
-        d: FloatArray,
         v_star_motion: FloatArray,
-        w_motion: FloatArray,
         v_star_force: FloatArray,
-        w_force: FloatArray,
         friction_per_n_tip: FloatArray,
     ) -> QpProblem:
-        """S (m, n), d (m,), v*/w for the motion rows; v*/w for the force rows.
+        """Assemble H, g, E, e from the model terms and the rows in ``S``/``d`` (written by the tasks).
 
         ``friction_per_n_tip`` (3,) is −μ ŝ in frame E: the friction force on the probe per newton of normal force.
         """
-        n, p, B_c = self.n, self.problem, self.contact.B_c
-        X, Gamma = self.X, self.Gamma
-        X[:, :n] = dyn.M_inv
+        n, m, m_c, p = self.n, self.m, self._m_c, self.problem
+        X_T, Gamma, A, b = self.X_T, self.Gamma, self._A, self._b
+        X_T[:n] = dyn.M_inv
         np.dot(dyn.M_inv, dyn.h, out=Gamma)
         np.negative(Gamma, out=Gamma)
         if self.contact.n_c:
-            np.dot(B_c.T, dyn.J_local, out=self.J_c)
-            self.W_c[:3, 0] = B_c[:3, 0] + friction_per_n_tip
+            np.dot(self._B_c_T, dyn.J_local, out=self.S_ext[m:])  # J_c
+            np.dot(self._B_c_T, dyn.dJdq_local, out=self.d_ext[m:])  # J̇_c q̇
+            np.add(self._B_c_normal_linear, friction_per_n_tip, out=self.W_c[:3, 0])
             np.dot(dyn.J_local.T, self.W_c, out=self._JWc)
-            np.dot(dyn.M_inv, self._JWc, out=self._Minv_JWc)
-            X[:, n:] = self._Minv_JWc
-
-        A, b, AW = self._A, self._b, self._AW
-        np.dot(S, X, out=A)
-        np.dot(S, Gamma, out=b)
-        b += d
-        b -= v_star_motion
-        np.multiply(A.T, w_motion, out=AW)
-        np.dot(AW, A, out=p.H)
-        p.H += self._reg
-        np.dot(AW, b, out=p.g)
+            np.dot(self._JWc.T, dyn.M_inv, out=X_T[n:])  # (M⁻¹ J_Eᵀ W_c)ᵀ, M⁻¹ symmetric
+        np.dot(self.S_ext, X_T.T, out=A[:m_c])
+        np.dot(self.S_ext, Gamma, out=b[:m_c])
+        b[:m_c] += self.d_ext
+        b[:m] -= v_star_motion
+        np.negative(v_star_force, out=b[m_c:])
+        np.multiply(A.T, self._w, out=self._AW)
+        np.dot(self._AW, A, out=p.H)
+        p.H += self._H0
+        np.dot(self._AW, b, out=p.g)
         if self.contact.n_c:
-            p.H[n:, n:] += np.diag(w_force)
-            p.g[n:] -= w_force * v_star_force
-            np.dot(self.J_c, X, out=p.E)
-            np.dot(self.J_c, Gamma, out=p.e)
-            p.e += B_c.T @ dyn.dJdq_local
-            np.negative(p.e, out=p.e)
+            p.E[:] = A[m:m_c]
+            np.negative(b[m:m_c], out=p.e)
+            p.equalities_written()
         return p
 
     def joint_acceleration(self, u: FloatArray) -> FloatArray:
         """q̈ = X u + Γ at the last build."""
-        return self.X @ u + self.Gamma
+        ddq = u @ self.X_T
+        ddq += self.Gamma
+        return ddq

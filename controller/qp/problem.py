@@ -3,59 +3,46 @@
     minimise   ½ uᵀ H u + gᵀ u
     subject to lb <= u <= ub,   G u <= h,   E u = e
 
-with u = [τ; f_c] (n + n_c,) [N·m | N, N·m]. Arrays are preallocated by the builder and overwritten every tick.
+with u = [τ; f_c] (n + n_c,) [N·m | N, N·m]. Storage is packed the way daqp's native API takes it — one
+constraint matrix [G; E] and bound vectors [u-bounds, G-rows, E-rows] — and the named fields are views into it,
+so the fast path hands the arrays over without copying. The builder overwrites them every tick.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
 
 import numpy as np
 
 from controller.robots.base import FloatArray
 
+NO_LOWER_BOUND = -1e30  # daqp's "minus infinity" for one-sided rows
 
-@dataclass
+
 class QpProblem:
-    H: FloatArray  # (nu, nu)
-    g: FloatArray  # (nu,)
-    lb: FloatArray  # (nu,)
-    ub: FloatArray  # (nu,)
-    G: FloatArray  # (n_in, nu)
-    h: FloatArray  # (n_in,)
-    E: FloatArray  # (n_eq, nu)
-    e: FloatArray  # (n_eq,)
+    def __init__(self, nu: int, n_in: int, n_eq: int) -> None:
+        self.nu, self.n_in, self.n_eq = nu, n_in, n_eq
+        self.H: FloatArray = np.zeros((nu, nu))
+        self.g: FloatArray = np.zeros(nu)
+        self.constraints: FloatArray = np.zeros((n_in + n_eq, nu))  # [G; E]
+        self.upper: FloatArray = np.zeros(nu + n_in + n_eq)  # [ub, h, e]
+        self.lower: FloatArray = np.zeros(nu + n_in + n_eq)  # [lb, -inf, e]
+        self.upper[:nu] = np.inf
+        self.lower[:nu] = -np.inf
+        self.lower[nu : nu + n_in] = NO_LOWER_BOUND
+        self.G = self.constraints[:n_in]
+        self.E = self.constraints[n_in:]
+        self.ub = self.upper[:nu]
+        self.lb = self.lower[:nu]
+        self.h = self.upper[nu : nu + n_in]
+        self.e = self.upper[nu + n_in :]
+        self._e_lower = self.lower[nu + n_in :]
 
-    @classmethod
-    def zeros(cls, nu: int, n_in: int, n_eq: int) -> QpProblem:
-        return cls(
-            H=np.zeros((nu, nu)),
-            g=np.zeros(nu),
-            lb=np.full(nu, -np.inf),
-            ub=np.full(nu, np.inf),
-            G=np.zeros((n_in, nu)),
-            h=np.zeros(n_in),
-            E=np.zeros((n_eq, nu)),
-            e=np.zeros(n_eq),
-        )
-
-    @property
-    def nu(self) -> int:
-        return int(self.H.shape[0])
-
-    @property
-    def n_in(self) -> int:
-        return int(self.G.shape[0])
-
-    @property
-    def n_eq(self) -> int:
-        return int(self.E.shape[0])
+    def equalities_written(self) -> None:
+        """Mirror e into the lower bound of the equality rows (call after writing ``e``)."""
+        self._e_lower[:] = self.e
 
     def is_finite(self) -> bool:
-        return bool(
-            np.isfinite(self.H).all()
-            and np.isfinite(self.g).all()
-            and np.isfinite(self.E).all()
-            and np.isfinite(self.e).all()
-            and np.isfinite(self.G).all()
-        )
+        """Whether H, g and the equality rows are free of NaN/inf (every model and sensor term flows into them)."""
+        # One reduction per array: a NaN or inf anywhere makes the sum non-finite.
+        return math.isfinite(self.H.sum() + self.g.sum() + self.e.sum())

@@ -21,7 +21,7 @@ class SolveStatus(enum.Enum):
         return self is SolveStatus.OPTIMAL
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class QpSolution:
     u: FloatArray  # (n + n_c,) [N·m | N, N·m]
     status: SolveStatus

@@ -13,6 +13,7 @@ from collections.abc import Callable
 from typing import Any, ClassVar
 
 import numpy as np
+import numpy.typing as npt
 
 from controller.errors import UnknownChoice
 from controller.qp.problem import QpProblem
@@ -40,12 +41,12 @@ class QpSolver(abc.ABC):
 
 
 class DaqpSolver(QpSolver):
-    """daqp's native API; the constraint rows are [G; E] with ``sense`` marking E's rows as equalities."""
+    """daqp's native API on the problem's packed arrays; ``sense`` marks E's rows as equalities."""
 
     name = "daqp"
     _STATUS: ClassVar[dict[int, SolveStatus]] = {
         1: SolveStatus.OPTIMAL,
-        2: SolveStatus.OPTIMAL,
+        2: SolveStatus.OPTIMAL,  # optimal, soft constraints relaxed (none are soft here)
         -1: SolveStatus.INFEASIBLE,
         -3: SolveStatus.ITERATION_LIMIT,
     }
@@ -54,46 +55,29 @@ class DaqpSolver(QpSolver):
         import daqp
 
         self._solve = daqp.solve
-        self._shape: tuple[int, int, int] | None = None
+        self._sense: npt.NDArray[np.intc] | None = None
         self._warm: FloatArray | None = None
 
     def reset(self) -> None:
         self._warm = None
-
-    def _allocate(self, problem: QpProblem) -> None:
-        nu, n_in, n_eq = problem.nu, problem.n_in, problem.n_eq
-        self._shape = (nu, n_in, n_eq)
-        self._A = np.zeros((n_in + n_eq, nu))
-        self._bupper = np.zeros(nu + n_in + n_eq)
-        self._blower = np.zeros(nu + n_in + n_eq)
-        self._sense = np.zeros(nu + n_in + n_eq, dtype=np.intc)
-        self._sense[nu + n_in :] = 5
-        self._warm = None
+        self._sense = None
 
     def solve(self, problem: QpProblem) -> QpSolution:
         t0 = time.perf_counter()
         if not problem.is_finite():
             return self._non_finite(problem, t0)
-        nu, n_in, n_eq = problem.nu, problem.n_in, problem.n_eq
-        if self._shape != (nu, n_in, n_eq):
-            self._allocate(problem)
-        A, bu, bl = self._A, self._bupper, self._blower
-        A[:n_in] = problem.G
-        A[n_in:] = problem.E
-        bu[:nu] = problem.ub
-        bl[:nu] = problem.lb
-        bu[nu : nu + n_in] = problem.h
-        bl[nu : nu + n_in] = -1e30
-        bu[nu + n_in :] = problem.e
-        bl[nu + n_in :] = problem.e
+        if self._sense is None or self._sense.size != problem.upper.size:
+            self._sense = np.zeros(problem.upper.size, dtype=np.intc)
+            self._sense[problem.nu + problem.n_in :] = 5  # equality rows
+            self._warm = None
+        args = (problem.H, problem.g, problem.constraints, problem.upper, problem.lower, self._sense)
         if self._warm is None:
-            x, _, flag, info = self._solve(problem.H, problem.g, A, bu, bl, self._sense)
+            x, _, flag, info = self._solve(*args)
         else:
-            x, _, flag, info = self._solve(problem.H, problem.g, A, bu, bl, self._sense, primal_start=self._warm)
+            x, _, flag, info = self._solve(*args, primal_start=self._warm)
         status = self._STATUS.get(int(flag), SolveStatus.NUMERICAL_ERROR)
-        u = np.asarray(x, dtype=float)
-        self._warm = u if status.ok else None
-        return self._result(u, status, int(info.get("iterations", 0)), t0)
+        self._warm = x if status.ok else None
+        return QpSolution(x, status, info["iterations"], (time.perf_counter() - t0) * 1e6, self.name)
 
 
 class ProxsuiteSolver(QpSolver):

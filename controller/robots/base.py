@@ -16,7 +16,7 @@ import numpy.typing as npt
 FloatArray = npt.NDArray[np.float64]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Observation:
     """One reading of the robot's state.
 
@@ -53,7 +53,7 @@ class Observation:
         return float(-self.R_world_probe[:, 2] @ self.wrench_world[:3])
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Action:
     """One control command: the joint torques the QP chose and the joint accelerations it expects.
 

@@ -1,14 +1,17 @@
 """Task base classes and the per-tick context they read.
 
 A ``MotionTask`` is an acceleration-level task: its measured derivative is S q̈ + d (``jacobian``) and it asks for
-v* (``virtual_input``). The QP builder turns every motion task into rows A_i = S_i [M⁻¹, M⁻¹J_cᵀ],
-b_i = S_i Γ + d_i, as in (10). The contact-force task's rows select f_c directly.
+v* (``virtual_input``). The QP builder turns every motion task into rows A_i = S_i X, b_i = S_i Γ + d_i, as in
+(10). The contact-force task's rows select f_c directly. Tasks write into views of the controller's stacked
+buffers and allocate nothing sizeable per tick: this is the 1 kHz hot path.
 """
 
 from __future__ import annotations
 
 import abc
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+
+import numpy as np
 
 from controller.dynamics import DynamicsState
 from controller.qp.contact import ContactModel
@@ -18,12 +21,15 @@ from controller.tasks.references import References
 
 @dataclass
 class TickContext:
+    """What the tasks read at one tick. One instance lives as long as a contact mode; fields are reassigned."""
+
     obs: Observation
     dyn: DynamicsState
     ref: References
     contact: ContactModel
-    U_world: FloatArray  # (3, n_ul) the unconstrained linear directions of frame E, in world axes
     dt_s: float
+    U_world: FloatArray = field(default_factory=lambda: np.zeros((3, 0)))  # (3, n_ul) free linear directions
+    twist_world: FloatArray = field(default_factory=lambda: np.zeros(6))  # (6,) tip twist J q̇, world axes
 
 
 class Task(abc.ABC):
@@ -47,6 +53,9 @@ class Task(abc.ABC):
 
 
 class MotionTask(Task):
+    #: True when S and d never change (then they are written once, not every tick).
+    jacobian_is_constant: bool = False
+
     @abc.abstractmethod
     def jacobian(self, ctx: TickContext, S_out: FloatArray, d_out: FloatArray) -> None:
         """Write S (dim, n) and d (dim,) such that the task's measured acceleration is S q̈ + d."""

@@ -6,6 +6,8 @@ command: the reference plus P and I corrections from the F/T sensor's measuremen
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from controller.qp.contact import ContactModel
@@ -20,33 +22,46 @@ class ContactForceTask(Task):
         super().__init__(weight)
         self.kp, self.ki_per_s = kp, ki_per_s
         self.integral_limit_n = integral_limit_n  # anti-windup: |K_I ∫e| is clamped to this [N]
-        self._integral = np.zeros(0)  # [N·s] per contact direction
-        self.measured = np.zeros(0)  # the last measured f_c, in the contact basis
         self._wrench_tip = np.zeros(6)
+        self.reset()
 
     def dim(self, contact: ContactModel) -> int:
         return contact.n_c
 
     def reset(self) -> None:
-        self._integral = np.zeros(0)
+        self._integral = np.zeros(0)  # [N·s] per contact direction
+        self.measured = np.zeros(0)  # the last measured f_c, in the contact basis
+        self._error = np.zeros(0)
+
+    def _resize(self, n_c: int) -> None:
+        self._integral = np.zeros(n_c)
+        self.measured = np.zeros(n_c)
+        self._error = np.zeros(n_c)
+
+    @property
+    def integral_ns(self) -> FloatArray:
+        return self._integral
 
     def measure(self, ctx: TickContext) -> FloatArray:
         """f_c measured by the F/T sensor: the world wrench rotated into frame E and projected on B_c."""
-        R = ctx.obs.R_world_probe
-        w = ctx.obs.wrench_world
-        self._wrench_tip[:3] = R.T @ w[:3]
-        self._wrench_tip[3:] = R.T @ w[3:]
-        self.measured = ctx.contact.B_c.T @ self._wrench_tip
+        R, w, wt = ctx.obs.T_world_probe[:3, :3], ctx.obs.wrench_world, self._wrench_tip
+        np.dot(w[:3], R, out=wt[:3])  # Rᵀ f
+        np.dot(w[3:], R, out=wt[3:])
+        np.dot(wt, ctx.contact.B_c, out=self.measured)
         return self.measured
 
     def virtual_input(self, ctx: TickContext, out: FloatArray) -> None:
         n_c = ctx.contact.n_c
-        if self._integral.shape != (n_c,):
-            self._integral = np.zeros(n_c)
-        error = self.measure(ctx) - ctx.ref.force_n
-        self._integral += error * ctx.dt_s
-        if self.ki_per_s > 0:
-            limit = self.integral_limit_n / self.ki_per_s
-            np.clip(self._integral, -limit, limit, out=self._integral)
-        np.subtract(ctx.ref.force_n, self.kp * error, out=out)
-        out -= self.ki_per_s * self._integral
+        if self._integral.shape[0] != n_c:
+            self._resize(n_c)
+        measured, reference, integral = self.measure(ctx), ctx.ref.force_n, self._integral
+        kp, ki, dt = self.kp, self.ki_per_s, ctx.dt_s
+        limit = self.integral_limit_n / ki if ki > 0 else math.inf
+        # n_c <= 3: scalar arithmetic is several times cheaper than numpy calls on 1–3 element arrays.
+        for i in range(n_c):
+            f_d = float(reference[i])
+            error = float(measured[i]) - f_d
+            accumulated = min(limit, max(-limit, float(integral[i]) + error * dt))
+            integral[i] = accumulated
+            self._error[i] = error
+            out[i] = f_d - kp * error - ki * accumulated

@@ -7,7 +7,10 @@ import numpy as np
 from controller.qp.contact import ContactModel
 from controller.robots.base import FloatArray
 from controller.tasks.base import MotionTask, TickContext
-from controller.tasks.position import _as_gain_matrix
+from controller.tasks.position import as_gain_matrix
+
+# Flat indices of the skew part's (2,1), (0,2), (1,0) entries: the vee map of a 3x3 matrix.
+_VEE = np.array([7, 2, 3])
 
 
 def rotation_error(R: FloatArray, R_d: FloatArray) -> FloatArray:
@@ -18,7 +21,7 @@ def rotation_error(R: FloatArray, R_d: FloatArray) -> FloatArray:
     task adds it (equivalently, it subtracts Lee's e_R = ½ (R_dᵀR − RᵀR_d)^∨ = −e_R).
     """
     E = R.T @ R_d
-    return 0.5 * np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
+    return 0.5 * (E - E.T).reshape(-1)[_VEE]
 
 
 class OrientationTask(MotionTask):
@@ -26,8 +29,10 @@ class OrientationTask(MotionTask):
 
     def __init__(self, kp_per_s2: float | FloatArray, kd_per_s: float | FloatArray, weight: float) -> None:
         super().__init__(weight)
-        self.K_P = _as_gain_matrix(kp_per_s2)  # (3, 3) [1/s²]
-        self.K_D = _as_gain_matrix(kd_per_s)  # (3, 3) [1/s]
+        self.K_P = as_gain_matrix(kp_per_s2)  # (3, 3) [1/s²]
+        self.K_D = as_gain_matrix(kd_per_s)  # (3, 3) [1/s]
+        self._e_w = np.zeros(3)
+        self._e_omega = np.zeros(3)
 
     def set_impedance(self, K_P_nm_rad: FloatArray, K_D_nms_rad: FloatArray, apparent_inertia_kgm2: float) -> None:
         np.divide(K_P_nm_rad, apparent_inertia_kgm2, out=self.K_P)
@@ -37,12 +42,15 @@ class OrientationTask(MotionTask):
         return 3
 
     def virtual_input(self, ctx: TickContext, out: FloatArray) -> None:
-        r, o = ctx.ref, ctx.obs
-        R = o.R_world_probe
-        omega = ctx.dyn.J_world[3:] @ o.dq_rad_s
-        e_world = R @ rotation_error(R, r.R)
-        np.subtract(r.domega_rad_s2, self.K_D @ (omega - r.omega_rad_s), out=out)
-        out += self.K_P @ e_world
+        r, e_w = ctx.ref, self._e_w
+        # e_R in world axes (like ω_E): R e_R = ½ (R_d Rᵀ − R R_dᵀ)^∨, one product instead of two.
+        E = (r.R @ ctx.obs.T_world_probe[:3, :3].T).reshape(-1)
+        e_w[0], e_w[1], e_w[2] = E[7] - E[5], E[2] - E[6], E[3] - E[1]
+        np.subtract(ctx.twist_world[3:], r.omega_rad_s, out=self._e_omega)
+        np.dot(self.K_P, e_w, out=out)
+        out *= 0.5
+        out -= self.K_D @ self._e_omega
+        out += r.domega_rad_s2
 
     def jacobian(self, ctx: TickContext, S_out: FloatArray, d_out: FloatArray) -> None:
         S_out[:] = ctx.dyn.J_world[3:]

@@ -20,8 +20,10 @@ class PositionTask(MotionTask):
 
     def __init__(self, kp_per_s2: float | FloatArray, kd_per_s: float | FloatArray, weight: float) -> None:
         super().__init__(weight)
-        self.K_P = _as_gain_matrix(kp_per_s2)  # (3, 3) [1/s²]
-        self.K_D = _as_gain_matrix(kd_per_s)  # (3, 3) [1/s]
+        self.K_P = as_gain_matrix(kp_per_s2)  # (3, 3) [1/s²]
+        self.K_D = as_gain_matrix(kd_per_s)  # (3, 3) [1/s]
+        self._e_p = np.zeros(3)
+        self._e_v = np.zeros(3)
         self._a = np.zeros(3)
 
     def set_impedance(self, K_P_n_m: FloatArray, K_D_n_s_m: FloatArray, apparent_mass_kg: float) -> None:
@@ -32,11 +34,12 @@ class PositionTask(MotionTask):
         return contact.n_u_linear
 
     def virtual_input(self, ctx: TickContext, out: FloatArray) -> None:
-        r, o, J = ctx.ref, ctx.obs, ctx.dyn.J_world
-        dp = J[:3] @ o.dq_rad_s
-        a = self._a
-        np.subtract(r.ddp_m_s2, self.K_D @ (dp - r.dp_m_s), out=a)
-        a -= self.K_P @ (o.p_world_probe_m - r.p_m)
+        r, a = ctx.ref, self._a
+        np.subtract(ctx.obs.T_world_probe[:3, 3], r.p_m, out=self._e_p)
+        np.subtract(ctx.twist_world[:3], r.dp_m_s, out=self._e_v)
+        np.dot(self.K_D, self._e_v, out=a)
+        a += self.K_P @ self._e_p
+        np.subtract(r.ddp_m_s2, a, out=a)
         np.dot(ctx.U_world.T, a, out=out)
 
     def jacobian(self, ctx: TickContext, S_out: FloatArray, d_out: FloatArray) -> None:
@@ -44,6 +47,7 @@ class PositionTask(MotionTask):
         np.dot(ctx.U_world.T, ctx.dyn.dJdq_world[:3], out=d_out)
 
 
-def _as_gain_matrix(gain: float | FloatArray) -> FloatArray:
+def as_gain_matrix(gain: float | FloatArray) -> FloatArray:
+    """A scalar gain becomes an isotropic (3, 3) matrix; a matrix is copied."""
     matrix = np.asarray(gain, dtype=float)
     return matrix * np.eye(3) if matrix.ndim == 0 else matrix.copy()

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 import pybullet as pb
 
 from controller.errors import ConfigError, ModelError, RobotError, RobotNotConnected
@@ -186,6 +187,31 @@ class SimRobot(Robot):
             # Lateral friction forces act on the probe (body A) along the reported directions.
             friction += point[10] * np.asarray(point[11]) + point[12] * np.asarray(point[13])
         return ContactReading(normal_force_n=normal, points=len(points), friction_force_world_n=friction)
+
+    def add_marker(
+        self, position_m: FloatArray, half_extents_m: FloatArray, rgba: tuple[float, float, float, float]
+    ) -> int:
+        """A visual-only box (no collision): start points, reference paths in snapshots and the GUI."""
+        c = self._require_client()
+        visual = pb.createVisualShape(pb.GEOM_BOX, halfExtents=list(half_extents_m), rgbaColor=rgba, physicsClientId=c)
+        return int(pb.createMultiBody(0.0, -1, visual, basePosition=list(position_m), physicsClientId=c))
+
+    def render_rgb(
+        self,
+        eye_m: tuple[float, float, float],
+        target_m: tuple[float, float, float],
+        width_px: int = 640,
+        height_px: int = 480,
+        fov_deg: float = 45.0,
+    ) -> npt.NDArray[np.uint8]:
+        """(height, width, 3) RGB snapshot with PyBullet's CPU renderer (works headless, no GPU)."""
+        c = self._require_client()
+        view = pb.computeViewMatrix(eye_m, target_m, (0.0, 0.0, 1.0), physicsClientId=c)
+        projection = pb.computeProjectionMatrixFOV(fov_deg, width_px / height_px, 0.05, 10.0, physicsClientId=c)
+        _, _, rgba, _, _ = pb.getCameraImage(
+            width_px, height_px, view, projection, renderer=pb.ER_TINY_RENDERER, physicsClientId=c
+        )
+        return np.reshape(np.asarray(rgba, dtype=np.uint8), (height_px, width_px, 4))[:, :, :3].copy()
 
     # --- internals ----------------------------------------------------------------------------------------
 

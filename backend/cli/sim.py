@@ -1,0 +1,90 @@
+"""``sonospine sim board``: the paper's Section IV-A simulation, with its Fig. 7-style figure and metrics.json."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import typer
+from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+from backend.cli.app import app
+from controller.errors import ControllerError
+
+sim_app = typer.Typer(help="Simulations of the paper's experiments.", no_args_is_help=True)
+app.add_typer(sim_app, name="sim")
+
+
+def run_board(
+    reference: str, friction: float, force_n: float | None, contact_model: str, out: Path, *, quiet: bool = False
+) -> dict[str, object]:
+    """Run one board experiment with a progress bar; write metrics.json, trace.csv and board.png into ``out``."""
+    from controller.experiments.board import BoardConfig, BoardExperiment
+    from controller.experiments.board_plot import plot_board
+
+    config = BoardConfig(
+        reference=reference,
+        friction_mu=friction,
+        force_n=force_n,
+        contact_model=contact_model,  # type: ignore[arg-type]
+        snapshots=True,
+    )
+    experiment = BoardExperiment(config)
+    experiment.start()
+    with Progress(
+        TextColumn(f"board · {reference} · μ={friction:g}"),
+        BarColumn(),
+        TextColumn("{task.percentage:>3.0f}%"),
+        TimeRemainingColumn(),
+        disable=quiet,
+    ) as progress:
+        task = progress.add_task("run", total=experiment.total_ticks)
+        try:
+            while not experiment.done:
+                experiment.step()
+                progress.advance(task)
+        finally:
+            experiment.close()
+    metrics = experiment.result()
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    _write_trace(experiment, out / "trace.csv")
+    figure = plot_board(experiment, out / "board.png")
+    return {"metrics": metrics, "figure": str(figure), "metrics_file": str(out / "metrics.json")}
+
+
+def _write_trace(experiment: object, path: Path) -> None:
+    import numpy as np
+
+    a = experiment.trace.arrays()  # type: ignore[attr-defined]
+    columns = np.column_stack(
+        [
+            a["time_s"],
+            a["force_ref_n"],
+            a["force_ft_n"],
+            a["force_contact_n"],
+            a["p_world_m"],
+            a["p_ref_m"],
+            a["orientation_error_deg"],
+        ]
+    )
+    header = "time_s,force_ref_n,force_ft_n,force_contact_n,x_m,y_m,z_m,x_ref_m,y_ref_m,z_ref_m,orientation_error_deg"
+    np.savetxt(path, columns, delimiter=",", header=header, comments="", fmt="%.9g")
+
+
+@sim_app.command("board")
+def board(
+    reference: str = typer.Option("sine", help="Force reference: sine (5 sin(πt/3) + 10 N) or step (15 N)."),
+    friction: float = typer.Option(0.1, "--friction", help="Probe–board friction coefficient μ."),
+    force: float | None = typer.Option(None, "--force", help="Override the step level / the sine's offset [N]."),
+    contact_model: str = typer.Option("normal", help="Contact model of the QP: normal (n_c=1) or face (n_c=3)."),
+    out: Path = typer.Option(Path("out/board"), help="Folder for metrics.json, trace.csv and board.png."),
+) -> None:
+    """Slide the probe up a board at 0.05 m/s for 6 s while tracking the force reference (Section IV-A)."""
+    try:
+        result = run_board(reference, friction, force, contact_model, out)
+    except ControllerError as error:
+        typer.echo(f"error: {error}", err=True)
+        raise typer.Exit(2) from error
+    typer.echo(json.dumps(result["metrics"], indent=2))
+    typer.echo(f"figure: {result['figure']}\nmetrics: {result['metrics_file']}")

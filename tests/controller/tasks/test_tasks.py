@@ -1,0 +1,85 @@
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from controller.dynamics import ArmModel
+from controller.qp import ContactModel
+from controller.robots.base import Observation
+from controller.tasks import ContactForceTask, OrientationTask, PositionTask, References, TickContext, rotation_error
+
+
+def _random_rotation(rng: np.random.Generator) -> np.ndarray:
+    return pin.exp3(rng.normal(size=3))
+
+
+def test_rotation_error_is_the_small_rotation_towards_the_desired(rng: np.random.Generator) -> None:
+    for _ in range(20):
+        R = _random_rotation(rng)
+        delta = rng.normal(scale=1e-4, size=3)
+        np.testing.assert_allclose(rotation_error(R, R @ pin.exp3(delta)), delta, atol=1e-10)
+        np.testing.assert_allclose(rotation_error(R, R), 0.0, atol=1e-15)
+
+
+def _context(
+    model: ArmModel, q: np.ndarray, ref: References, contact: ContactModel, wrench: np.ndarray | None = None
+) -> TickContext:
+    dyn = model.update(q, np.zeros(6))
+    obs = Observation(0.0, q, np.zeros(6), model.tip_pose(q), np.zeros(6) if wrench is None else wrench)
+    ctx = TickContext(obs, dyn, ref, contact, 1e-3)
+    ctx.U_world = obs.T_world_probe[:3, :3] @ contact.B_u_linear
+    ctx.twist_world = dyn.J_world @ obs.dq_rad_s
+    return ctx
+
+
+def test_orientation_task_accelerates_towards_the_desired_orientation(
+    arm_model: ArmModel, rng: np.random.Generator
+) -> None:
+    q = np.array([0.1, -0.3, -0.9, 0.2, -0.4, 0.3])
+    T = arm_model.tip_pose(q)
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    ref = References(R=pin.exp3(0.1 * axis) @ T[:3, :3])  # desired: 0.1 rad about a world axis
+    task = OrientationTask(kp_per_s2=100.0, kd_per_s=20.0, weight=1.0)
+    out = np.zeros(3)
+    task.virtual_input(_context(arm_model, q, ref, ContactModel.free()), out)
+    assert out @ axis > 0.9 * np.linalg.norm(out)  # along the world axis of the needed rotation
+    assert np.linalg.norm(out) == pytest.approx(100.0 * np.sin(0.1), rel=1e-6)
+
+
+def test_position_task_acts_only_along_the_free_directions(arm_model: ArmModel) -> None:
+    q = np.array([0.1, -0.3, -0.9, 0.2, -0.4, 0.3])
+    T = arm_model.tip_pose(q)
+    ref = References(p_m=T[:3, 3] + 0.01 * T[:3, 2] + 0.002 * T[:3, 0])  # 10 mm along the normal, 2 mm along x_E
+    task = PositionTask(400.0, 40.0, 1.0)
+    contact = ContactModel.normal()
+    out = np.zeros(task.dim(contact))
+    task.virtual_input(_context(arm_model, q, ref, contact), out)
+    np.testing.assert_allclose(out, [400.0 * 0.002, 0.0], atol=1e-9)  # the normal error is the force task's
+
+
+def test_position_gains_from_physical_impedance() -> None:
+    task = PositionTask(0.0, 0.0, 1.0)
+    task.set_impedance(np.diag([1000.0, 500.0, 200.0]), np.diag([60.0, 40.0, 20.0]), apparent_mass_kg=2.0)
+    np.testing.assert_allclose(np.diag(task.K_P), [500.0, 250.0, 100.0])
+    np.testing.assert_allclose(np.diag(task.K_D), [30.0, 20.0, 10.0])
+
+
+def test_force_task_is_pi_with_clamped_integral(arm_model: ArmModel) -> None:
+    q = np.array([0.1, -0.3, -0.9, 0.2, -0.4, 0.3])
+    T = arm_model.tip_pose(q)
+    contact = ContactModel.normal()
+    measured_n = 12.0
+    wrench = np.r_[-measured_n * T[:3, 2], np.zeros(3)]
+    ref = References(force_n=np.array([10.0]))
+    task = ContactForceTask(kp=1.0, ki_per_s=50.0, weight=1.0, integral_limit_n=0.5)
+    ctx = _context(arm_model, q, ref, contact, wrench)
+    out = np.zeros(1)
+    task.virtual_input(ctx, out)
+    assert task.measured[0] == pytest.approx(measured_n)
+    assert out[0] == pytest.approx(10.0 - 1.0 * 2.0 - 50.0 * 2.0 * 1e-3)
+    for _ in range(1000):
+        task.virtual_input(ctx, out)
+    assert 50.0 * task.integral_ns[0] == pytest.approx(0.5)  # anti-windup limit
+    assert out[0] == pytest.approx(10.0 - 2.0 - 0.5)
