@@ -37,6 +37,9 @@ class WorkerSettings(BaseModel):
     worker_timeout_s: float = Field(
         2.0, gt=0, le=30, description="a worker silent this long is killed and its scan aborted"
     )
+    startup_timeout_s: float = Field(
+        30.0, gt=0, le=300, description="time a new worker gets to start (imports, job set-up) before it is killed"
+    )
     stop_grace_s: float = Field(
         15.0, gt=0, le=120, description="time a stopping worker gets to retract before it is killed"
     )

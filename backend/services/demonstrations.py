@@ -87,7 +87,7 @@ def list_sessions(db: Session, *, limit: int, offset: int, robot_id: int | None)
     query = select(DemonstrationSession)
     if robot_id is not None:
         query = query.where(DemonstrationSession.robot_id == robot_id)
-    total = db.scalar(query.with_only_columns(func.count()).order_by(None)) or 0
+    total = db.scalar(query.with_only_columns(func.count(), maintain_column_froms=True).order_by(None)) or 0
     rows = db.scalars(query.order_by(DemonstrationSession.id.desc()).limit(limit).offset(offset)).all()
     return Page(items=[session_public(db, s) for s in rows], total=total, limit=limit, offset=offset)
 

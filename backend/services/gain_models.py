@@ -80,7 +80,7 @@ def list_models(db: Session, *, limit: int, offset: int, approved: bool | None =
         query = query.where(GainModel.approved_at.is_not(None))
     elif approved is False:
         query = query.where(GainModel.approved_at.is_(None))
-    total = db.scalar(query.with_only_columns(func.count()).order_by(None)) or 0
+    total = db.scalar(query.with_only_columns(func.count(), maintain_column_froms=True).order_by(None)) or 0
     rows = db.scalars(query.order_by(GainModel.id.desc()).limit(limit).offset(offset)).all()
     return Page(items=[public(m) for m in rows], total=total, limit=limit, offset=offset)
 

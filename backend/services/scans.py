@@ -316,7 +316,7 @@ def list_scans(
         query = query.where(Scan.state == state)
     if since is not None:
         query = query.where(Scan.created_at >= since)
-    total = db.scalar(query.with_only_columns(func.count()).order_by(None)) or 0
+    total = db.scalar(query.with_only_columns(func.count(), maintain_column_froms=True).order_by(None)) or 0
     rows = db.scalars(query.order_by(Scan.id.desc()).limit(limit).offset(offset)).all()
     items = [ScanSummary.model_validate(s) for s in rows]
     audit.record_read(db, by, "scan", None, patient_id=patient_id, returned=len(items))

@@ -224,7 +224,9 @@ class WorkerProcess:
                 return
             now = time.monotonic()
             silent_s = now - self._status.last_heard
-            if silent_s > self._settings.worker_timeout_s:
+            if self._status.hello is None and silent_s > self._settings.startup_timeout_s:
+                self.kill(f"worker did not start within {self._settings.startup_timeout_s:g} s")
+            elif self._status.hello is not None and silent_s > self._settings.worker_timeout_s:
                 self.kill(f"worker silent for {silent_s:.1f} s (limit {self._settings.worker_timeout_s:g} s)")
             deadline = self._status.stop_deadline
             if deadline is not None and now > deadline:

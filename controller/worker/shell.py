@@ -116,8 +116,23 @@ class WorkerShell:
         self._outbox.put_event(Error(kind, f"{type(error).__name__}: {error}"))
         return EXIT_JOB_FAILED
 
+    def _setup_pulse(self, loop_started: threading.Event) -> None:
+        """Heartbeats while the job is built and started (imports, simulator set-up); the loop takes over after."""
+        seq = 0
+        while not loop_started.wait(HEARTBEAT_PERIOD_S):
+            seq += 1
+            self._outbox.put_event(WorkerHeartbeat(seq, 0, 0.0))
+
     def _run_job(self, start: Start) -> int:
         self._watchdog.timeout_s = start.backend_silence_s
+        loop_started = threading.Event()
+        threading.Thread(target=self._setup_pulse, args=(loop_started,), name="worker-setup-pulse", daemon=True).start()
+        try:
+            return self._build_and_run(start, loop_started)
+        finally:
+            loop_started.set()
+
+    def _build_and_run(self, start: Start, loop_started: threading.Event) -> int:
         try:
             job = self._make_job(start.job, start.params)
         except Exception as e:
@@ -126,6 +141,7 @@ class WorkerShell:
         writer.start()
         try:
             job.start()
+            loop_started.set()
             stats = self._loop(job, writer, start)
             result = job.result()
         except Exception as e:

@@ -17,7 +17,7 @@ from typing import Any
 import psycopg
 import pytest
 from fastapi.testclient import TestClient
-from sqlalchemy import Engine, text
+from sqlalchemy import Engine
 
 from backend.api.app import build_state, create_app
 from backend.api.state import AppState
@@ -102,17 +102,14 @@ def database_url(request: pytest.FixtureRequest) -> Iterator[str]:
 
 
 def _empty(engine: Engine) -> None:
-    tables = [t.name for t in reversed(Base.metadata.sorted_tables)]
+    # DELETE, not TRUNCATE: for the handful of rows a test leaves it is several times faster on PostgreSQL.
     with engine.begin() as conn:
-        if engine.dialect.name == "postgresql":
-            conn.execute(text(f"TRUNCATE {', '.join(tables)} RESTART IDENTITY CASCADE"))
-        else:
-            for table in tables:
-                conn.execute(text(f"DELETE FROM {table}"))
+        for table in reversed(Base.metadata.sorted_tables):
+            conn.execute(table.delete())
 
 
 def make_settings(database_url: str, tmp_path: Path, **worker: Any) -> Settings:
-    worker_settings = {"scan_job": "hold", "realtime": True, **worker}
+    worker_settings = {"scan_job": "hold", "realtime": True, "job_params": {"ticks": 40}, **worker}
     return Settings(
         data_dir=tmp_path / "data",
         database_url=database_url,
@@ -149,29 +146,37 @@ class Actor:
     headers: dict[str, str]
 
 
-@pytest.fixture
-def make_user(state: AppState) -> Callable[..., Actor]:
-    def make(role: Role, username: str | None = None, active: bool = True) -> Actor:
-        with state.sessions() as db:
-            user = User(
+def _insert_users(state: AppState, specs: list[tuple[Role, str | None, bool]]) -> list[Actor]:
+    with state.sessions() as db:
+        users = [
+            User(
                 username=username or f"{role.value}-{uuid.uuid4().hex[:6]}",
                 full_name=f"Test {role.value}",
                 role=role,
                 password_hash=PASSWORD_HASH,
                 is_active=active,
             )
-            db.add(user)
-            db.commit()
-            token = issue_token(user.id, role, SECRET, 900)
-            return Actor(user.id, role, {"Authorization": f"Bearer {token}"})
+            for role, username, active in specs
+        ]
+        db.add_all(users)
+        db.commit()  # one commit (one fsync) for all of them
+        return [
+            Actor(u.id, u.role, {"Authorization": f"Bearer {issue_token(u.id, u.role, SECRET, 900)}"}) for u in users
+        ]
+
+
+@pytest.fixture
+def make_user(state: AppState) -> Callable[..., Actor]:
+    def make(role: Role, username: str | None = None, active: bool = True) -> Actor:
+        return _insert_users(state, [(role, username, active)])[0]
 
     return make
 
 
 @pytest.fixture
-def actors(make_user: Callable[..., Actor]) -> dict[Role, Actor]:
+def actors(state: AppState) -> dict[Role, Actor]:
     """One signed-in user per role."""
-    return {role: make_user(role) for role in Role}
+    return {a.role: a for a in _insert_users(state, [(role, None, True) for role in Role])}
 
 
 @pytest.fixture

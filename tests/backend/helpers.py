@@ -1,0 +1,46 @@
+"""Small helpers for the backend tests."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+from fastapi.testclient import TestClient
+
+T = TypeVar("T")
+
+
+def wait_for(condition: Callable[[], T], timeout_s: float = 30.0, what: str = "condition") -> T:
+    """Poll until ``condition()`` is truthy. The bound is generous: the test asserts outcomes, not speed."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        value = condition()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+        time.sleep(0.02)
+
+
+def scan_state(client: TestClient, scan_id: int, headers: dict[str, str]) -> dict[str, Any]:
+    response = client.get(f"/api/v1/scans/{scan_id}", headers=headers)
+    assert response.status_code == 200, response.text
+    return response.json()  # type: ignore[no-any-return]
+
+
+def wait_for_state(
+    client: TestClient, scan_id: int, headers: dict[str, str], states: tuple[str, ...], timeout_s: float = 30.0
+) -> dict[str, Any]:
+    return wait_for(
+        lambda: (s := scan_state(client, scan_id, headers))["state"] in states and s,
+        timeout_s,
+        f"scan {scan_id} to reach {states}",
+    )
+
+
+def create_scan(client: TestClient, seeded: dict[str, int], headers: dict[str, str], **extra: Any) -> int:
+    body = {"patient_id": seeded["patient"], "robot_id": seeded["robot"], "preset_id": seeded["preset"], **extra}
+    response = client.post("/api/v1/scans", json=body, headers=headers)
+    assert response.status_code == 201, response.text
+    return int(response.json()["id"])

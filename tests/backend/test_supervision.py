@@ -1,0 +1,178 @@
+"""Worker supervision: a worker that dies, hangs or fails aborts its scan with the reason, and whatever it
+recorded up to then stays readable; a backend restart closes scans it left running."""
+
+from __future__ import annotations
+
+import os
+import signal
+from pathlib import Path
+from typing import Any
+
+import pytest
+from fastapi.testclient import TestClient
+
+from backend.api.app import build_state, create_app
+from backend.api.state import AppState
+from backend.db.base import utcnow
+from backend.db.tables import ForceSource, Role, Scan, ScanState
+from controller.worker.artifacts import FRAMES_FILE, PARTIAL_SUFFIX
+from controller.worker.frames import read_frames
+from tests.backend.conftest import Actor, make_settings
+from tests.backend.helpers import create_scan, scan_state, wait_for, wait_for_state
+
+
+@pytest.fixture
+def clinician(actors: dict[Role, Actor]) -> dict[str, str]:
+    return actors[Role.clinician].headers
+
+
+@pytest.fixture
+def worker_options() -> dict[str, Any]:
+    return {"job_params": {"ticks": 100_000, "frame_every": 5}, "worker_timeout_s": 1.0}
+
+
+def _start(client: TestClient, seeded: dict[str, int], headers: dict[str, str]) -> int:
+    scan_id = create_scan(client, seeded, headers)
+    assert client.post(f"/api/v1/scans/{scan_id}/start", headers=headers).status_code == 200
+    return scan_id
+
+
+def test_killed_worker_aborts_the_scan_and_keeps_its_frames(
+    client: TestClient, state: AppState, seeded: dict[str, int], clinician: dict[str, str]
+) -> None:
+    scan_id = _start(client, seeded, clinician)
+    partial = state.store.scan_dir(scan_id) / (FRAMES_FILE + PARTIAL_SUFFIX)
+    wait_for(lambda: partial.exists() and len(list(read_frames(partial))) >= 10, what="frames on disk")
+    worker = state.supervisor.worker(scan_id)
+    assert worker is not None and worker.pid is not None
+    os.kill(worker.pid, signal.SIGKILL)  # mid-scan, maybe mid-write
+
+    scan = wait_for_state(client, scan_id, clinician, ("aborted", "done"))
+    assert scan["state"] == "aborted"
+    assert "killed by SIGKILL" in scan["abort_reason"]
+    frames = {a["name"]: a for a in scan["artifacts"]}[FRAMES_FILE]
+    assert frames["complete"] is False
+    data = client.get(f"/api/v1/scans/{scan_id}/artifacts/{FRAMES_FILE}", headers=clinician)
+    assert data.status_code == 200
+    copy = Path(state.settings.data_dir) / "frames-copy.ssf"
+    copy.parent.mkdir(parents=True, exist_ok=True)
+    copy.write_bytes(data.content)
+    recovered = list(read_frames(copy))
+    assert len(recovered) >= 10
+    ticks = [int(f.image[0, 0]) for f in recovered]
+    assert ticks == sorted(ticks) and all(b - a == 5 for a, b in zip(ticks, ticks[1:], strict=False))
+    telemetry = client.get(f"/api/v1/scans/{scan_id}/artifacts/telemetry.csv", headers=clinician)
+    assert telemetry.status_code == 200 and telemetry.text.startswith("time_s,state,force_n")
+    robot = client.get(f"/api/v1/robots/{seeded['robot']}", headers=clinician).json()
+    assert robot["activity"] == "idle"  # the robot is free for the next scan
+
+
+class TestFaultyJobs:
+    @pytest.fixture
+    def worker_options(self) -> dict[str, Any]:
+        return {"job_params": {"ticks": 100_000, "hang_at_tick": 20}, "worker_timeout_s": 0.5}
+
+    def test_a_hung_worker_is_killed_and_the_scan_aborted(
+        self, client: TestClient, seeded: dict[str, int], clinician: dict[str, str]
+    ) -> None:
+        scan_id = _start(client, seeded, clinician)
+        scan = wait_for_state(client, scan_id, clinician, ("aborted", "done"))
+        assert scan["state"] == "aborted" and "worker silent for" in scan["abort_reason"]
+
+
+class TestFailingJob:
+    @pytest.fixture
+    def worker_options(self) -> dict[str, Any]:
+        return {"job_params": {"ticks": 100_000, "fail_at_tick": 15}}
+
+    def test_a_job_error_aborts_the_scan_with_the_error(
+        self, client: TestClient, seeded: dict[str, int], clinician: dict[str, str]
+    ) -> None:
+        scan_id = _start(client, seeded, clinician)
+        scan = wait_for_state(client, scan_id, clinician, ("aborted", "done"))
+        assert scan["state"] == "aborted"
+        assert "injected failure at tick 15" in scan["abort_reason"]
+        assert any(e["kind"] == "error" for e in scan["events"])
+
+
+class TestBadJobName:
+    @pytest.fixture
+    def worker_options(self) -> dict[str, Any]:
+        return {"scan_job": "no-such-job"}
+
+    def test_an_unknown_job_is_reported_not_hidden(
+        self, client: TestClient, seeded: dict[str, int], clinician: dict[str, str]
+    ) -> None:
+        scan_id = _start(client, seeded, clinician)
+        scan = wait_for_state(client, scan_id, clinician, ("aborted", "done"))
+        assert scan["state"] == "aborted" and "'no-such-job' is not known" in scan["abort_reason"]
+
+
+def test_telemetry_streams_over_the_websocket(
+    client: TestClient, seeded: dict[str, int], actors: dict[Role, Actor]
+) -> None:
+    clinician = actors[Role.clinician]
+    scan_id = _start(client, seeded, clinician.headers)
+    token = clinician.headers["Authorization"].removeprefix("Bearer ")
+    with client.websocket_connect(f"/api/v1/scans/{scan_id}/telemetry?token={token}") as ws:
+        samples = []
+        while len(samples) < 20:
+            message = ws.receive_json()
+            if message["type"] == "telemetry":
+                samples.append(message)
+        assert all(m["scan_id"] == scan_id for m in samples)
+        first = samples[0]
+        assert first["target_force_n"] == 10.0 and len(first["p_world_probe_m"]) == 3
+        assert len(first["q_world_probe_wxyz"]) == 4
+        assert [m["seq"] for m in samples] == sorted(m["seq"] for m in samples)
+        client.post(f"/api/v1/scans/{scan_id}/stop", headers=clinician.headers)
+        while (message := ws.receive_json())["type"] != "end":
+            pass
+        assert message["state"] == "done"
+
+
+def test_telemetry_needs_a_clinician_token(
+    client: TestClient, seeded: dict[str, int], actors: dict[Role, Actor]
+) -> None:
+    scan_id = create_scan(client, seeded, actors[Role.clinician].headers)
+    from starlette.websockets import WebSocketDisconnect
+
+    for token, code in (("", 4401), ("garbage", 4401)):
+        with (
+            pytest.raises(WebSocketDisconnect) as info,
+            client.websocket_connect(f"/api/v1/scans/{scan_id}/telemetry?token={token}") as ws,
+        ):
+            ws.receive_json()
+        assert info.value.code == code
+    integration = actors[Role.integration].headers["Authorization"].removeprefix("Bearer ")
+    with (
+        pytest.raises(WebSocketDisconnect) as info,
+        client.websocket_connect(f"/api/v1/scans/{scan_id}/telemetry?token={integration}") as ws,
+    ):
+        ws.receive_json()
+    assert info.value.code == 4403
+
+
+def test_restart_closes_scans_left_running(
+    database_url: str, tmp_path: Path, state: AppState, seeded: dict[str, int], actors: dict[Role, Actor]
+) -> None:
+    with state.sessions() as db:
+        orphan = Scan(
+            patient_id=seeded["patient"],
+            robot_id=seeded["robot"],
+            target_force_n=10.0,
+            force_source=ForceSource.explicit,
+            job="hold",
+            state=ScanState.running,
+            created_by_id=actors[Role.clinician].user_id,
+            started_at=utcnow(),
+        )
+        db.add(orphan)
+        db.commit()
+        orphan_id = orphan.id
+    fresh = build_state(make_settings(database_url, tmp_path))
+    with TestClient(create_app(state=fresh)) as restarted:
+        scan = scan_state(restarted, orphan_id, actors[Role.clinician].headers)
+    fresh.engine.dispose()
+    assert scan["state"] == "aborted"
+    assert "backend stopped while the scan was running" in scan["abort_reason"]
