@@ -168,12 +168,17 @@ class SimulatedExpert:
         )
         return p, exp_map(tilt) @ R_nominal, force
 
+    def guide_trajectory(self, m: int, t_s: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The expert's hand at times ``t_s`` (T,) of demonstration m: T_world_probe (T, 4, 4) on the skin, [N]."""
+        p, R, force = self.pose_in_patient(m, np.atleast_1d(np.asarray(t_s, dtype=float)), indent=False)
+        T_pp = np.tile(np.eye(4), (len(p), 1, 1))
+        T_pp[:, :3, :3], T_pp[:, :3, 3] = R, p
+        return self.T_world_P @ T_pp, force
+
     def guide(self, m: int, t_s: float) -> tuple[FloatArray, float]:
         """The expert's hand at ``t_s`` of demonstration m: T_world_probe (4, 4) on the skin, pressing force [N]."""
-        p, R, force = self.pose_in_patient(m, np.array([t_s]), indent=False)
-        T_pp = np.eye(4)
-        T_pp[:3, :3], T_pp[:3, 3] = R[0], p[0]
-        return self.T_world_P @ T_pp, float(force[0])
+        T, force = self.guide_trajectory(m, np.array([t_s]))
+        return T[0], float(force[0])
 
     def _world(self, m: int, t_s: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         p, R, force = self.pose_in_patient(m, t_s)
