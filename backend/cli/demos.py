@@ -35,7 +35,9 @@ def _back(back: str, phantom_dir: Path | None) -> tuple[Any, str]:
 @demos_app.command("record")
 def record(
     out: Path = typer.Option(..., "--out", help="Folder for the *.demo.json files."),
-    sim: bool = typer.Option(False, "--sim", help="Demonstrate with the simulated expert (the only source yet)."),
+    sim: bool = typer.Option(
+        False, "--sim", help="The simulated expert guides the simulated arm in teach mode (the only source yet)."
+    ),
     count: int = typer.Option(5, "--count", help="How many demonstrations (paper: M = 5)."),
     seed: int = typer.Option(0, "--seed", help="Seed of the simulated expert: the same seed gives the same demos."),
     back: str = typer.Option("phantom", help="Back to scan: 'phantom' (models.phantom) or 'parametric'."),
@@ -56,9 +58,25 @@ def record(
     surface, phantom_name = _back(back, phantom_dir)
     expert = SimulatedExpert(back=surface, seed=seed)
     demos = []
-    with typer.progressbar(range(count), label="demonstrating") as bar:
-        for m in bar:
-            demos.append(expert.demonstration(m, phantom=phantom_name))
+    if kinematic:
+        with typer.progressbar(range(count), label="demonstrating (kinematic)") as bar:
+            for m in bar:
+                demos.append(expert.demonstration(m, phantom=phantom_name))
+    else:
+        from controller.impedance.teach import SimTeachSession, back_scene, record_sim_demonstration
+
+        scene = back_scene(surface, expert.T_world_P)
+        scene.robot.connect()
+        try:
+            session = SimTeachSession(scene.robot, scene.model)
+            with typer.progressbar(range(count), label="demonstrating (teach mode, PyBullet)") as bar:
+                for m in bar:
+                    demos.append(record_sim_demonstration(session, expert, m, phantom_name=phantom_name))
+        except ImpedanceError as exc:
+            typer.echo(f"error: {exc}", err=True)
+            raise typer.Exit(code=2) from exc
+        finally:
+            scene.robot.disconnect()
     try:
         paths = save_demonstrations(demos, out)
     except ImpedanceError as exc:
@@ -71,6 +89,6 @@ def record(
         "sample_rate_hz": demos[0].sample_rate_hz if demos else None,
         "phantom": phantom_name,
         "seed": seed,
-        "mode": "kinematic",
+        "mode": "kinematic" if kinematic else "teach",
     }
     typer.echo(json.dumps(summary, indent=2))

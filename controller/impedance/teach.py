@@ -45,15 +45,16 @@ class HandImpedance:
     """The simulated guiding hand, as accelerations per error of the probe (it is scaled by the arm's inertia).
 
     A human guiding a tool adapts to its inertia; scaling by the operational-space inertia Λ gives every
-    direction the same bandwidth (√400 = 20 rad/s, ζ = 0.8), which also keeps the explicit 1 kHz torque loop
-    stable about the probe axis, where the wrist's inertia is only ~4e-4 kg·m². Along the probe's own axis
-    the hand does not hold a position: it presses with the requested force.
+    direction the same bandwidth (40 rad/s in translation, 50 rad/s in rotation, ζ = 0.8: a firm grip that
+    keeps the probe's roll within a few degrees against the skin's friction), which also keeps the explicit
+    1 kHz torque loop stable about the probe axis, where the wrist's inertia is only ~4e-4 kg·m². Along the
+    probe's own axis the hand does not hold a position: it presses with the requested force.
     """
 
-    kp_per_s2: float = 400.0
-    kd_per_s: float = 32.0
-    rot_kp_per_s2: float = 400.0
-    rot_kd_per_s: float = 32.0
+    kp_per_s2: float = 1600.0
+    kd_per_s: float = 64.0
+    rot_kp_per_s2: float = 2500.0
+    rot_kd_per_s: float = 80.0
 
 
 class SimTeachSession:

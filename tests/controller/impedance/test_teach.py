@@ -70,8 +70,8 @@ def test_arm_follows_a_moving_guide_in_the_face_plane(free_session: SimTeachSess
         error = obs.p_world_probe_m - target[:3, 3]
         axis = obs.R_world_probe[:, 2]
         errors.append(np.linalg.norm(error - (axis @ error) * axis))  # along its axis the hand presses instead
-    # A spring–damper hand lags by (kd / kp)·v = 0.08 s × 0.05 m/s = 4 mm at most.
-    assert max(errors[500:]) < 0.005
+    # A spring–damper hand lags by (kd / kp)·v = 0.04 s × 0.05 m/s = 2 mm at most.
+    assert max(errors[500:]) < 0.003
 
 
 def test_recorder_samples_at_20_hz_with_the_model_twist(free_session: SimTeachSession) -> None:
