@@ -6,12 +6,12 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 CHROMIUM ?= /usr/bin/chromium
 
-.PHONY: run test lint typecheck pytest install browser postgres clean
+.PHONY: run test lint typecheck pytest install browser postgres dicom3tools clean
 
 run: install
 	$(BIN)/sonospine demo
 
-test: install browser postgres lint typecheck pytest
+test: install browser postgres dicom3tools lint typecheck pytest
 
 # Re-installs whenever pyproject.toml changes; pip takes torch==2.13.0 from the local CPU wheel.
 $(STAMP): pyproject.toml
@@ -27,6 +27,12 @@ browser:
 	@test -x $(CHROMIUM) || { echo "installing chromium from Debian"; \
 	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null) \
 	  || echo "warning: could not install chromium; browser tests will fail"; }
+
+# DICOM exports are validated with dciodvfy from Debian's dicom3tools when it is there.
+dicom3tools:
+	@command -v dciodvfy >/dev/null || { echo "installing dicom3tools from Debian"; \
+	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq dicom3tools >/dev/null) \
+	  || echo "warning: could not install dicom3tools; the dciodvfy checks will be skipped"; }
 
 # PostgreSQL tests talk to the local server; start it if it is installed but down.
 postgres:

@@ -98,6 +98,7 @@ def build_secondary_capture(
     ds.SeriesDescription = "Coronal projection of the spine"
     ds.ConversionType = "WSD"  # workstation: derived from the compounded ultrasound volume
     ds.PatientOrientation = ""
+    ds.BodyPartExamined = "SPINE"  # unpaired: this tells validators why Laterality (type 2C) is absent
     ds.ImageType = ["DERIVED", "SECONDARY"]
     ds.DerivationDescription = f"Volume projection of tracked ultrasound frames. {angle_summary(report)}"[:1024]
     ds.ImageComments = angle_summary(report)[:10240]
@@ -174,6 +175,12 @@ def build_sr(patient: Patient, scan: Scan, report: ScanReport, image: Dataset) -
     evidence.ReferencedSeriesSequence = Sequence([series])
     ds.CurrentRequestedProcedureEvidenceSequence = Sequence([evidence])
     ds.PerformedProcedureCodeSequence = Sequence()
+    ds.ReferencedPerformedProcedureStepSequence = Sequence()
+    scheme = Dataset()
+    scheme.CodingSchemeDesignator = LOCAL_SCHEME
+    scheme.CodingSchemeName = "SonoSpine measurements"
+    scheme.CodingSchemeResponsibleOrganization = MANUFACTURER
+    ds.CodingSchemeIdentificationSequence = Sequence([scheme])
     content = []
     for index, curve in enumerate(report.curves, start=1):
         content.append(

@@ -33,36 +33,43 @@ _KINDS = {
 
 
 def patient_resource(patient: Patient) -> dict[str, Any]:
-    resource = FhirPatient(
-        id=str(patient.id),
-        identifier=[{"system": MRN_SYSTEM, "value": patient.mrn}],
-        name=[{"family": patient.family_name, "given": [patient.given_name]}],
-        gender=_GENDER[patient.sex],
-        birthDate=patient.birth_date.isoformat(),
-    )
-    return resource.model_dump(mode="json", exclude_none=True)
+    body = {
+        "id": str(patient.id),
+        "identifier": [{"system": MRN_SYSTEM, "value": patient.mrn}],
+        "name": [{"family": patient.family_name, "given": [patient.given_name]}],
+        "gender": _GENDER[patient.sex],
+        "birthDate": patient.birth_date.isoformat(),
+    }
+    return _validated(FhirPatient, body)
+
+
+def _validated(model: Any, body: dict[str, Any]) -> dict[str, Any]:
+    """Validate the whole resource (nested elements too) against the fhir.resources model, then serialise it."""
+    resource = model.model_validate({"resourceType": model.get_resource_type(), **body})
+    return resource.model_dump(mode="json", exclude_none=True)  # type: ignore[no-any-return]
 
 
 def _observation_id(scan_id: int, index: int, kind: str) -> str:
     return f"scan-{scan_id}-curve-{index}-{kind}"
 
 
-def _observation(scan: Scan, curve: Curve, index: int, kind: str) -> Observation:
+def _observation(scan: Scan, curve: Curve, index: int, kind: str) -> dict[str, Any]:
     code, display = _KINDS[kind]
     value = curve.spa_deg if kind == "spa" else curve.cobb_estimate_deg
-    return Observation(
-        id=_observation_id(scan.id, index, kind),
-        status="final",
-        category=[
+    body = {
+        "id": _observation_id(scan.id, index, kind),
+        "status": "final",
+        "category": [
             {"coding": [{"system": "http://terminology.hl7.org/CodeSystem/observation-category", "code": "imaging"}]}
         ],
-        code={"coding": [{"system": MEASUREMENT_SYSTEM, "code": code, "display": display}], "text": display},
-        subject={"reference": f"Patient/{scan.patient_id}"},
-        effectiveDateTime=(scan.ended_at or scan.created_at).isoformat(),
-        valueQuantity={"value": round(value, 2), "unit": "°", "system": UCUM, "code": "deg"},
-        note=[{"text": f"curve {index} of the report (top to bottom): {curve.level_text}, convex {curve.convex}"}],
-        derivedFrom=[{"reference": f"DiagnosticReport/{scan.id}"}],
-    )
+        "code": {"coding": [{"system": MEASUREMENT_SYSTEM, "code": code, "display": display}], "text": display},
+        "subject": {"reference": f"Patient/{scan.patient_id}"},
+        "effectiveDateTime": (scan.ended_at or scan.created_at).isoformat(),
+        "valueQuantity": {"value": round(value, 2), "unit": "°", "system": UCUM, "code": "deg"},
+        "note": [{"text": f"curve {index} of the report (top to bottom): {curve.level_text}, convex {curve.convex}"}],
+        "derivedFrom": [{"reference": f"DiagnosticReport/{scan.id}"}],
+    }
+    return _validated(Observation, body)
 
 
 def _finished(db: Session, scan_id: int) -> tuple[Scan, ScanReport]:
@@ -75,9 +82,7 @@ def _finished(db: Session, scan_id: int) -> tuple[Scan, ScanReport]:
 def observations(db: Session, scan_id: int) -> list[dict[str, Any]]:
     scan, report = _finished(db, scan_id)
     return [
-        _observation(scan, curve, i, kind).model_dump(mode="json", exclude_none=True)
-        for i, curve in enumerate(report.curves, start=1)
-        for kind in ("spa", "cobb")
+        _observation(scan, curve, i, kind) for i, curve in enumerate(report.curves, start=1) for kind in ("spa", "cobb")
     ]
 
 
@@ -92,7 +97,7 @@ def observation(db: Session, observation_id: str) -> dict[str, Any]:
     scan, report = _finished(db, scan_id)
     if not 1 <= index <= len(report.curves):
         raise NotFound("Observation", observation_id)
-    return _observation(scan, report.curves[index - 1], index, parts[4]).model_dump(mode="json", exclude_none=True)
+    return _observation(scan, report.curves[index - 1], index, parts[4])
 
 
 def diagnostic_report(db: Session, scan_id: int, base_url: str) -> dict[str, Any]:
@@ -118,19 +123,8 @@ def diagnostic_report(db: Session, scan_id: int, base_url: str) -> dict[str, Any
         "conclusion": angle_summary(report),
     }
     if report.max_cobb_estimate_deg is not None and report.max_cobb_estimate_deg >= SCOLIOSIS_THRESHOLD_DEG:
-        body["conclusionCode"] = [
-            {
-                "concept": {
-                    "coding": [
-                        {
-                            "system": "http://snomed.info/sct",
-                            "code": "298382003",
-                            "display": "Scoliosis deformity of spine",
-                        }
-                    ]
-                }
-            }
-        ]
+        snomed = {"system": "http://snomed.info/sct", "code": "298382003", "display": "Scoliosis deformity of spine"}
+        body["conclusionCode"] = [{"coding": [snomed]}]
     if any(a.name == "coronal.png" for a in scan.artifacts):
         body["presentedForm"] = [
             {
@@ -139,4 +133,4 @@ def diagnostic_report(db: Session, scan_id: int, base_url: str) -> dict[str, Any
                 "title": "Coronal projection of the spine",
             }
         ]
-    return DiagnosticReport(**body).model_dump(mode="json", exclude_none=True)
+    return _validated(DiagnosticReport, body)
