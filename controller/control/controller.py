@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -10,6 +9,7 @@ import numpy as np
 from controller.control.config import ControllerConfig
 from controller.dynamics import ArmModel, DynamicsState
 from controller.errors import QpError
+from controller.qp.assemble import friction_per_newton
 from controller.qp.builder import InverseDynamicsQp
 from controller.qp.contact import ContactModel
 from controller.qp.solution import QpSolution
@@ -70,7 +70,6 @@ class ForceMotionController:
             np.full(contact.n_c, self.force.weight),
         )
         self._friction_per_n = np.zeros(3)
-        self._slide_tip = np.zeros(3)
         self._ctx = self._ctx_placeholder(contact)
         self._ctx.U_world = np.zeros((3, contact.n_u_linear))
         # Views of the stacked buffers, one (task, v*, S, d, S-changes-per-tick) per motion task.
@@ -118,14 +117,6 @@ class ForceMotionController:
 
     def _friction_model(self, ctx: TickContext) -> None:
         """f_u of (4a) per newton of normal force: −μ ŝ, ŝ the known sliding direction in the face plane (frame E)."""
-        mu = self.contact.friction_mu
-        if mu == 0.0 or not ctx.ref.sliding_dir_world.any():
-            self._friction_per_n[:] = 0.0
-            return
-        slide = self._slide_tip
-        np.dot(ctx.ref.sliding_dir_world, ctx.obs.T_world_probe[:3, :3], out=slide)  # Rᵀ ŝ
-        x, y = float(slide[0]), float(slide[1])  # friction lies in the face's plane
-        norm = math.hypot(x, y)
-        scale = -mu / norm if norm > 0 else 0.0
-        f = self._friction_per_n
-        f[0], f[1], f[2] = scale * x, scale * y, 0.0
+        friction_per_newton(
+            ctx.obs.T_world_probe[:3, :3], ctx.ref.sliding_dir_world, self.contact.friction_mu, self._friction_per_n
+        )

@@ -26,7 +26,7 @@ class QpProblem:
         self.g: FloatArray = np.zeros(nu)
         self.constraints: FloatArray = np.zeros((n_in + n_eq, nu))  # [G; E]
         self.upper: FloatArray = np.zeros(nu + n_in + n_eq)  # [ub, h, e]
-        self.lower: FloatArray = np.zeros(nu + n_in + n_eq)  # [lb, -inf, e]
+        self.lower: FloatArray = np.zeros(nu + n_in + n_eq)  # [lb, -inf, unused]
         self.upper[:nu] = np.inf
         self.lower[:nu] = -np.inf
         self.lower[nu : nu + n_in] = NO_LOWER_BOUND
@@ -36,13 +36,10 @@ class QpProblem:
         self.lb = self.lower[:nu]
         self.h = self.upper[nu : nu + n_in]
         self.e = self.upper[nu + n_in :]
-        self._e_lower = self.lower[nu + n_in :]
-
-    def equalities_written(self) -> None:
-        """Mirror e into the lower bound of the equality rows (call after writing ``e``)."""
-        self._e_lower[:] = self.e
+        # daqp reads only the upper bound of equality rows (sense 5); the lower entries stay unused.
+        self.lower[nu + n_in :] = NO_LOWER_BOUND
 
     def is_finite(self) -> bool:
-        """Whether H, g and the equality rows are free of NaN/inf (every model and sensor term flows into them)."""
-        # One reduction per array: a NaN or inf anywhere makes the sum non-finite.
-        return math.isfinite(self.H.sum() + self.g.sum() + self.e.sum())
+        """Whether g is free of NaN/inf. Every model and sensor term of the tick flows into g = AᵀW(b − v*)
+        (A carries M⁻¹ and J, b and v* the state, the references and the F/T reading), so one check covers all."""
+        return math.isfinite(float(self.g @ self.g))

@@ -13,7 +13,6 @@ from collections.abc import Callable
 from typing import Any, ClassVar
 
 import numpy as np
-import numpy.typing as npt
 
 from controller.errors import UnknownChoice
 from controller.qp.problem import QpProblem
@@ -41,7 +40,9 @@ class QpSolver(abc.ABC):
 
 
 class DaqpSolver(QpSolver):
-    """daqp's native API on the problem's packed arrays; ``sense`` marks E's rows as equalities."""
+    """daqp's persistent workspace (``daqp.Model``: set up once, updated and re-solved every tick, no heap
+    allocation while solving, warm-started from the previous active set) on the problem's packed arrays;
+    ``sense`` marks E's rows as equalities."""
 
     name = "daqp"
     _STATUS: ClassVar[dict[int, SolveStatus]] = {
@@ -54,30 +55,51 @@ class DaqpSolver(QpSolver):
     def __init__(self) -> None:
         import daqp
 
-        self._solve = daqp.solve
-        self._sense: npt.NDArray[np.intc] | None = None
-        self._warm: FloatArray | None = None
+        self._daqp = daqp
+        self._model: Any = None
+        self._problem: QpProblem | None = None
 
     def reset(self) -> None:
-        self._warm = None
-        self._sense = None
+        self._model = None
+        self._problem = None
+
+    def _setup(self, problem: QpProblem) -> int:
+        """Set the workspace up for this problem; returns daqp's exit flag (< 0: the data is infeasible)."""
+        self._sense = np.zeros(problem.upper.size, dtype=np.intc)
+        self._sense[problem.nu + problem.n_in :] = 5  # equality rows
+        self._model = self._daqp.Model()
+        flag, _ = self._model.setup(
+            problem.H, problem.g, problem.constraints, problem.upper, problem.lower, self._sense
+        )
+        self._problem = problem if flag >= 0 else None
+        return int(flag)
 
     def solve(self, problem: QpProblem) -> QpSolution:
         t0 = time.perf_counter()
         if not problem.is_finite():
             return self._non_finite(problem, t0)
-        if self._sense is None or self._sense.size != problem.upper.size:
-            self._sense = np.zeros(problem.upper.size, dtype=np.intc)
-            self._sense[problem.nu + problem.n_in :] = 5  # equality rows
-            self._warm = None
-        args = (problem.H, problem.g, problem.constraints, problem.upper, problem.lower, self._sense)
-        if self._warm is None:
-            x, _, flag, info = self._solve(*args)
+        if problem.constraints.shape[0] == 0:  # free motion: daqp's workspace wants at least one row
+            x, _, flag, info = self._daqp.solve(problem.H, problem.g, problem.constraints, problem.upper, problem.lower)
+            return self._finish(x, int(flag), int(info["iterations"]), t0)
+        if self._problem is not problem:
+            flag = self._setup(problem)
         else:
-            x, _, flag, info = self._solve(*args, primal_start=self._warm)
-        status = self._STATUS.get(int(flag), SolveStatus.NUMERICAL_ERROR)
-        self._warm = x if status.ok else None
-        return QpSolution(x, status, info["iterations"], (time.perf_counter() - t0) * 1e6, self.name)
+            flag = int(
+                self._model.update(
+                    H=problem.H, f=problem.g, A=problem.constraints, bupper=problem.upper, blower=problem.lower
+                )
+            )
+        if flag < 0:
+            self.reset()
+            return self._result(np.full(problem.nu, np.nan), self._STATUS.get(flag, SolveStatus.UNKNOWN), 0, t0)
+        x, _, flag, info = self._model.solve()
+        if flag < 0:
+            self.reset()
+        return self._finish(x, flag, info["iterations"], t0)
+
+    def _finish(self, x: FloatArray, flag: int, iterations: int, t0: float) -> QpSolution:
+        status = self._STATUS.get(flag, SolveStatus.NUMERICAL_ERROR)
+        return QpSolution(x, status, iterations, (time.perf_counter() - t0) * 1e6, self.name)
 
 
 class ProxsuiteSolver(QpSolver):

@@ -13,6 +13,7 @@ import numpy as np
 from controller.qp.contact import ContactModel
 from controller.robots.base import FloatArray
 from controller.tasks.base import Task, TickContext
+from controller.tasks.kernels import wrench_in_basis
 
 
 class ContactForceTask(Task):
@@ -22,7 +23,6 @@ class ContactForceTask(Task):
         super().__init__(weight)
         self.kp, self.ki_per_s = kp, ki_per_s
         self.integral_limit_n = integral_limit_n  # anti-windup: |K_I ∫e| is clamped to this [N]
-        self._wrench_tip = np.zeros(6)
         self.reset()
 
     def dim(self, contact: ContactModel) -> int:
@@ -44,10 +44,7 @@ class ContactForceTask(Task):
 
     def measure(self, ctx: TickContext) -> FloatArray:
         """f_c measured by the F/T sensor: the world wrench rotated into frame E and projected on B_c."""
-        R, w, wt = ctx.obs.T_world_probe[:3, :3], ctx.obs.wrench_world, self._wrench_tip
-        np.dot(w[:3], R, out=wt[:3])  # Rᵀ f
-        np.dot(w[3:], R, out=wt[3:])
-        np.dot(wt, ctx.contact.B_c, out=self.measured)
+        wrench_in_basis(ctx.obs.T_world_probe[:3, :3], ctx.obs.wrench_world, ctx.contact.B_c, self.measured)
         return self.measured
 
     def virtual_input(self, ctx: TickContext, out: FloatArray) -> None:

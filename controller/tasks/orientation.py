@@ -7,6 +7,7 @@ import numpy as np
 from controller.qp.contact import ContactModel
 from controller.robots.base import FloatArray
 from controller.tasks.base import MotionTask, TickContext
+from controller.tasks.kernels import orientation_pd
 from controller.tasks.position import as_gain_matrix
 
 # Flat indices of the skew part's (2,1), (0,2), (1,0) entries: the vee map of a 3x3 matrix.
@@ -31,8 +32,6 @@ class OrientationTask(MotionTask):
         super().__init__(weight)
         self.K_P = as_gain_matrix(kp_per_s2)  # (3, 3) [1/s²]
         self.K_D = as_gain_matrix(kd_per_s)  # (3, 3) [1/s]
-        self._e_w = np.zeros(3)
-        self._e_omega = np.zeros(3)
 
     def set_impedance(self, K_P_nm_rad: FloatArray, K_D_nms_rad: FloatArray, apparent_inertia_kgm2: float) -> None:
         np.divide(K_P_nm_rad, apparent_inertia_kgm2, out=self.K_P)
@@ -42,15 +41,18 @@ class OrientationTask(MotionTask):
         return 3
 
     def virtual_input(self, ctx: TickContext, out: FloatArray) -> None:
-        r, e_w = ctx.ref, self._e_w
-        # e_R in world axes (like ω_E): R e_R = ½ (R_d Rᵀ − R R_dᵀ)^∨, one product instead of two.
-        E = (r.R @ ctx.obs.T_world_probe[:3, :3].T).reshape(-1)
-        e_w[0], e_w[1], e_w[2] = E[7] - E[5], E[2] - E[6], E[3] - E[1]
-        np.subtract(ctx.twist_world[3:], r.omega_rad_s, out=self._e_omega)
-        np.dot(self.K_P, e_w, out=out)
-        out *= 0.5
-        out -= self.K_D @ self._e_omega
-        out += r.domega_rad_s2
+        """ω̇_d − K_D (ω − ω_d) + K_P R e_R, with e_R in world axes (like ω_E): R e_R = ½ (R_d Rᵀ − R R_dᵀ)^∨."""
+        r = ctx.ref
+        orientation_pd(
+            self.K_P,
+            self.K_D,
+            ctx.obs.T_world_probe[:3, :3],
+            r.R,
+            ctx.twist_world[3:],
+            r.omega_rad_s,
+            r.domega_rad_s2,
+            out,
+        )
 
     def jacobian(self, ctx: TickContext, S_out: FloatArray, d_out: FloatArray) -> None:
         S_out[:] = ctx.dyn.J_world[3:]

@@ -13,6 +13,7 @@ import numpy as np
 from controller.qp.contact import ContactModel
 from controller.robots.base import FloatArray
 from controller.tasks.base import MotionTask, TickContext
+from controller.tasks.kernels import projected_pd, projected_rows
 
 
 class PositionTask(MotionTask):
@@ -22,9 +23,6 @@ class PositionTask(MotionTask):
         super().__init__(weight)
         self.K_P = as_gain_matrix(kp_per_s2)  # (3, 3) [1/s²]
         self.K_D = as_gain_matrix(kd_per_s)  # (3, 3) [1/s]
-        self._e_p = np.zeros(3)
-        self._e_v = np.zeros(3)
-        self._a = np.zeros(3)
 
     def set_impedance(self, K_P_n_m: FloatArray, K_D_n_s_m: FloatArray, apparent_mass_kg: float) -> None:
         np.divide(K_P_n_m, apparent_mass_kg, out=self.K_P)
@@ -34,17 +32,23 @@ class PositionTask(MotionTask):
         return contact.n_u_linear
 
     def virtual_input(self, ctx: TickContext, out: FloatArray) -> None:
-        r, a = ctx.ref, self._a
-        np.subtract(ctx.obs.T_world_probe[:3, 3], r.p_m, out=self._e_p)
-        np.subtract(ctx.twist_world[:3], r.dp_m_s, out=self._e_v)
-        np.dot(self.K_D, self._e_v, out=a)
-        a += self.K_P @ self._e_p
-        np.subtract(r.ddp_m_s2, a, out=a)
-        np.dot(ctx.U_world.T, a, out=out)
+        """Uᵀ (p̈_d − K_D (ṗ − ṗ_d) − K_P (p − p_d))."""
+        r = ctx.ref
+        projected_pd(
+            self.K_P,
+            self.K_D,
+            ctx.obs.T_world_probe[:3, 3],
+            r.p_m,
+            ctx.twist_world,
+            r.dp_m_s,
+            r.ddp_m_s2,
+            ctx.U_world,
+            out,
+        )
 
     def jacobian(self, ctx: TickContext, S_out: FloatArray, d_out: FloatArray) -> None:
-        np.dot(ctx.U_world.T, ctx.dyn.J_world[:3], out=S_out)
-        np.dot(ctx.U_world.T, ctx.dyn.dJdq_world[:3], out=d_out)
+        """S = Uᵀ J_lin, d = Uᵀ (J̇q̇)_lin (classical acceleration of the tip, world axes)."""
+        projected_rows(ctx.U_world, ctx.dyn.J_world, ctx.dyn.dJdq_world, S_out, d_out)
 
 
 def as_gain_matrix(gain: float | FloatArray) -> FloatArray:

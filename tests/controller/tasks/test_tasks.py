@@ -83,3 +83,29 @@ def test_force_task_is_pi_with_clamped_integral(arm_model: ArmModel) -> None:
         task.virtual_input(ctx, out)
     assert 50.0 * task.integral_ns[0] == pytest.approx(0.5)  # anti-windup limit
     assert out[0] == pytest.approx(10.0 - 2.0 - 0.5)
+
+
+def test_compiled_task_arithmetic_matches_numpy(rng: np.random.Generator) -> None:
+    from controller.tasks.kernels import orientation_pd, projected_pd, projected_rows, wrench_in_basis
+
+    K_P, K_D = rng.normal(size=(3, 3)), rng.normal(size=(3, 3))
+    p, p_d, v, v_d, a_d = (rng.normal(size=3) for _ in range(5))
+    U = rng.normal(size=(3, 2))
+    out = np.zeros(2)
+    projected_pd(K_P, K_D, p, p_d, v, v_d, a_d, U, out)
+    np.testing.assert_allclose(out, U.T @ (a_d - K_D @ (v - v_d) - K_P @ (p - p_d)), atol=1e-12)
+    J, dJdq = rng.normal(size=(6, 6)), rng.normal(size=6)
+    S, d = np.zeros((2, 6)), np.zeros(2)
+    projected_rows(U, J, dJdq, S, d)
+    np.testing.assert_allclose(S, U.T @ J[:3], atol=1e-12)
+    np.testing.assert_allclose(d, U.T @ dJdq[:3], atol=1e-12)
+    R, R_d = _random_rotation(rng), _random_rotation(rng)
+    omega, omega_d, domega_d = (rng.normal(size=3) for _ in range(3))
+    out3 = np.zeros(3)
+    orientation_pd(K_P, K_D, R, R_d, omega, omega_d, domega_d, out3)
+    expected = domega_d - K_D @ (omega - omega_d) + K_P @ (R @ rotation_error(R, R_d))
+    np.testing.assert_allclose(out3, expected, atol=1e-12)
+    w, B_c = rng.normal(size=6), ContactModel.face().B_c
+    measured = np.zeros(3)
+    wrench_in_basis(R, w, np.ascontiguousarray(B_c), measured)
+    np.testing.assert_allclose(measured, B_c.T @ np.r_[R.T @ w[:3], R.T @ w[3:]], atol=1e-12)

@@ -1,0 +1,94 @@
+"""Compiled arithmetic of the tasks' v* and rows (numba).
+
+Each task is a few 3-vector and 3x3 products; as numpy calls that is ~0.7 µs of interpreter overhead per product
+and ~15 µs per tick for all tasks, against a 50 µs tick budget. These kernels do the same arithmetic in one call
+each; the task classes keep the structure (one class per task, (7) block by block) and call them.
+The formulas are stated beside each kernel and checked in tests/controller/tasks.
+"""
+
+from __future__ import annotations
+
+import numba
+
+from controller.robots.base import FloatArray
+
+
+@numba.njit(cache=True)
+def projected_pd(
+    K_P: FloatArray,
+    K_D: FloatArray,
+    p: FloatArray,
+    p_d: FloatArray,
+    v: FloatArray,
+    v_d: FloatArray,
+    a_d: FloatArray,
+    U: FloatArray,
+    out: FloatArray,
+) -> None:
+    """out = Uᵀ (a_d − K_D (v − v_d) − K_P (p − p_d)); U (3, k) free directions, gains (3, 3)."""
+    a0 = a_d[0]
+    a1 = a_d[1]
+    a2 = a_d[2]
+    for j in range(3):
+        ep = p[j] - p_d[j]
+        ev = v[j] - v_d[j]
+        a0 -= K_P[0, j] * ep + K_D[0, j] * ev
+        a1 -= K_P[1, j] * ep + K_D[1, j] * ev
+        a2 -= K_P[2, j] * ep + K_D[2, j] * ev
+    for k in range(U.shape[1]):
+        out[k] = U[0, k] * a0 + U[1, k] * a1 + U[2, k] * a2
+
+
+@numba.njit(cache=True)
+def projected_rows(U: FloatArray, J: FloatArray, dJdq: FloatArray, S_out: FloatArray, d_out: FloatArray) -> None:
+    """S = Uᵀ J[:3], d = Uᵀ J̇q̇[:3] (the linear rows of the tip Jacobian along the free directions)."""
+    n = J.shape[1]
+    for k in range(U.shape[1]):
+        for j in range(n):
+            S_out[k, j] = U[0, k] * J[0, j] + U[1, k] * J[1, j] + U[2, k] * J[2, j]
+        d_out[k] = U[0, k] * dJdq[0] + U[1, k] * dJdq[1] + U[2, k] * dJdq[2]
+
+
+@numba.njit(cache=True)
+def orientation_pd(
+    K_P: FloatArray,
+    K_D: FloatArray,
+    R: FloatArray,
+    R_d: FloatArray,
+    omega: FloatArray,
+    omega_d: FloatArray,
+    domega_d: FloatArray,
+    out: FloatArray,
+) -> None:
+    """out = ω̇_d − K_D (ω − ω_d) + K_P R e_R, with R e_R = ½ (R_d Rᵀ − R R_dᵀ)^∨ (world axes, (8))."""
+    # E = R_d Rᵀ; only its skew part is needed.
+    e = [0.0, 0.0, 0.0]
+    for a, b, idx in ((2, 1, 0), (0, 2, 1), (1, 0, 2)):
+        s = 0.0
+        for j in range(3):
+            s += R_d[a, j] * R[b, j] - R_d[b, j] * R[a, j]
+        e[idx] = 0.5 * s
+    for i in range(3):
+        acc = domega_d[i]
+        for j in range(3):
+            acc += K_P[i, j] * e[j] - K_D[i, j] * (omega[j] - omega_d[j])
+        out[i] = acc
+
+
+@numba.njit(cache=True)
+def wrench_in_basis(R: FloatArray, wrench_world: FloatArray, B_c: FloatArray, out: FloatArray) -> None:
+    """out = B_cᵀ [Rᵀ f; Rᵀ m]: the world wrench expressed in frame E and projected on the contact basis."""
+    local = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    for i in range(3):
+        f = 0.0
+        m = 0.0
+        for j in range(3):
+            f += R[j, i] * wrench_world[j]
+            m += R[j, i] * wrench_world[3 + j]
+        local[i] = f
+        local[3 + i] = m
+    for k in range(B_c.shape[1]):
+        s = 0.0
+        for i in range(6):
+            s += B_c[i, k] * local[i]
+        out[k] = s
