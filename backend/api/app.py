@@ -6,6 +6,7 @@ import asyncio
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from typing import Any
 
 from fastapi import APIRouter, FastAPI
 
@@ -28,6 +29,7 @@ from backend.artifacts import ArtifactStore
 from backend.db import migrate
 from backend.db.engine import make_engine, make_session_factory, session_scope
 from backend.errors import ConfigError
+from backend.schemas.common import ErrorBody
 from backend.services import gain_models as gain_model_service
 from backend.services import scans as scan_service
 from backend.services import users as user_service
@@ -39,6 +41,18 @@ from backend.settings import Settings
 log = logging.getLogger(__name__)
 
 API_PREFIX = "/api/v1"
+ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
+    status: {"model": ErrorBody, "description": description}
+    for status, description in (
+        (400, "the request body could not be parsed"),
+        (401, "not signed in, or the token expired"),
+        (403, "the role may not do this"),
+        (404, "a named record does not exist"),
+        (409, "the request clashes with the records' current state"),
+        (422, "a value is outside what is allowed"),
+        (503, "a part the request needs is busy or unavailable"),
+    )
+}
 
 
 def build_state(settings: Settings) -> AppState:
@@ -100,7 +114,7 @@ def create_app(settings: Settings | None = None, state: AppState | None = None) 
     )
     app.state.sonospine = state
     errors.install(app)
-    api = APIRouter(prefix=API_PREFIX)
+    api = APIRouter(prefix=API_PREFIX, responses=ERROR_RESPONSES)
     for module in (auth, health, users, patients, presets, robots, demonstrations, gain_models, scans, fhir, audit):
         api.include_router(module.router)
     app.include_router(api)

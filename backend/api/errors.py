@@ -9,6 +9,7 @@ from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from sqlalchemy.exc import IntegrityError, OperationalError
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from backend.errors import BackendError
 
@@ -54,6 +55,15 @@ def install(app: FastAPI) -> None:
         return JSONResponse(
             {"detail": _validation_message(list(exc.errors())), "code": "invalid_input", "errors": errors},
             status_code=422,
+        )
+
+    @app.exception_handler(StarletteHTTPException)
+    async def http_error(_request: Request, exc: StarletteHTTPException) -> JSONResponse:
+        detail = exc.detail if isinstance(exc.detail, str) else str(exc.detail)
+        if exc.status_code == 400 and "parsing the body" in detail:
+            detail = "the request body is not valid JSON (or not in the declared content type)"
+        return JSONResponse(
+            {"detail": detail, "code": f"http_{exc.status_code}"}, status_code=exc.status_code, headers=exc.headers
         )
 
     @app.exception_handler(IntegrityError)

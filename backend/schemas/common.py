@@ -78,3 +78,17 @@ class Page(BaseModel, Generic[T]):
 
 class Message(BaseModel):
     detail: str
+
+
+class FieldError(BaseModel):
+    loc: list[str | int]
+    msg: str
+    type: str
+
+
+class ErrorBody(BaseModel):
+    """Every error response: a sentence a person can act on, a stable machine code, and for 422 the fields."""
+
+    detail: str
+    code: str
+    errors: list[FieldError] | None = None
