@@ -18,7 +18,7 @@ from controller.errors import ConfigError, ModelError, RobotError, RobotNotConne
 from controller.robots.assets import XARM6_PROBE_URDF
 from controller.robots.base import Action, FloatArray, Observation, Robot
 from controller.robots.config import BoardSpec, BodySpec, ContactSettings, MeshBodySpec, SimConfig
-from controller.robots.sim.ft_sensor import ProbeInertial, contact_wrench_world
+from controller.robots.sim.ft_sensor import ProbeInertial, contact_wrench_world, pose_from_position_quaternion
 
 ARM_JOINTS = ("joint1", "joint2", "joint3", "joint4", "joint5", "joint6")
 SENSOR_JOINT = "ft_sensor_joint"
@@ -45,7 +45,6 @@ class SimRobot(Robot):
         self.body_ids: dict[str, int] = {}
         self._time_s = 0.0
         self._seq = 0
-        self._wrench = np.zeros(6)
         self._gravity = np.array([0.0, 0.0, -self.config.gravity_m_s2])
 
     # --- lifecycle -------------------------------------------------------------------------------------------
@@ -108,18 +107,13 @@ class SimRobot(Robot):
         q = np.array([s[0] for s in states])
         dq = np.array([s[1] for s in states])
         tip = pb.getLinkState(self.robot_id, self.tip_link, computeForwardKinematics=True, physicsClientId=c)
-        T = np.eye(4)
-        T[:3, :3] = np.reshape(pb.getMatrixFromQuaternion(tip[5]), (3, 3))
-        T[:3, 3] = tip[4]
+        T = np.empty((4, 4))
+        pose_from_position_quaternion(np.asarray(tip[4]), np.asarray(tip[5]), T)
         reaction = np.asarray(pb.getJointState(self.robot_id, self.sensor_joint, physicsClientId=c)[2])
-        contact_wrench_world(reaction, T[:3, :3], self.probe_inertial, self._gravity, self._wrench)
+        wrench = np.empty(6)
+        contact_wrench_world(reaction, T, self.probe_inertial, self._gravity, wrench)
         return Observation(
-            time_s=self._time_s,
-            q_rad=q,
-            dq_rad_s=dq,
-            T_world_probe=T,
-            wrench_world=self._wrench.copy(),
-            wrench_seq=self._seq,
+            time_s=self._time_s, q_rad=q, dq_rad_s=dq, T_world_probe=T, wrench_world=wrench, wrench_seq=self._seq
         )
 
     def send_action(self, action: Action) -> Action:
