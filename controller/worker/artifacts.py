@@ -114,7 +114,10 @@ class ArtifactWriter:
             self._telemetry = self._path(TELEMETRY_CSV).open("w", newline="")
             self._csv = csv.writer(self._telemetry)
             self._csv.writerow([*TELEMETRY_COLUMNS, *self._value_keys])
-        p = tick.T_world_probe[:3, 3] if tick.T_world_probe is not None else (None, None, None)
+        if tick.T_world_probe is not None:
+            p: Any = tick.T_world_probe[:3, 3]
+        else:
+            p = tick.p_world_probe_m if tick.p_world_probe_m is not None else (None, None, None)
         row = [repr(tick.time_s), tick.state, _fmt(tick.force_n), _fmt(tick.target_force_n), *map(_fmt, p)]
         row += [_fmt(tick.values.get(k)) for k in self._value_keys or ()]
         self._csv.writerow(row)

@@ -42,6 +42,7 @@ class JobTick:
     force_n: float | None = None  # measured pressing force [N]
     target_force_n: float | None = None  # [N]
     T_world_probe: npt.NDArray[np.float64] | None = None  # (4, 4)
+    p_world_probe_m: npt.NDArray[np.float64] | None = None  # (3,), when only the position is known
     values: dict[str, float] = field(default_factory=dict)
     frame: Frame | None = None
     safety_events: tuple[JobSafetyEvent, ...] = ()

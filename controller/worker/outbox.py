@@ -27,6 +27,8 @@ def telemetry_message(tick: JobTick, seq: int, dropped: int) -> Telemetry:
         T = np.asarray(tick.T_world_probe, dtype=float)
         p = T[:3, 3].tolist()
         q = Rotation.from_matrix(T[:3, :3]).as_quat(scalar_first=True).tolist()
+    elif tick.p_world_probe_m is not None:
+        p = np.asarray(tick.p_world_probe_m, dtype=float).tolist()
     return Telemetry(
         seq=seq,
         time_s=tick.time_s,
