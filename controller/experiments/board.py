@@ -324,8 +324,10 @@ class BoardExperiment:
 
 
 def _angle_deg(R: FloatArray, R_d: FloatArray) -> float:
-    cos = (np.trace(R_d.T @ R) - 1.0) / 2.0
-    return math.degrees(math.acos(max(-1.0, min(1.0, cos))))
+    """The rotation angle of R_dᵀR; atan2 of sine and cosine stays accurate near 0, where acos does not."""
+    E = R_d.T @ R
+    sin = 0.5 * math.sqrt((E[2, 1] - E[1, 2]) ** 2 + (E[0, 2] - E[2, 0]) ** 2 + (E[1, 0] - E[0, 1]) ** 2)
+    return math.degrees(math.atan2(sin, (np.trace(E) - 1.0) / 2.0))
 
 
 def _rms(x: FloatArray) -> float:

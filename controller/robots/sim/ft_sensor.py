@@ -69,17 +69,19 @@ def _compensate(
 
 @numba.njit(cache=True)
 def pose_from_position_quaternion(position: FloatArray, quaternion_xyzw: FloatArray, out: FloatArray) -> None:
-    """out (4, 4) = [R(q) p; 0 1] for a unit quaternion (x, y, z, w)."""
+    """out (4, 4) = [R(q) p; 0 1] for a quaternion (x, y, z, w), normalised here: PyBullet's are unit only to
+    ~1e-7, which would leave R that far from orthonormal."""
     x, y, z, w = quaternion_xyzw[0], quaternion_xyzw[1], quaternion_xyzw[2], quaternion_xyzw[3]
-    out[0, 0] = 1 - 2 * (y * y + z * z)
-    out[0, 1] = 2 * (x * y - z * w)
-    out[0, 2] = 2 * (x * z + y * w)
-    out[1, 0] = 2 * (x * y + z * w)
-    out[1, 1] = 1 - 2 * (x * x + z * z)
-    out[1, 2] = 2 * (y * z - x * w)
-    out[2, 0] = 2 * (x * z - y * w)
-    out[2, 1] = 2 * (y * z + x * w)
-    out[2, 2] = 1 - 2 * (x * x + y * y)
+    s = 2.0 / (x * x + y * y + z * z + w * w)
+    out[0, 0] = 1 - s * (y * y + z * z)
+    out[0, 1] = s * (x * y - z * w)
+    out[0, 2] = s * (x * z + y * w)
+    out[1, 0] = s * (x * y + z * w)
+    out[1, 1] = 1 - s * (x * x + z * z)
+    out[1, 2] = s * (y * z - x * w)
+    out[2, 0] = s * (x * z - y * w)
+    out[2, 1] = s * (y * z + x * w)
+    out[2, 2] = 1 - s * (x * x + y * y)
     for i in range(3):
         out[i, 3] = position[i]
         out[3, i] = 0.0
