@@ -13,6 +13,7 @@ from backend.db.tables import Role
 from backend.errors import Unauthorized
 
 MIN_PASSWORD_LENGTH = 10
+NO_PASSWORD = "!"  # the hash of an account that cannot sign in (not an argon2 hash, so nothing verifies)
 _ALGORITHM = "HS256"
 _AUDIENCE = "sonospine"
 _hasher = PasswordHasher()  # argon2id with the library's RFC 9106 "low memory" profile

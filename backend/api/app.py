@@ -10,7 +10,7 @@ from typing import Any
 
 from fastapi import APIRouter, FastAPI
 
-from backend.api import errors
+from backend.api import errors, extensions
 from backend.api.routers import (
     audit,
     auth,
@@ -86,7 +86,7 @@ def _open(state: AppState) -> None:
     with session_scope(state.sessions) as db:
         recovered = scan_service.recover_after_restart(db)
         gain_model_service.fail_interrupted(db)
-        needs_admin = user_service.count(db) == 0
+        needs_admin = user_service.count(db, people_only=True) == 0
     if recovered:
         log.warning("scans %s were active when the backend stopped; marked aborted", recovered)
     if needs_admin:
@@ -118,4 +118,5 @@ def create_app(settings: Settings | None = None, state: AppState | None = None) 
     for module in (auth, health, users, patients, presets, robots, demonstrations, gain_models, scans, fhir, audit):
         api.include_router(module.router)
     app.include_router(api)
+    extensions.apply(app)
     return app

@@ -17,13 +17,17 @@ app.add_typer(bench_app, name="bench")
 def _register() -> None:
     # Command groups register themselves on `app` / `bench_app` when imported.
     from backend.cli import (
+        accounts,  # noqa: F401
+        bench_api,  # noqa: F401
         bench_controller,  # noqa: F401
+        database,  # noqa: F401
         demo,  # noqa: F401
         demos,  # noqa: F401
         detector,  # noqa: F401
         gains,  # noqa: F401
         phantom,  # noqa: F401
         safety,  # noqa: F401
+        serve,  # noqa: F401
         sim,  # noqa: F401
         ultrasound,  # noqa: F401
     )

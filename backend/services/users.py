@@ -12,12 +12,16 @@ from backend.db.tables import Role, User
 from backend.errors import Conflict, Forbidden, NotFound, Unauthorized
 from backend.schemas.common import Page
 from backend.schemas.users import AdminSetup, UserCreate, UserPublic, UserUpdate
-from backend.security import DUMMY_HASH, hash_password, verify_password
+from backend.security import DUMMY_HASH, NO_PASSWORD, hash_password, verify_password
 from backend.services import audit
 
 
-def count(db: Session) -> int:
-    return db.scalar(select(func.count()).select_from(User)) or 0
+def count(db: Session, *, people_only: bool = False) -> int:
+    """Accounts; ``people_only`` leaves out system accounts that have no password (e.g. the demo-data author)."""
+    query = select(func.count()).select_from(User)
+    if people_only:
+        query = query.where(User.password_hash != NO_PASSWORD)
+    return db.scalar(query) or 0
 
 
 def authenticate(db: Session, username: str, password: str) -> User:
@@ -59,7 +63,7 @@ def create_first_admin(db: Session, body: AdminSetup, expected_token: str) -> Us
     if not hmac.compare_digest(body.setup_token.encode(), expected_token.encode()):
         raise Forbidden("setup_token does not match the one `sonospine serve` printed at start-up")
     serialize_writes(db, "first-admin")
-    if count(db) > 0:
+    if count(db, people_only=True) > 0:
         raise Conflict("the first admin already exists; sign in, or ask an admin for an account")
     return create(
         db,

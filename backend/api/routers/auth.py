@@ -31,7 +31,7 @@ def me(user: CurrentUser) -> UserPublic:
 @router.get("/setup", response_model=SetupStatus)
 def setup_status(db: SessionDep) -> SetupStatus:
     """Whether the first admin still has to be created (a fresh database has no users and no default password)."""
-    if users.count(db) == 0:
+    if users.count(db, people_only=True) == 0:
         return SetupStatus(
             needs_admin=True,
             message="no users yet: create the first admin with POST /api/v1/setup/admin and the setup token "

@@ -1,0 +1,53 @@
+"""``sonospine serve``: the console's server (uvicorn) on the configured database."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import typer
+
+from backend.cli.app import app
+
+
+@app.command()
+def serve(
+    host: str = typer.Option("127.0.0.1", help="Interface to listen on (0.0.0.0 only behind a firewall/proxy)."),
+    port: int = typer.Option(8000, min=1, max=65535),
+    demo: bool = typer.Option(False, "--demo", help="Seed a demo patient, presets, a gains model and the sim robot."),
+    settings_file: Path | None = typer.Option(None, "--settings", help="TOML settings file (SONOSPINE_* env wins)."),
+    migrate_db: bool = typer.Option(True, "--migrate/--no-migrate", help="Upgrade the schema to head first."),
+    log_level: str = typer.Option("info", help="uvicorn log level"),
+) -> None:
+    """Start the API (and the console pages, when installed) on http://HOST:PORT."""
+    import uvicorn
+
+    from backend.api.app import build_state, create_app
+    from backend.db import migrate
+    from backend.db.engine import session_scope
+    from backend.services import users
+    from backend.services.seed import seed_demo
+    from backend.settings import SETTINGS_FILE_ENV, Settings
+
+    if settings_file is not None:
+        os.environ[SETTINGS_FILE_ENV] = str(settings_file)
+    settings = Settings()
+    state = build_state(settings)
+    if migrate_db:
+        migrate.upgrade(state.engine)
+    if demo:
+        with session_scope(state.sessions) as db:
+            seeded = seed_demo(db, state.store, ceiling_n=settings.force_ceiling_n)
+        typer.echo(f"demo data: patient {seeded.patient_id}, robot {seeded.robot_id}, gains {seeded.gain_model_id}")
+    with state.sessions() as db:
+        needs_admin = users.count(db, people_only=True) == 0
+    url = f"http://{'127.0.0.1' if host in ('0.0.0.0', '::') else host}:{port}"
+    typer.echo(f"SonoSpine on {url}  (database: {state.engine.url.render_as_string(hide_password=True)})")
+    if needs_admin:
+        typer.echo(
+            "\nNo users yet, and there is no default password. Create the first admin:\n"
+            f"  in the console:  {url}/setup?token={state.setup_token}\n"
+            f"  over the API:    POST {url}/api/v1/setup/admin  with setup_token={state.setup_token}\n"
+            "  or in a shell:   sonospine users create-admin\n"
+        )
+    uvicorn.run(create_app(state=state), host=host, port=port, log_level=log_level)
