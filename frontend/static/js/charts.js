@@ -1,0 +1,49 @@
+// uPlot wrappers: sized to their container, labelled for screen readers, cheap to update with setData.
+
+const COLORS = ["#0b4f8a", "#b3261e", "#1b7f3b", "#7a4b00", "#5b3fa0"];
+
+/**
+ * A line chart in `container`. `series`: [{label, color?, dash?, width?, points?}], first is x.
+ * `x`: {time: bool, label}. Returns the uPlot instance (call .setData([...columns])).
+ */
+export function lineChart(container, { title, x = {}, yLabel = "", series, height = 220, yRange = null, bands = [] }) {
+  const opts = {
+    title,
+    width: Math.max(container.clientWidth, 280),
+    height,
+    scales: { x: { time: !!x.time }, y: yRange ? { range: yRange } : {} },
+    axes: [
+      { label: x.label || "", stroke: "#222", grid: { stroke: "#e3e3e3" } },
+      { label: yLabel, stroke: "#222", grid: { stroke: "#e3e3e3" } },
+    ],
+    series: [
+      { label: x.label || "x" },
+      ...series.map((s, i) => ({
+        label: s.label,
+        stroke: s.color || COLORS[i % COLORS.length],
+        width: s.width || 2,
+        dash: s.dash,
+        fill: s.fill,
+        points: s.points || { show: false },
+        spanGaps: s.spanGaps ?? false,
+      })),
+    ],
+    bands,
+    legend: { live: false },
+    cursor: { drag: { x: false, y: false } },
+  };
+  const plot = new uPlot(opts, [[], ...series.map(() => [])], container);
+  plot.root.setAttribute("role", "img");
+  plot.root.setAttribute("aria-label", title);
+  const observer = new ResizeObserver(() => {
+    const width = Math.max(container.clientWidth, 280);
+    if (Math.abs(width - plot.width) > 2) plot.setSize({ width, height });
+  });
+  observer.observe(container);
+  const destroy = plot.destroy.bind(plot);
+  plot.destroy = () => {
+    observer.disconnect();
+    destroy();
+  };
+  return plot;
+}

@@ -1,0 +1,127 @@
+// The console's client-side router: real paths (served the same shell by the backend), one module per page.
+
+import { onUnauthorized, session } from "./api.js";
+import { announce, h } from "./ui.js";
+
+const A = "admin", C = "clinician", T = "technician";
+
+// [pattern, page module, roles allowed (null: anyone, signed in or not)]
+const ROUTES = [
+  [/^\/setup$/, "setup", null],
+  [/^\/login$/, "login", null],
+  [/^\/$/, "home", [A, C, T, "integration"]],
+  [/^\/patients$/, "patients", [A, C]],
+  [/^\/patients\/new$/, "patient-new", [A, C]],
+  [/^\/patients\/(\d+)$/, "patient", [A, C]],
+  [/^\/scans\/new$/, "scan-new", [A, C]],
+  [/^\/scans\/(\d+)\/live$/, "scan-live", [A, C]],
+  [/^\/scans\/(\d+)$/, "scan-result", [A, C]],
+  [/^\/robots$/, "robots", [A, C, T]],
+  [/^\/presets$/, "presets", [A, C, T]],
+  [/^\/demonstrations$/, "demonstrations", [A, T]],
+  [/^\/demonstrations\/(\d+)$/, "session", [A, T]],
+  [/^\/gain-models\/(\d+)$/, "gain-model", [A, C, T]],
+  [/^\/users$/, "users", [A]],
+];
+
+const NAV = [
+  ["/patients", "Patients", [A, C]],
+  ["/robots", "Robots", [A, C, T]],
+  ["/presets", "Presets", [A, C, T]],
+  ["/demonstrations", "Demonstrations", [A, T]],
+  ["/users", "Users", [A]],
+];
+
+let cleanup = null;
+
+function renderChrome(current) {
+  const nav = document.getElementById("nav");
+  const account = document.getElementById("account");
+  const s = session.load();
+  nav.replaceChildren();
+  account.replaceChildren();
+  if (!s) return;
+  const items = NAV.filter(([, , roles]) => roles.includes(s.role));
+  nav.append(
+    h(
+      "ul",
+      {},
+      items.map(([href, label]) =>
+        h("li", {}, h("a", { href, "aria-current": current.startsWith(href) ? "page" : null }, label)),
+      ),
+    ),
+  );
+  account.append(
+    h("span", {}, `${s.full_name || s.username} (${s.role})`),
+    h("button", { type: "button", class: "link", onclick: signOut }, "Sign out"),
+  );
+}
+
+function signOut() {
+  session.clear();
+  navigate("/login");
+}
+
+export function navigate(path, { replace = false } = {}) {
+  if (replace) history.replaceState(null, "", path);
+  else history.pushState(null, "", path);
+  route();
+}
+
+async function route() {
+  const path = location.pathname.replace(/\/+$/, "") || "/";
+  const match = ROUTES.map(([re, page, roles]) => [path.match(re), page, roles]).find(([m]) => m);
+  const main = document.getElementById("main");
+  if (cleanup) {
+    try {
+      cleanup();
+    } catch (e) {
+      console.warn("page cleanup failed", e);
+    }
+    cleanup = null;
+  }
+  renderChrome(path);
+  if (!match) {
+    main.replaceChildren(h("h1", {}, "Page not found"), h("p", {}, h("a", { href: "/" }, "Go to the start page")));
+    return;
+  }
+  const [m, page, roles] = match;
+  const s = session.load();
+  if (roles && !s) {
+    navigate(`/login?next=${encodeURIComponent(location.pathname + location.search)}`, { replace: true });
+    return;
+  }
+  if (roles && !roles.includes(s.role)) {
+    main.replaceChildren(h("h1", {}, "Not available"), h("p", {}, `The ${s.role} role can't open this page.`));
+    return;
+  }
+  const module = await import(`./pages/${page}.js`);
+  main.replaceChildren();
+  const params = Object.fromEntries(new URLSearchParams(location.search));
+  try {
+    cleanup = (await module.render(main, m.slice(1), params)) || null;
+  } catch (error) {
+    main.append(h("p", { class: "form-error", role: "alert" }, error.message || String(error)));
+  }
+  const heading = main.querySelector("h1");
+  if (heading && document.activeElement === document.body) heading.setAttribute("tabindex", "-1");
+}
+
+document.addEventListener("click", (event) => {
+  const a = event.target.closest("a[href]");
+  if (!a || a.target || a.hasAttribute("download") || event.ctrlKey || event.metaKey || event.shiftKey) return;
+  const url = new URL(a.href, location.href);
+  if (url.origin !== location.origin || url.pathname.startsWith("/api/") || url.pathname.startsWith("/static/")) return;
+  event.preventDefault();
+  navigate(url.pathname + url.search);
+});
+
+window.addEventListener("popstate", route);
+
+onUnauthorized(() => {
+  session.clear();
+  announce("Your session ended; sign in again.", "error");
+  navigate(`/login?next=${encodeURIComponent(location.pathname + location.search)}`, { replace: true });
+});
+
+route();

@@ -1,0 +1,171 @@
+// Scan result: the coronal image with the measured curves drawn on it, the angles, force and tracking summary,
+// safety events, and the downloads for the report (PDF), DICOM and FHIR.
+
+import { ApiError, download, get, imageUrl } from "../api.js";
+import { announce, fmt, fmtDateTime, h, pageTitle, stateBadge, table } from "../ui.js";
+
+const REPORT_SCHEMA = "sonospine.report/1";
+const SVG = "http://www.w3.org/2000/svg";
+
+function svg(tag, attrs = {}, text = null) {
+  const el = document.createElementNS(SVG, tag);
+  for (const [k, v] of Object.entries(attrs)) el.setAttribute(k, String(v));
+  if (text !== null) el.textContent = text;
+  return el;
+}
+
+/** Row of the coronal PNG at patient height y [mm]: from report.coronal (cranial at the top of the image). */
+export function rowOf(coronal, rows, yMm) {
+  const d = coronal.display;
+  if (d && Number.isFinite(d.top_y_mm) && d.mm_per_px > 0) return (d.top_y_mm - yMm) / d.mm_per_px;
+  const [, y0] = coronal.origin_mm;
+  return rows - 1 - (yMm - y0) / coronal.pixel_spacing_mm;
+}
+
+function overlayCurves(figure, img, report) {
+  const c = report.coronal || {};
+  const rows = img.naturalHeight, cols = img.naturalWidth;
+  const gridMatches = Array.isArray(c.shape_yx) && c.shape_yx[0] === rows && c.shape_yx[1] === cols;
+  if (!(c.display || (gridMatches && Array.isArray(c.origin_mm) && c.pixel_spacing_mm > 0))) {
+    figure.append(h("p", { class: "help" }, "The curves are listed below; this image carries no mapping to draw them on."));
+    return;
+  }
+  const layer = svg("svg", { viewBox: `0 0 ${cols} ${rows}`, class: "overlay", "aria-hidden": "true" });
+  report.curves.forEach((curve, i) => {
+    const top = rowOf(c, rows, curve.upper_mm), bottom = rowOf(c, rows, curve.lower_mm);
+    const color = ["#ffd400", "#00e0ff", "#ff6bd6"][i % 3];
+    for (const y of [top, bottom]) layer.append(svg("line", { x1: 0, x2: cols, y1: y, y2: y, stroke: color, "stroke-width": 2, "stroke-dasharray": "8 5" }));
+    const x = curve.convex === "right" ? cols - 14 : 14;
+    layer.append(svg("line", { x1: x, x2: x, y1: top, y2: bottom, stroke: color, "stroke-width": 3 }));
+    const label = `${levelText(curve)} · Cobb ${fmt(curve.cobb_estimate_deg, 1)}° · SPA ${fmt(curve.spa_deg, 1)}°`;
+    layer.append(svg("text", { x: cols / 2, y: Math.min(top, bottom) - 6, fill: color, "font-size": Math.max(12, rows / 40), "text-anchor": "middle", "paint-order": "stroke", stroke: "#000", "stroke-width": 3 }, label));
+  });
+  figure.querySelector(".coronal-wrap").append(layer);
+}
+
+function levelText(curve) {
+  if (Array.isArray(curve.levels) && curve.levels.length) return curve.levels.join("–");
+  if (typeof curve.levels === "string" && curve.levels) return curve.levels;
+  return `${fmt(curve.upper_mm, 0)}–${fmt(curve.lower_mm, 0)} mm`;
+}
+
+function summaryRows(report) {
+  const rows = [];
+  const f = report.force || {};
+  const t = report.tracking || {};
+  if (f.target_n !== undefined) rows.push(["Target force", fmt(f.target_n, 1, "N")]);
+  if (f.rms_error_n !== undefined) rows.push(["Force error (RMS, sweep)", fmt(f.rms_error_n, 2, "N")]);
+  if (f.max_abs_error_n !== undefined) rows.push(["Force error (max, sweep)", fmt(f.max_abs_error_n, 2, "N")]);
+  if (t.lateral_rms_mm !== undefined) rows.push(["Lateral tracking (RMS)", fmt(t.lateral_rms_mm, 2, "mm")]);
+  if (report.frames !== undefined) rows.push(["Ultrasound frames", String(report.frames)]);
+  if (report.durations && report.durations.sweep_s !== undefined) rows.push(["Sweep duration", fmt(report.durations.sweep_s, 1, "s")]);
+  return rows;
+}
+
+function boardRows(report) {
+  return Object.entries(report)
+    .filter(([, v]) => typeof v === "number" || typeof v === "boolean")
+    .slice(0, 16)
+    .map(([k, v]) => [k.replaceAll("_", " "), typeof v === "number" ? String(Math.abs(v) < 1e-3 && v !== 0 ? v.toExponential(2) : +v.toFixed(4)) : String(v)]);
+}
+
+function factList(rows, id) {
+  return h("dl", { class: "facts", id }, rows.map(([k, v]) => [h("dt", {}, k), h("dd", {}, v)]));
+}
+
+export async function render(main, [id]) {
+  const scan = await get(`/scans/${id}`);
+  const patient = await get(`/patients/${scan.patient_id}`);
+  const report = scan.report;
+  const measured = report && report.schema === REPORT_SCHEMA;
+  const urls = [];
+
+  main.append(
+    h("p", { class: "crumbs" }, h("a", { href: `/patients/${patient.id}` }, `${patient.family_name}, ${patient.given_name}`)),
+    pageTitle(`Scan #${scan.id} — result`),
+    h("dl", { class: "facts card" },
+      h("dt", {}, "State"), h("dd", { id: "result-state" }, stateBadge(scan.state), scan.abort_reason ? ` — ${scan.abort_reason}` : ""),
+      h("dt", {}, "Patient"), h("dd", {}, `${patient.family_name}, ${patient.given_name} (MRN ${patient.mrn})`),
+      h("dt", {}, "Started"), h("dd", {}, fmtDateTime(scan.started_at)),
+      h("dt", {}, "Ended"), h("dd", {}, fmtDateTime(scan.ended_at)),
+      h("dt", {}, "Force"), h("dd", {}, `${fmt(scan.target_force_n, 1, "N")} (${scan.force_source})`),
+      h("dt", {}, "Job"), h("dd", {}, scan.job)),
+  );
+  if (scan.state === "running" || scan.state === "stopping" || scan.state === "queued") {
+    main.append(h("p", {}, "This scan has not ended yet. ", h("a", { href: `/scans/${scan.id}/live` }, "Open the live view")));
+  }
+
+  const figure = h("figure", { class: "coronal card", id: "coronal" });
+  if (measured) {
+    const hasImage = scan.artifacts.some((a) => a.name === "coronal.png");
+    if (hasImage) {
+      const img = h("img", { alt: `Coronal ultrasound image of scan ${scan.id} with the measured curves`, id: "coronal-image" });
+      figure.append(h("div", { class: "coronal-wrap" }, img), h("figcaption", {}, "Coronal projection (cranial at the top). Dashed lines: end levels of each curve."));
+      img.addEventListener("load", () => overlayCurves(figure, img, report), { once: true });
+      const url = await imageUrl(`/scans/${scan.id}/coronal.png`);
+      urls.push(url);
+      img.src = url;
+    } else {
+      figure.append(h("p", {}, "No coronal image was stored for this scan."));
+    }
+    main.append(
+      h("section", { "aria-labelledby": "angles-h" },
+        h("h2", { id: "angles-h" }, "Measured angles"),
+        h("p", { id: "max-cobb", class: "big-number" }, `Largest Cobb estimate: ${fmt(report.max_cobb_estimate_deg, 1, "°")}`),
+        table("Curves, top to bottom", [
+          { label: "Curve", cell: (c) => levelText(c) },
+          { label: "Convex", cell: (c) => c.convex },
+          { label: "SPA", cell: (c) => fmt(c.spa_deg, 1, "°") },
+          { label: "Cobb estimate", cell: (c) => fmt(c.cobb_estimate_deg, 1, "°") },
+        ], report.curves || [], "No curve was found (a straight spine).")),
+      figure,
+      h("section", { "aria-labelledby": "summary-h" }, h("h2", { id: "summary-h" }, "Force and tracking"), factList(summaryRows(report), "summary")),
+    );
+  } else if (report) {
+    main.append(
+      h("section", { "aria-labelledby": "summary-h" },
+        h("h2", { id: "summary-h" }, "Summary"),
+        h("p", { id: "no-curvature" }, `This scan ran the “${scan.job}” job, which measures no curvature: there is no coronal image and no angles. Its own metrics:`),
+        factList(boardRows(report), "summary")),
+    );
+  } else if (scan.state === "done" || scan.state === "aborted") {
+    main.append(h("p", { id: "no-curvature" }, "The scan ended without a report."));
+  }
+
+  const safety = [
+    ...scan.events.filter((e) => e.kind === "safety" || e.kind === "error").map((e) => `${fmtDateTime(e.at)} — ${e.kind}: ${e.message}`),
+  ];
+  main.append(
+    h("section", { "aria-labelledby": "safety-h" },
+      h("h2", { id: "safety-h" }, "Safety events"),
+      safety.length ? h("ul", { class: "events", id: "safety-list" }, safety.map((s) => h("li", {}, s))) : h("p", { id: "safety-list" }, "None.")),
+  );
+
+  const ended = scan.state === "done" || scan.state === "aborted";
+  const exports = [
+    ["PDF report", `/scans/${scan.id}/export/pdf`, `scan-${scan.id}.pdf`, ended],
+    ["DICOM image", `/scans/${scan.id}/export/dicom`, `scan-${scan.id}.dcm`, measured],
+    ["DICOM SR (angles)", `/scans/${scan.id}/export/dicom-sr`, `scan-${scan.id}-sr.dcm`, measured],
+    ["FHIR DiagnosticReport", `/fhir/DiagnosticReport/${scan.id}`, `scan-${scan.id}.fhir.json`, measured],
+  ];
+  main.append(
+    h("section", { "aria-labelledby": "dl-h" },
+      h("h2", { id: "dl-h" }, "Downloads"),
+      h("div", { class: "actions", id: "downloads" },
+        exports.map(([label, path, name, ok]) =>
+          h("button", {
+            type: "button",
+            disabled: !ok,
+            title: ok ? null : measured ? "available once the scan has ended" : "needs a measured scan (sonospine.report/1)",
+            onclick: () => download(path, name).then(() => announce(`${label} downloaded`)).catch((e) => announce(e instanceof ApiError ? e.message : String(e), "error")),
+          }, label))),
+      measured ? null : h("p", { class: "help" }, "DICOM and FHIR exports need a measured scan."),
+      h("h3", {}, "Recorded files"),
+      table("Artifacts", [
+        { label: "File", cell: (a) => h("button", { type: "button", class: "link", onclick: () => download(`/scans/${scan.id}/artifacts/${a.name}`, a.name).catch((e) => announce(e.message, "error")) }, a.name) },
+        { label: "Size", cell: (a) => `${fmt(a.size_bytes / 1024, 1)} KiB` },
+        { label: "Complete", cell: (a) => (a.complete ? "yes" : "no (recorded up to a stop)") },
+      ], scan.artifacts, "No files.")),
+  );
+  return () => urls.forEach((u) => URL.revokeObjectURL(u));
+}

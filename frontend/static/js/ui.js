@@ -1,0 +1,117 @@
+// Small DOM helpers: element builder, labelled form fields with inline errors, the status line, formatting.
+
+/** h("button", {class: "primary", onclick}, "Start") — attributes starting with "on" become listeners. */
+export function h(tag, attrs = {}, ...children) {
+  const el = document.createElement(tag);
+  for (const [key, value] of Object.entries(attrs || {})) {
+    if (value === undefined || value === null || value === false) continue;
+    if (key.startsWith("on") && typeof value === "function") el.addEventListener(key.slice(2), value);
+    else if (key === "class") el.className = value;
+    else if (key === "dataset") Object.assign(el.dataset, value);
+    else if (value === true) el.setAttribute(key, "");
+    else el.setAttribute(key, String(value));
+  }
+  for (const child of children.flat(Infinity)) {
+    if (child === null || child === undefined || child === false) continue;
+    el.append(child instanceof Node ? child : document.createTextNode(String(child)));
+  }
+  return el;
+}
+
+let fieldSeq = 0;
+
+/** A labelled input with a help line and an error line wired with aria-describedby. */
+export function field({ label, name, type = "text", value = "", help = "", options = null, ...attrs }) {
+  const id = `f-${name}-${++fieldSeq}`;
+  const helpId = `${id}-help`;
+  const errorId = `${id}-error`;
+  let input;
+  if (options) {
+    input = h("select", { id, name, ...attrs }, options.map(([v, text]) => h("option", { value: v }, text)));
+    input.value = value;
+  } else {
+    input = h("input", { id, name, type, value, ...attrs });
+  }
+  input.setAttribute("aria-describedby", `${helpId} ${errorId}`);
+  const wrapper = h(
+    "div",
+    { class: "field", dataset: { field: name } },
+    h("label", { for: id }, label),
+    input,
+    h("div", { class: "help", id: helpId }, help),
+    h("div", { class: "error", id: errorId, role: "alert" }),
+  );
+  wrapper.input = input;
+  return wrapper;
+}
+
+export function setFieldError(form, name, message) {
+  const wrapper = form.querySelector(`[data-field="${name}"]`);
+  if (!wrapper) return false;
+  wrapper.querySelector(".error").textContent = message || "";
+  const input = wrapper.querySelector("input, select, textarea");
+  if (message) input.setAttribute("aria-invalid", "true");
+  else input.removeAttribute("aria-invalid");
+  return true;
+}
+
+export function clearErrors(form) {
+  for (const el of form.querySelectorAll(".field .error")) el.textContent = "";
+  for (const el of form.querySelectorAll("[aria-invalid]")) el.removeAttribute("aria-invalid");
+  const general = form.querySelector(".form-error");
+  if (general) general.textContent = "";
+}
+
+/** Put an ApiError's messages next to the fields they name; the rest goes to the form's general error line. */
+export function showApiError(form, error) {
+  let shown = false;
+  for (const [name, message] of Object.entries(error.fields || {})) shown = setFieldError(form, name, message) || shown;
+  const general = form.querySelector(".form-error");
+  if (general && (!shown || !Object.keys(error.fields || {}).length)) general.textContent = error.message;
+  else if (!general && !shown) announce(error.message, "error");
+}
+
+export function announce(message, kind = "info") {
+  const status = document.getElementById("status");
+  status.className = `status ${kind}`;
+  status.textContent = message;
+  if (kind !== "error") setTimeout(() => status.textContent === message && (status.textContent = ""), 6000);
+}
+
+export function fmtDate(iso) {
+  if (!iso) return "—";
+  const d = new Date(iso);
+  return d.toLocaleDateString("en-GB", { year: "numeric", month: "short", day: "2-digit" });
+}
+
+export function fmtDateTime(iso) {
+  if (!iso) return "—";
+  const d = new Date(iso);
+  return d.toLocaleString("en-GB", { year: "numeric", month: "short", day: "2-digit", hour: "2-digit", minute: "2-digit" });
+}
+
+export function fmt(value, digits = 1, unit = "") {
+  if (value === null || value === undefined || Number.isNaN(value)) return "—";
+  return `${Number(value).toFixed(digits)}${unit ? " " + unit : ""}`;
+}
+
+export function stateBadge(state) {
+  return h("span", { class: `badge state-${state}` }, state);
+}
+
+export function pageTitle(text) {
+  document.title = `${text} · SonoSpine`;
+  return h("h1", {}, text);
+}
+
+/** A <table> with a caption (for screen readers) from column specs [{label, cell: row => node}]. */
+export function table(caption, columns, rows, empty = "Nothing yet.") {
+  if (!rows.length) return h("p", { class: "empty" }, empty);
+  return h(
+    "table",
+    {},
+    h("caption", { class: "visually-hidden" }, caption),
+    h("thead", {}, h("tr", {}, columns.map((c) => h("th", { scope: "col" }, c.label)))),
+    h("tbody", {}, rows.map((row) => h("tr", {}, columns.map((c) => h("td", {}, c.cell(row)))))),
+  );
+}
