@@ -25,7 +25,7 @@ from backend.services.telemetry import TelemetryHub
 from backend.services.worker_process import WorkerExit, WorkerProcess
 from backend.settings import WorkerSettings
 from controller.worker.artifacts import MEDIA_TYPES, PARTIAL_SUFFIX, sha256_of
-from controller.worker.protocol import Done, Error, Message, SafetyNotice, Start, StateChanged, Telemetry
+from controller.worker.protocol import Done, Error, LiveFrame, Message, SafetyNotice, Start, StateChanged, Telemetry
 
 log = logging.getLogger(__name__)
 
@@ -133,7 +133,8 @@ class Supervisor:
                     if self._by_robot.get(robot_id) is worker:
                         del self._by_robot[robot_id]
 
-    def _on_telemetry(self, worker: WorkerProcess, message: Telemetry) -> None:
+    def _on_telemetry(self, worker: WorkerProcess, message: Telemetry | LiveFrame) -> None:
+        """Telemetry samples and live-frame previews (``type`` ``telemetry`` | ``frame``) go out as they came."""
         body = asdict(message)
         body["type"] = message.TYPE
         body["scan_id"] = worker.scan_id

@@ -31,6 +31,7 @@ from controller.worker.protocol import (
     Error,
     Heartbeat,
     Hello,
+    LiveFrame,
     Message,
     ProtocolError,
     Start,
@@ -84,7 +85,7 @@ class WorkerProcess:
         settings: WorkerSettings,
         *,
         on_event: Callable[[WorkerProcess, Message], None],
-        on_telemetry: Callable[[WorkerProcess, Telemetry], None],
+        on_telemetry: Callable[[WorkerProcess, Telemetry | LiveFrame], None],
         on_exit: Callable[[WorkerProcess, WorkerExit], None],
         log_path: Path,
     ) -> None:
@@ -164,7 +165,7 @@ class WorkerProcess:
         try:
             for message in self._link.receive():
                 self._status.last_heard = time.monotonic()
-                if isinstance(message, Telemetry):
+                if isinstance(message, Telemetry | LiveFrame):  # live data: straight to the hub, never queued
                     self._on_telemetry(self, message)
                     continue
                 if isinstance(message, Hello):

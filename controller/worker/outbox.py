@@ -2,21 +2,24 @@
 
 Control events (state, safety, heartbeat, error, done) are queued in order and never dropped. Telemetry goes
 through a small drop-oldest buffer: if the link is slower than the loop, the newest samples win and the count
-of dropped ones travels with the next sample.
+of dropped ones travels with the next sample. Ultrasound frames for the live view keep only the newest one,
+at most ``live_frame_hz``, and are JPEG-encoded here, on the sender thread, never in the loop.
 """
 
 from __future__ import annotations
 
+import base64
 import collections
+import io
 import logging
 import threading
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from controller.worker.job import JobTick
+from controller.worker.job import Frame, JobTick
 from controller.worker.link import Link, LinkClosed
-from controller.worker.protocol import Message, Telemetry
+from controller.worker.protocol import LiveFrame, Message, Telemetry
 
 log = logging.getLogger(__name__)
 
@@ -42,11 +45,40 @@ def telemetry_message(tick: JobTick, seq: int, dropped: int) -> Telemetry:
     )
 
 
+LIVE_FRAME_MAX_WIDTH_PX = 640
+LIVE_FRAME_JPEG_QUALITY = 80
+
+
+def live_frame_message(frame: Frame) -> LiveFrame:
+    """The frame as a JPEG preview (at most ``LIVE_FRAME_MAX_WIDTH_PX`` wide) with its pose and detection."""
+    from PIL import Image
+
+    image = Image.fromarray(np.ascontiguousarray(frame.image, dtype=np.uint8))
+    scale = min(1.0, LIVE_FRAME_MAX_WIDTH_PX / image.width)
+    if scale < 1.0:
+        image = image.resize((round(image.width * scale), round(image.height * scale)), Image.Resampling.BILINEAR)
+    buffer = io.BytesIO()
+    image.save(buffer, format="JPEG", quality=LIVE_FRAME_JPEG_QUALITY)
+    return LiveFrame(
+        time_s=frame.time_s,
+        media_type="image/jpeg",
+        data_b64=base64.b64encode(buffer.getvalue()).decode("ascii"),
+        width=image.width,
+        height=image.height,
+        scale=scale,
+        T_world_probe=np.asarray(frame.T_world_probe, dtype=float).tolist(),
+        detection=dict(frame.detection) if frame.detection is not None else None,
+    )
+
+
 class Outbox:
-    def __init__(self, link: Link, telemetry_capacity: int = 32) -> None:
+    def __init__(self, link: Link, telemetry_capacity: int = 32, live_frame_hz: float = 10.0) -> None:
         self._link = link
         self._events: collections.deque[Message] = collections.deque()
         self._telemetry: collections.deque[JobTick] = collections.deque(maxlen=telemetry_capacity)
+        self._frame: Frame | None = None  # the newest frame not yet sent; an older one is simply replaced
+        self._frame_period_s = 1.0 / live_frame_hz
+        self._last_frame_time_s = -float("inf")
         self._wake = threading.Condition()
         self._closing = False
         self._thread = threading.Thread(target=self._run, name="worker-outbox", daemon=True)
@@ -73,6 +105,15 @@ class Outbox:
             self.offered += 1
             self._wake.notify()
 
+    def offer_frame(self, frame: Frame) -> None:
+        """Never blocks: keeps the newest frame for the live view, at most one per ``1 / live_frame_hz`` of job time."""
+        if frame.time_s - self._last_frame_time_s < self._frame_period_s - 1e-9:
+            return
+        with self._wake:
+            self._last_frame_time_s = frame.time_s
+            self._frame = frame
+            self._wake.notify()
+
     def close(self, timeout_s: float = 5.0) -> None:
         """Send what is queued (events first), then stop the sender thread."""
         with self._wake:
@@ -82,16 +123,25 @@ class Outbox:
 
     def _next(self) -> Message | None:
         with self._wake:
-            while not (self._events or self._telemetry or self._closing):
+            while not (self._events or self._telemetry or self._frame is not None or self._closing):
                 self._wake.wait()
             if self._events:
                 return self._events.popleft()
-            if not self._telemetry:
-                return None  # closing and drained
-            tick = self._telemetry.popleft()
-            self.sent += 1
-            seq, dropped = self.sent, self.dropped
-        return telemetry_message(tick, seq, dropped)  # outside the lock: the loop may offer meanwhile
+            frame, self._frame = self._frame, None
+            if frame is None:
+                if not self._telemetry:
+                    return None  # closing and drained
+                tick = self._telemetry.popleft()
+                self.sent += 1
+                seq, dropped = self.sent, self.dropped
+        # Encoding outside the lock: the loop may offer meanwhile.
+        if frame is not None:
+            try:
+                return live_frame_message(frame)
+            except Exception:  # a preview must never take the link down
+                log.exception("live frame at %.3f s could not be encoded; skipped", frame.time_s)
+                return self._next()
+        return telemetry_message(tick, seq, dropped)
 
     def _run(self) -> None:
         while True:

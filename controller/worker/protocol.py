@@ -20,7 +20,8 @@ import numpy as np
 from controller.errors import ControllerError
 
 PROTOCOL_VERSION = 1
-MAX_LINE_BYTES = 64 * 1024 * 1024  # a Done event carries the job's report; frames never travel on the link
+MAX_LINE_BYTES = 64 * 1024 * 1024  # a Done event carries the job's report; frames are recorded on disk, and
+# only a throttled JPEG preview of the newest one travels on the link (``LiveFrame``, for the live view)
 
 
 class ProtocolError(ControllerError):
@@ -107,6 +108,25 @@ class Telemetry(Message):
 
 
 @dataclass(frozen=True)
+class LiveFrame(Message):
+    """A preview of the newest ultrasound frame for the live view (at most ~10 Hz; the frames file has them all).
+
+    ``data_b64`` is the image as ``media_type`` (JPEG), ``scale`` its pixels per stored-image pixel (detection
+    coordinates ``x_px``/``y_px`` refer to the stored image), ``T_world_probe`` (4, 4) where it was taken.
+    """
+
+    TYPE: ClassVar[str] = "frame"
+    time_s: float
+    media_type: str
+    data_b64: str
+    width: int
+    height: int
+    scale: float
+    T_world_probe: list[list[float]]
+    detection: dict[str, float | None] | None = None
+
+
+@dataclass(frozen=True)
 class SafetyNotice(Message):
     """A safety event: from the job's safety layer, or the worker's own (``backend_silent``)."""
 
@@ -156,7 +176,7 @@ class Done(Message):
 
 COMMANDS: dict[str, type[Message]] = {m.TYPE: m for m in (Start, Stop, Abort, Heartbeat)}
 EVENTS: dict[str, type[Message]] = {
-    m.TYPE: m for m in (Hello, StateChanged, Telemetry, SafetyNotice, WorkerHeartbeat, Error, Done)
+    m.TYPE: m for m in (Hello, StateChanged, Telemetry, LiveFrame, SafetyNotice, WorkerHeartbeat, Error, Done)
 }
 
 

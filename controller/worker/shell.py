@@ -206,6 +206,7 @@ class WorkerShell:
                 self._outbox.put_event(SafetyNotice(event.kind, event.message, tick.time_s, dict(event.data)))
             if tick.frame is not None:
                 writer.record_frame(tick.frame)
+                self._outbox.offer_frame(tick.frame)  # the live view's preview; newest only, never blocks
             if tick.time_s + 0.5 * dt_s >= next_publish_s or tick.done:
                 self._outbox.offer_telemetry(tick)
                 writer.record_sample(tick)
