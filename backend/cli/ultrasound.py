@@ -167,7 +167,7 @@ def gallery(
             }
             if d.present:
                 draw.ellipse([d.x_px - 6, d.y_px - 6, d.x_px + 6, d.y_px + 6], fill=(255, 0, 0))
-            caption += f" — detector: {'yes' if d.present else 'no'} ({d.confidence:.2f})"
+            caption += f" | detector: {'yes' if d.present else 'no'} ({d.confidence:.2f})"
         draw.rectangle([0, 0, 639, 18], fill=(0, 0, 0))
         draw.text((6, 3), caption, fill=(255, 255, 255))
         tiles.append(tile)
