@@ -69,6 +69,7 @@ EXPECTED: dict[tuple[str, str], tuple[str, ...]] = {
     ("GET", "/api/v1/scans/{scan_id}/coronal.png"): (A, C, I),
     ("GET", "/api/v1/scans/{scan_id}/export/dicom"): (A, C, I),
     ("GET", "/api/v1/scans/{scan_id}/export/dicom-sr"): (A, C, I),
+    ("GET", "/api/v1/scans/{scan_id}/export/pdf"): (A, C, I),
     ("GET", "/api/v1/fhir/DiagnosticReport/{scan_id}"): (A, C, I),
     ("GET", "/api/v1/fhir/Observation/{observation_id}"): (A, C, I),
     ("GET", "/api/v1/fhir/Patient/{patient_id}"): (A, C, I),

@@ -21,7 +21,7 @@ from backend.api.deps import (
 from backend.api.state import AppState
 from backend.db.tables import Role, ScanState, User
 from backend.errors import BackendError, Forbidden, Unauthorized
-from backend.exports import dicom
+from backend.exports import dicom, pdf
 from backend.schemas.common import MAX_ID, Page, UtcTimestamp
 from backend.schemas.scans import ScanArtifactPublic, ScanCommand, ScanCreate, ScanPublic, ScanSummary
 from backend.security import read_token
@@ -121,6 +121,22 @@ def export_dicom(scan_id: IdPath, db: SessionDep, by: ReportReader, app: StateDe
         data,
         media_type="application/dicom",
         headers={"Content-Disposition": f'attachment; filename="scan-{scan_id}.dcm"'},
+    )
+
+
+@router.get(
+    "/{scan_id}/export/pdf",
+    response_class=Response,
+    responses={200: {"content": {"application/pdf": {}}}},
+)
+def export_pdf(scan_id: IdPath, db: SessionDep, by: ReportReader, app: StateDep) -> Response:
+    """The ended scan as a one-page PDF report: patient, scan, coronal image with the curves, angles, safety events."""
+    data = pdf.export_scan_pdf(db, app.store, scan_id)
+    audit.record_read(db, by, "scan_export", scan_id, format="pdf")
+    return Response(
+        data,
+        media_type="application/pdf",
+        headers={"Content-Disposition": f'attachment; filename="scan-{scan_id}.pdf"'},
     )
 
 

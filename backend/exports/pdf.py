@@ -1,0 +1,160 @@
+"""A finished scan as a one-page PDF report for the patient's record (matplotlib's PDF backend, A4).
+
+What it shows: the patient and the scan (who, when, force and its source, job, outcome), and then either the
+measurement (a ``sonospine.report/1``: the coronal image with each curve's end levels drawn, the curves table,
+the largest Cobb estimate, force and tracking during the sweep) or, for a job that measures no curvature (the
+board experiment), that it measured none and the job's own metrics. Safety events and errors close the page.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import io
+from typing import Any
+
+import numpy as np
+from matplotlib.backends.backend_pdf import PdfPages
+from matplotlib.figure import Figure
+from PIL import Image
+from sqlalchemy.orm import Session
+
+from backend.artifacts import ArtifactStore
+from backend.db.tables import FINAL_SCAN_STATES, Patient, Scan, ScanEventKind
+from backend.errors import Conflict
+from backend.exports.report import REPORT_SCHEMA, ScanReport, parse_report
+from backend.services import scans
+
+A4_IN = (8.27, 11.69)
+CURVE_COLORS = ("#d4a000", "#008fb3", "#c2185b")
+
+
+def _fmt(value: Any, digits: int = 1, unit: str = "") -> str:
+    if not isinstance(value, int | float) or not np.isfinite(value):
+        return "—"
+    return f"{value:.{digits}f}{' ' + unit if unit else ''}"
+
+
+def _when(value: dt.datetime | None) -> str:
+    return value.strftime("%Y-%m-%d %H:%M UTC") if value else "—"
+
+
+def _header_lines(patient: Patient, scan: Scan) -> list[tuple[str, str]]:
+    outcome = scan.state.value + (f" — {scan.abort_reason}" if scan.abort_reason else "")
+    return [
+        ("Patient", f"{patient.family_name}, {patient.given_name}   MRN {patient.mrn}"),
+        ("Born / sex", f"{patient.birth_date.isoformat()} / {patient.sex.value}"),
+        ("Height / weight / BMI", f"{patient.height_cm:g} cm / {patient.weight_kg:g} kg / {patient.bmi:.1f} kg/m²"),
+        ("Scan", f"#{scan.id}, job '{scan.job}', started {_when(scan.started_at)}, ended {_when(scan.ended_at)}"),
+        ("Contact force", f"{scan.target_force_n:g} N ({scan.force_source.value})"),
+        ("Outcome", outcome),
+    ]
+
+
+def _row_of(report: ScanReport, rows: int, y_mm: float) -> float | None:
+    """Image row of patient height ``y_mm`` (cranial at the top), as the console draws it; None if unknown."""
+    c = report.coronal
+    display = c.get("display")
+    if isinstance(display, dict) and display.get("mm_per_px"):
+        return (float(display["top_y_mm"]) - y_mm) / float(display["mm_per_px"])
+    origin, spacing = c.get("origin_mm"), c.get("pixel_spacing_mm")
+    if isinstance(origin, list) and len(origin) == 2 and isinstance(spacing, int | float) and spacing > 0:
+        return rows - 1 - (y_mm - float(origin[1])) / float(spacing)
+    return None
+
+
+def _coronal(fig: Figure, rect: tuple[float, float, float, float], png: bytes, report: ScanReport) -> None:
+    ax = fig.add_axes(rect)
+    image = np.asarray(Image.open(io.BytesIO(png)).convert("L"))
+    ax.imshow(image, cmap="gray", interpolation="nearest")
+    ax.set_axis_off()
+    rows, cols = image.shape
+    shape = report.coronal.get("shape_yx")
+    drawable = "display" in report.coronal or (isinstance(shape, list) and tuple(shape) == (rows, cols))
+    for k, curve in enumerate(report.curves if drawable else []):
+        color = CURVE_COLORS[k % len(CURVE_COLORS)]
+        top, bottom = _row_of(report, rows, curve.upper_mm), _row_of(report, rows, curve.lower_mm)
+        if top is None or bottom is None:
+            continue
+        for y in (top, bottom):
+            ax.axhline(y, color=color, linestyle="--", linewidth=1.2)
+        x = cols - 6 if curve.convex == "right" else 6
+        ax.plot([x, x], [top, bottom], color=color, linewidth=2.5)
+        ax.text(
+            cols / 2,
+            min(top, bottom) - 4,
+            f"{curve.level_text}  Cobb {curve.cobb_estimate_deg:.1f}°",
+            color=color,
+            ha="center",
+            va="bottom",
+            fontsize=7,
+            bbox={"facecolor": "black", "alpha": 0.5, "pad": 1, "lw": 0},
+        )
+    ax.set_title("Coronal projection (cranial at the top)", fontsize=9)
+
+
+def _measurement_text(report: ScanReport) -> list[str]:
+    lines = [f"Largest Cobb estimate: {_fmt(report.max_cobb_estimate_deg, 1, '°')}", ""]
+    if not report.curves:
+        lines.append("No curve found.")
+    for k, curve in enumerate(report.curves, start=1):
+        lines.append(f"Curve {k}: {curve.level_text}, convex {curve.convex}")
+        lines.append(f"  SPA {curve.spa_deg:.1f}°, Cobb estimate {curve.cobb_estimate_deg:.1f}°")
+    extra: dict[str, Any] = report.model_extra or {}
+    force, tracking = extra.get("force") or {}, extra.get("tracking") or {}
+    lines += [
+        "",
+        "During the sweep:",
+        f"  target force {_fmt(force.get('target_n'), 1, 'N')}",
+        f"  force error RMS {_fmt(force.get('rms_error_n'), 2, 'N')}, max {_fmt(force.get('max_abs_error_n'), 2, 'N')}",
+        f"  lateral tracking RMS {_fmt(tracking.get('lateral_rms_mm'), 2, 'mm')}",
+        f"  ultrasound frames {extra.get('frames', '—')}",
+    ]
+    return lines
+
+
+def _job_metrics(result: dict[str, Any]) -> list[str]:
+    numbers = [(k, v) for k, v in result.items() if isinstance(v, int | float) and not isinstance(v, bool)]
+    return [f"{k.replace('_', ' ')}: {v:.4g}" for k, v in numbers[:18]]
+
+
+def build_pdf(patient: Patient, scan: Scan, png: bytes | None) -> bytes:
+    fig = Figure(figsize=A4_IN)
+    fig.text(0.07, 0.955, "SonoSpine — scoliosis ultrasound scan report", fontsize=15, weight="bold")
+    y = 0.925
+    for label, value in _header_lines(patient, scan):
+        fig.text(0.07, y, label, fontsize=9, weight="bold")
+        fig.text(0.30, y, value, fontsize=9)
+        y -= 0.019
+    measured = scan.report is not None and scan.report.get("schema") == REPORT_SCHEMA
+    if measured:
+        report = parse_report(scan.id, scan.report)
+        if png is not None:
+            _coronal(fig, (0.07, 0.30, 0.45, 0.48), png, report)
+        else:
+            fig.text(0.07, 0.55, "No coronal image was stored.", fontsize=9)
+        fig.text(0.55, 0.76, "\n".join(_measurement_text(report)), fontsize=8.5, va="top", wrap=True)
+    else:
+        text = [f"This scan ran the '{scan.job}' job, which measures no curvature: no coronal image, no angles.", ""]
+        text += _job_metrics(scan.report or {}) or ["The scan ended without a report."]
+        fig.text(0.07, 0.78, "\n".join(text), fontsize=8.5, va="top")
+    events = [e for e in scan.events if e.kind in (ScanEventKind.safety, ScanEventKind.error)]
+    lines = [f"{_when(e.at)}  {e.kind.value}: {e.message}" for e in events[:12]] or ["None."]
+    fig.text(0.07, 0.25, "Safety events", fontsize=10, weight="bold")
+    fig.text(0.07, 0.235, "\n".join(lines), fontsize=8, va="top")
+    fig.text(0.07, 0.03, f"Generated {_when(dt.datetime.now(dt.UTC))} by SonoSpine from scan #{scan.id}.", fontsize=7)
+    buffer = io.BytesIO()
+    with PdfPages(buffer, metadata={"Title": f"SonoSpine scan {scan.id}", "Creator": "SonoSpine"}) as pdf:
+        pdf.savefig(fig)
+    return buffer.getvalue()
+
+
+def export_scan_pdf(db: Session, store: ArtifactStore, scan_id: int) -> bytes:
+    """The report of a scan that has ended (``done`` or ``aborted``); ``Conflict`` while it is still running."""
+    scan = scans.load(db, scan_id, with_details=True)
+    if scan.state not in FINAL_SCAN_STATES:
+        raise Conflict(f"scan {scan_id} is {scan.state.value}; the PDF report is made once it has ended")
+    patient = db.get(Patient, scan.patient_id)
+    assert patient is not None  # foreign key
+    coronal = next((a for a in scan.artifacts if a.name == "coronal.png"), None)
+    png = store.read(coronal.relpath) if coronal is not None else None
+    return build_pdf(patient, scan, png)
