@@ -1,0 +1,334 @@
+"""Automatic curvature measurement: spinous-process angle (SPA) and Cobb estimate of every curve, top to bottom.
+
+Pipeline (each step in its own module):
+
+1. :mod:`~models.curvature.spinous` — detections + poses → the spinous-process line and its tips (chord tilts).
+2. :mod:`~models.curvature.vertebrae` — the coronal image's bone map → posterior arches → each vertebra's tilt
+   from its mirror symmetry. Where no arch is visible (deep tissue: laminae beyond the 6 cm image), a
+   spinous-process tip stands in for its vertebra.
+3. Tilts that disagree with their neighbours by more than ``outlier_deg`` are measured again in a narrow range
+   around the neighbours' value, and dropped if the symmetry is still poor.
+4. :mod:`~models.curvature.curves` — curves between the alternating extremes of the vertebral tilt: the end
+   vertebrae are the most tilted ones. **Cobb estimate** = tilt(upper end) - tilt(lower end).
+5. :mod:`~models.curvature.levels` — arch ↔ tip association and level names. **SPA** of a curve = tilt of the
+   spinous-process line at the tips of the same end vertebrae (chord from the tip below to the tip above, as in
+   ``truth.json``). If an end vertebra's tip is not known, the line's tangent at the arch is used instead and the
+   curve says so (``spa_source``).
+
+Signs: + = convex to the patient's right (x of frame P). If no vertebral tilt can be measured at all, curves come
+from the spinous line alone (``cobb_deg`` None).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from models.curvature.curves import find_curves
+from models.curvature.levels import associate, predicted_arch_y, tip_names
+from models.curvature.spinous import (
+    SpinousConfig,
+    SpinousLine,
+    Tips,
+    find_tips,
+    fit_line,
+    spinous_points,
+)
+from models.curvature.vertebrae import (
+    SymmetryTilt,
+    VertebraConfig,
+    VertebraTilt,
+    bone_map,
+    centre_line,
+    find_arches,
+    lamina_depth,
+)
+from models.phantom.anatomy import LEVEL_NAMES
+from models.reconstruction.coronal import CoronalImage
+from models.reconstruction.frames import FrameBatch
+from models.ultrasound.geometry import ProbeGeometry
+
+CURVATURE_SCHEMA = "sonospine.curvature/1"
+
+
+@dataclass(frozen=True)
+class CurvatureConfig:
+    spinous: SpinousConfig = field(default_factory=SpinousConfig)
+    vertebrae: VertebraConfig = field(default_factory=VertebraConfig)
+    min_curve_deg: float = 5.0  # smaller swings of the tilt are not curves
+    min_score: float = 0.6  # symmetry below this: the vertebra's tilt is not trusted
+    outlier_deg: float = 8.0
+    levels: tuple[str, ...] | None = LEVEL_NAMES  # what the scan covers, cranial first; None: do not name levels
+
+
+@dataclass(frozen=True)
+class MeasuredVertebra:
+    """A vertebra whose tilt was measured: centre (x, y) [mm], tilt [deg], symmetry score, 'arch' or 'tip', its
+    spinous-process tip (index into ``CurvatureResult.tips``, -1 unknown) and level name (None unknown)."""
+
+    x_mm: float
+    y_mm: float
+    tilt_deg: float
+    score: float
+    source: str
+    tip: int
+    level: str | None
+
+
+@dataclass(frozen=True)
+class MeasuredCurve:
+    """One curve. ``upper_mm``/``lower_mm``: cranial position (y in P) of the end vertebrae; angles signed
+    (+ = convex to the patient's right); ``spa_source``: 'tips' (chords at the end vertebrae's tips) or 'line'."""
+
+    upper_mm: float
+    lower_mm: float
+    upper_level: str | None
+    lower_level: str | None
+    cobb_deg: float | None
+    spa_deg: float
+    spa_source: str
+
+    @property
+    def convex(self) -> str:
+        angle = self.cobb_deg if self.cobb_deg is not None else self.spa_deg
+        return "right" if angle > 0 else "left"
+
+    @property
+    def levels(self) -> list[str] | None:
+        if self.upper_level is None or self.lower_level is None:
+            return None
+        return [self.upper_level, self.lower_level]
+
+
+@dataclass(frozen=True)
+class CurvatureResult:
+    curves: tuple[MeasuredCurve, ...]  # top to bottom
+    vertebrae: tuple[MeasuredVertebra, ...]  # caudal to cranial
+    tips: Tips
+    line: SpinousLine
+    levels_identified: bool
+    notes: tuple[str, ...]
+
+    @property
+    def max_cobb_deg(self) -> float | None:
+        values = [abs(c.cobb_deg) for c in self.curves if c.cobb_deg is not None]
+        return max(values) if values else None
+
+    def to_json(self) -> dict[str, Any]:
+        def r(v: float | None, nd: int = 2) -> float | None:
+            return None if v is None else round(float(v), nd)
+
+        return {
+            "schema": CURVATURE_SCHEMA,
+            "frame": "patient frame P [mm]: x to the patient's right, y cranial; angles + = convex right",
+            "curves": [
+                {
+                    "upper_mm": r(c.upper_mm, 1),
+                    "lower_mm": r(c.lower_mm, 1),
+                    "levels": c.levels,
+                    "convex": c.convex,
+                    "cobb_estimate_deg": r(c.cobb_deg),
+                    "spa_deg": r(c.spa_deg),
+                    "spa_source": c.spa_source,
+                }
+                for c in self.curves
+            ],
+            "max_cobb_estimate_deg": r(self.max_cobb_deg),
+            "levels_identified": self.levels_identified,
+            "vertebrae": [
+                {
+                    "x_mm": r(v.x_mm, 1),
+                    "y_mm": r(v.y_mm, 1),
+                    "tilt_deg": r(v.tilt_deg),
+                    "score": r(v.score, 3),
+                    "source": v.source,
+                    "level": v.level,
+                }
+                for v in self.vertebrae
+            ],
+            "spinous_tips": [
+                {"x_mm": r(xy[0], 1), "y_mm": r(xy[1], 1), "tilt_deg": r(t)}
+                for xy, t in zip(self.tips.xy_mm, self.tips.tilt_deg, strict=True)
+            ],
+            "notes": list(self.notes),
+        }
+
+
+def _pitch_mm(tips: Tips) -> float:
+    return float(np.median(np.diff(tips.xy_mm[:, 1]))) if len(tips) >= 2 else 25.0
+
+
+def _anchors(arches: np.ndarray, tips: Tips, pitch: float) -> list[tuple[float, str, int]]:
+    """(y, source, tip index or -1) of the places to measure: every arch, plus every tip with no arch within a
+    level pitch (where the posterior arches are out of view, deep under the skin, the tip stands in for its
+    vertebra; a single arch missed among visible ones is not replaced)."""
+    anchors = [(float(y), "arch", -1) for y in arches]
+    for k, (_, y) in enumerate(tips.xy_mm):
+        if arches.size == 0 or np.min(np.abs(arches - y)) > pitch:
+            anchors.append((float(y), "tip", k))
+    return sorted(anchors)
+
+
+def _clean(measured: list[VertebraTilt], sym: SymmetryTilt, config: CurvatureConfig) -> list[int]:
+    """Indices of the measurements to keep: re-measure outliers against their neighbours, drop poor symmetry."""
+    keep = [i for i, m in enumerate(measured) if m.score >= config.min_score]
+    for _ in range(2):
+        if len(keep) < 3:
+            break
+        tilts = np.array([measured[i].tilt_deg for i in keep])
+        ys = np.array([measured[i].y_mm for i in keep])
+        changed = False
+        for pos, i in enumerate(keep):
+            others = np.delete(np.arange(len(keep)), pos)
+            near = others[np.argsort(np.abs(ys[others] - ys[pos]))[:2]]
+            expected = float(np.interp(ys[pos], np.sort(ys[near]), tilts[near][np.argsort(ys[near])]))
+            if abs(tilts[pos] - expected) > config.outlier_deg:
+                m = measured[i]
+                narrow = SymmetryTilt(sym.bones, _narrow(config.vertebrae))
+                redo = narrow.measure(m.x_mm, m.y_mm, expected, m.source)
+                measured[i] = (
+                    redo if redo.score >= config.min_score else VertebraTilt(m.x_mm, m.y_mm, m.tilt_deg, -1.0, m.source)
+                )
+                changed = True
+        keep = [i for i in keep if measured[i].score >= config.min_score]
+        if not changed:
+            break
+    return keep
+
+
+def _assign_leftovers(
+    measured: list[VertebraTilt], tip_of: list[int], arch_rows: list[int], predicted: np.ndarray, pitch: float
+) -> None:
+    """An arch the monotone assignment left out takes the free tip whose shaft leads closest to it (within half a
+    pitch), so that a single inconsistent arch does not cost its curve the tip-based SPA."""
+    used = {tip_of[i] for i in arch_rows if tip_of[i] >= 0}
+    for i in arch_rows:
+        if tip_of[i] >= 0:
+            continue
+        misfit = np.abs(predicted - measured[i].y_mm)
+        for k in np.argsort(misfit):
+            if misfit[k] > 0.75 * pitch:
+                break
+            if int(k) not in used:
+                tip_of[i] = int(k)
+                used.add(int(k))
+                break
+
+
+def _narrow(config: VertebraConfig) -> VertebraConfig:
+    return VertebraConfig(**{**config.__dict__, "search_deg": 5.0, "max_offset_mm": 4.0})
+
+
+def measure_curvature(
+    tracking: FrameBatch,
+    coronal: CoronalImage | None,
+    geometry: ProbeGeometry | None = None,
+    config: CurvatureConfig | None = None,
+) -> CurvatureResult:
+    """Measure every curve from the frames' detections and poses and the coronal image (see the module docstring).
+
+    ``tracking``: the frames' poses and detections (images not needed); ``coronal``: from
+    :func:`models.reconstruction.coronal.project_coronal` (None: spinous-process line only).
+    """
+    cfg = config or CurvatureConfig()
+    g = geometry or ProbeGeometry()
+    notes: list[str] = []
+    points = spinous_points(tracking, g, cfg.spinous)
+    if len(points) < 10:
+        raise ValueError(f"only {len(points)} frames have a spinous-process detection; at least 10 are needed")
+    line = fit_line(points, cfg.spinous)
+    tips = find_tips(points, line, cfg.spinous)
+    pitch = _pitch_mm(tips)
+    names = tip_names(len(tips), cfg.levels)
+    identified = cfg.levels is not None and names[0] is not None if names else False
+    if cfg.levels is not None and not identified:
+        notes.append(
+            f"found {len(tips)} spinous processes but the scan was planned over {len(cfg.levels)} levels "
+            f"({cfg.levels[0]}–{cfg.levels[-1]}); levels are not named"
+        )
+
+    measured: list[VertebraTilt] = []
+    tip_of: list[int] = []
+    if coronal is not None:
+        bones = bone_map(coronal, cfg.vertebrae)
+        x_centre = centre_line(bones, line.x_at(bones.y_mm), cfg.vertebrae)
+        arches = find_arches(bones, x_centre, cfg.vertebrae)
+        sym = SymmetryTilt(bones, cfg.vertebrae)
+        anchors = _anchors(arches, tips, pitch)
+        for y, source, tip in anchors:
+            x0 = float(np.interp(y, bones.y_mm, x_centre))
+            measured.append(sym.measure(x0, y, float(line.tilt_at(y)), source))
+            tip_of.append(tip)
+        keep = _clean(measured, sym, cfg)
+        arch_rows = [i for i in keep if measured[i].source == "arch"]
+        predicted = predicted_arch_y(tips, bones.y_mm, lamina_depth(coronal, bones, x_centre, cfg.vertebrae), pitch)
+        assigned = associate(np.array([measured[i].y_mm for i in arch_rows]), predicted, tips.xy_mm[:, 1], pitch)
+        for i, k in zip(arch_rows, assigned, strict=True):
+            tip_of[i] = int(k)
+        _assign_leftovers(measured, tip_of, arch_rows, predicted, pitch)
+        vertebrae = tuple(
+            MeasuredVertebra(
+                measured[i].x_mm,
+                measured[i].y_mm,
+                measured[i].tilt_deg,
+                measured[i].score,
+                measured[i].source,
+                tip_of[i],
+                names[tip_of[i]] if tip_of[i] >= 0 else None,
+            )
+            for i in keep
+        )
+        if len(keep) < len(measured):
+            notes.append(
+                f"{len(measured) - len(keep)} of {len(measured)} vertebral tilts were not trusted (poor symmetry)"
+            )
+    else:
+        vertebrae = ()
+        notes.append("no coronal image: curves from the spinous-process line only, no Cobb estimate")
+
+    curves = (
+        _curves_from_vertebrae(vertebrae, tips, line, names, cfg)
+        if len(vertebrae) >= 2
+        else _curves_from_line(line, cfg)
+    )
+    if len(vertebrae) < 2 and coronal is not None:
+        notes.append("too few vertebral tilts in the coronal image: curves from the spinous-process line only")
+    return CurvatureResult(tuple(curves), vertebrae, tips, line, identified, tuple(notes))
+
+
+def _curves_from_vertebrae(
+    vertebrae: Sequence[MeasuredVertebra],
+    tips: Tips,
+    line: SpinousLine,
+    names: Sequence[str | None],
+    config: CurvatureConfig,
+) -> list[MeasuredCurve]:
+    tilts = np.array([v.tilt_deg for v in vertebrae])
+    curves = []
+    for span in find_curves(tilts, config.min_curve_deg):
+        lower, upper = vertebrae[span.lower], vertebrae[span.upper]
+        if lower.tip >= 0 and upper.tip >= 0:
+            spa = float(tips.tilt_deg[upper.tip] - tips.tilt_deg[lower.tip])
+            source = "tips"
+        else:
+            spa = float(line.tilt_at(upper.y_mm) - line.tilt_at(lower.y_mm))
+            source = "line"
+        curves.append(
+            MeasuredCurve(
+                upper.y_mm, lower.y_mm, upper.level, lower.level, upper.tilt_deg - lower.tilt_deg, spa, source
+            )
+        )
+    return sorted(curves, key=lambda c: -c.upper_mm)
+
+
+def _curves_from_line(line: SpinousLine, config: CurvatureConfig) -> list[MeasuredCurve]:
+    ok = line.support > 0.05
+    y, tilt = line.y_mm[ok], line.tilt_deg[ok]
+    curves = [
+        MeasuredCurve(float(y[s.upper]), float(y[s.lower]), None, None, None, s.angle_deg, "line")
+        for s in find_curves(tilt, config.min_curve_deg)
+    ]
+    return sorted(curves, key=lambda c: -c.upper_mm)
