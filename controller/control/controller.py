@@ -72,6 +72,7 @@ class ForceMotionController:
         self._friction_per_n = np.zeros(3)
         self._ctx = self._ctx_placeholder(contact)
         self._ctx.U_world = np.zeros((3, contact.n_u_linear))
+        self._ctx.B_c = self.builder.B_c
         # Views of the stacked buffers, one (task, v*, S, d, S-changes-per-tick) per motion task.
         self._bound: list[tuple[MotionTask, FloatArray, FloatArray, FloatArray, bool]] = []
         start = 0
@@ -97,6 +98,8 @@ class ForceMotionController:
         ctx = self._ctx
         ctx.obs, ctx.dyn, ctx.ref, ctx.dt_s = obs, dyn, ref, dt_s
         np.dot(obs.T_world_probe[:3, :3], self.contact.B_u_linear, out=ctx.U_world)
+        if self.contact.n_c:
+            self.builder.set_normal(obs.T_world_probe[:3, :3], ref.contact_normal_world)
         np.dot(dyn.J_world, obs.dq_rad_s, out=ctx.twist_world)
         for task, v, S, d, per_tick in self._bound:
             task.virtual_input(ctx, v)

@@ -52,9 +52,13 @@ class InverseDynamicsQp:
         self.regularization = regularization
         self.S = np.zeros((m_motion, n))  # the motion tasks' rows, written by the tasks before ``build``
         self.d = np.zeros(m_motion)
+        self._normal_tip = np.zeros(3)
         self._w_motion = np.zeros(m_motion)
         self._w_force = np.zeros(n_c)
-        self._B_c = np.ascontiguousarray(contact.B_c)
+        # This tick's contact basis (frame E): the contact model's, with the normal column turned onto the surface
+        # normal when one is known (``set_normal``).
+        self.B_c = np.ascontiguousarray(contact.B_c, dtype=float).copy()
+        self._B_c_probe_normal = contact.B_c[:3, 0].copy() if n_c else np.zeros(3)
         self.buffers = AssemblyBuffers.allocate(n, n_c, m_motion, p.H, p.g, p.E, p.e)
         self._assemble = assemble_compiled if compiled else assemble_numpy
 
@@ -70,10 +74,26 @@ class InverseDynamicsQp:
     @property
     def W_c(self) -> FloatArray:
         """(6, n_c) the surface's wrench on the probe per unit f_c at the last build, friction included."""
-        W_c = self._B_c.copy()
+        W_c = self.B_c.copy()
         if self.contact.n_c:
             W_c[:3, 0] += self._friction_last
         return W_c
+
+    def set_normal(self, R_world_tip: FloatArray, normal_world: FloatArray) -> None:
+        """Let the normal force act along the surface's outward normal instead of the probe axis.
+
+        On a soft, curved back the tissue pushes along its own normal. If the model assumed the probe axis and the
+        probe pitched by θ, the unmodelled tangential component f_n·θ at the tip, 0.16 m below the wrist, would act
+        like an inverted pendulum's load (−f_n·L of rotational stiffness) against the orientation task; with the
+        surface normal in the model the QP compensates it. A zero vector restores the probe axis.
+        """
+        if not self.contact.n_c:
+            return
+        if normal_world[0] == 0.0 and normal_world[1] == 0.0 and normal_world[2] == 0.0:
+            self.B_c[:3, 0] = self._B_c_probe_normal
+        else:
+            np.dot(normal_world, R_world_tip, out=self._normal_tip)  # Rᵀ n
+            self.B_c[:3, 0] = self._normal_tip
 
     def set_weights(self, w_motion: FloatArray, w_force: FloatArray) -> None:
         """Per-row weights W of (11a)."""
@@ -97,7 +117,7 @@ class InverseDynamicsQp:
             dyn.h,
             dyn.J_local,
             dyn.dJdq_local,
-            self._B_c,
+            self.B_c,
             friction_per_n_tip,
             self.S,
             self.d,

@@ -46,7 +46,20 @@ class MeshBodySpec:
     contact: ContactSettings = field(default_factory=ContactSettings)
 
 
-BodySpec = BoardSpec | MeshBodySpec
+@dataclass(frozen=True)
+class SoftSkinSpec:
+    """A patient's back as soft tissue: a height field (``skin_heightfield.npz`` of a phantom, patient frame) placed
+    at T_world_body, pushing on the probe face as a distributed spring–damper (see ``sim.soft_contact``).
+    ``visual_obj_path`` (optional) is drawn in the GUI and snapshots; it takes no part in the physics."""
+
+    name: str
+    heightfield_path: str
+    T_world_body: tuple[tuple[float, ...], ...] = ((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1))
+    contact: ContactSettings = field(default_factory=ContactSettings)
+    visual_obj_path: str | None = None
+
+
+BodySpec = BoardSpec | MeshBodySpec | SoftSkinSpec
 
 
 @dataclass(frozen=True)

@@ -29,6 +29,7 @@ class TickContext:
     contact: ContactModel
     dt_s: float
     U_world: FloatArray = field(default_factory=lambda: np.zeros((3, 0)))  # (3, n_ul) free linear directions
+    B_c: FloatArray = field(default_factory=lambda: np.zeros((6, 0)))  # (6, n_c) this tick's contact basis, frame E
     twist_world: FloatArray = field(default_factory=lambda: np.zeros(6))  # (6,) tip twist J q̇, world axes
 
 

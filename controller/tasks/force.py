@@ -44,7 +44,7 @@ class ContactForceTask(Task):
 
     def measure(self, ctx: TickContext) -> FloatArray:
         """f_c measured by the F/T sensor: the world wrench rotated into frame E and projected on B_c."""
-        wrench_in_basis(ctx.obs.T_world_probe[:3, :3], ctx.obs.wrench_world, ctx.contact.B_c, self.measured)
+        wrench_in_basis(ctx.obs.T_world_probe[:3, :3], ctx.obs.wrench_world, ctx.B_c, self.measured)
         return self.measured
 
     def virtual_input(self, ctx: TickContext, out: FloatArray) -> None:

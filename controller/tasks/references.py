@@ -24,3 +24,5 @@ class References:
     domega_rad_s2: FloatArray = field(default_factory=lambda: np.zeros(3))
     force_n: FloatArray = field(default_factory=lambda: np.zeros(0))  # (n_c,) desired f_c in the contact basis
     sliding_dir_world: FloatArray = field(default_factory=lambda: np.zeros(3))  # unit, or zero when not sliding
+    # Outward surface normal at the contact (unit), or zero: then the probe axis is taken as the normal.
+    contact_normal_world: FloatArray = field(default_factory=lambda: np.zeros(3))

@@ -51,26 +51,42 @@ class SkinSurface:
             radius_mm=float(np.clip(160.0 + 6.0 * (bmi - 21.0), 120.0, 300.0)),
         )
 
+    # Beyond the end tips the midline curves continue with their end slope, decaying over this length, so that the
+    # skin stays C1 there (a clamped, constant continuation put a slope kink of up to ~20° at the L5 and T1 tips,
+    # which a probe sliding across feels as a crease).
+    _END_DECAY_MM = 20.0
+
+    def _extended(self, f: PchipInterpolator, y_mm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(value, d/dy) of a midline curve, C1-extended beyond its end points with a decaying slope."""
+        y0, y1 = self.y_range_mm
+        L = self._END_DECAY_MM
+        yc = np.clip(y_mm, y0, y1)
+        value, slope = f(yc), f(yc, 1)
+        beyond = y_mm - yc  # < 0 below the range, > 0 above
+        decay = np.exp(-np.abs(beyond) / L)
+        return value + slope * np.sign(beyond) * L * (1.0 - decay), slope * decay
+
     def _clamped(self, y_mm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         y0, y1 = self.y_range_mm
         return np.clip(y_mm, y0, y1), ((y_mm >= y0) & (y_mm <= y1)).astype(float)
 
     def midline_mm(self, y_mm: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
-        """(x_mid, z_mid) of the skin's midline at ``y_mm`` (constant beyond the end tips)."""
-        yc, _ = self._clamped(np.asarray(y_mm, dtype=float))
-        return self.x_mid(yc), self.z_mid(yc)
+        """(x_mid, z_mid) of the skin's midline at ``y_mm`` (continued smoothly beyond the end tips)."""
+        y = np.asarray(y_mm, dtype=float)
+        return self._extended(self.x_mid, y)[0], self._extended(self.z_mid, y)[0]
 
     def _terms(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(z, dz/dx, dz/dy) at (x, y) [mm]."""
-        yc, inside = self._clamped(y)
-        u = x - self.x_mid(yc)
+        x_mid, dx_mid = self._extended(self.x_mid, y)
+        z_mid, dz_mid = self._extended(self.z_mid, y)
+        r, dr = self._extended(self.rib_slope, y)
+        u = x - x_mid
         w, g, R = self.groove_width_mm, self.groove_mm, self.radius_mm
         gauss = np.exp(-((u / w) ** 2))
         env = np.exp(-((u / 90.0) ** 2))
-        r = self.rib_slope(yc)
-        z = self.z_mid(yc) + g * (1.0 - gauss) - u**2 / (2.0 * R) + r * u * env
+        z = z_mid + g * (1.0 - gauss) - u**2 / (2.0 * R) + r * u * env
         dzdu = g * 2.0 * u / w**2 * gauss - u / R + r * env * (1.0 - 2.0 * u**2 / 90.0**2)
-        dzdy = inside * (self.z_mid(yc, 1) - self.x_mid(yc, 1) * dzdu + self.rib_slope(yc, 1) * u * env)
+        dzdy = dz_mid - dx_mid * dzdu + dr * u * env
         return z, dzdu, dzdy
 
     def height_mm(self, x_mm: np.ndarray | float, y_mm: np.ndarray | float) -> np.ndarray:

@@ -17,8 +17,9 @@ import pybullet as pb
 from controller.errors import ConfigError, ModelError, RobotError, RobotNotConnected
 from controller.robots.assets import XARM6_PROBE_URDF
 from controller.robots.base import Action, FloatArray, Observation, Robot
-from controller.robots.config import BoardSpec, BodySpec, ContactSettings, MeshBodySpec, SimConfig
+from controller.robots.config import BoardSpec, BodySpec, ContactSettings, MeshBodySpec, SimConfig, SoftSkinSpec
 from controller.robots.sim.ft_sensor import ProbeInertial, contact_wrench_world, pose_from_position_quaternion
+from controller.robots.sim.soft_contact import HeightField, SoftContactWrench, SoftSkinContact, face_samples
 
 ARM_JOINTS = ("joint1", "joint2", "joint3", "joint4", "joint5", "joint6")
 SENSOR_JOINT = "ft_sensor_joint"
@@ -43,9 +44,12 @@ class SimRobot(Robot):
         self.urdf_path = urdf_path
         self._client: int | None = None
         self.body_ids: dict[str, int] = {}
+        self._soft_skins: dict[str, SoftSkinContact] = {}
+        self.soft_readings: dict[str, SoftContactWrench] = {}
         self._time_s = 0.0
         self._seq = 0
         self._gravity = np.array([0.0, 0.0, -self.config.gravity_m_s2])
+        self._tip_pose = np.eye(4)
 
     # --- lifecycle -------------------------------------------------------------------------------------------
 
@@ -94,6 +98,8 @@ class SimRobot(Robot):
             pb.disconnect(physicsClientId=self._client)
             self._client = None
             self.body_ids.clear()
+            self._soft_skins.clear()
+            self.soft_readings.clear()
 
     @property
     def is_connected(self) -> bool:
@@ -123,6 +129,8 @@ class SimRobot(Robot):
         if not np.all(np.isfinite(tau)):
             raise RobotError(f"refusing a non-finite torque command {action.tau_nm}")
         pb.setJointMotorControlArray(self.robot_id, self.arm_joints, pb.TORQUE_CONTROL, forces=tau, physicsClientId=c)
+        if self._soft_skins:
+            self._apply_soft_contacts(c)
         pb.stepSimulation(physicsClientId=c)
         self._time_s += self.config.dt_s
         self._seq += 1
@@ -157,6 +165,8 @@ class SimRobot(Robot):
             )
             position = (spec.face_x_m + spec.half_extents_m[0], 0.0, spec.center_z_m)
             body = pb.createMultiBody(0.0, shape, visual, basePosition=position, physicsClientId=c)
+        elif isinstance(spec, SoftSkinSpec):
+            return self._add_soft_skin(spec)
         elif isinstance(spec, MeshBodySpec):
             T = np.asarray(spec.T_world_body, dtype=float)
             shape = pb.createCollisionShape(
@@ -171,8 +181,15 @@ class SimRobot(Robot):
         return body
 
     def contact_reading(self, body_name: str) -> ContactReading:
-        """Sum PyBullet's contact points between the probe and the named body (the force witness)."""
+        """Sum PyBullet's contact points between the probe and the named body (the force witness).
+
+        For a soft skin it is the soft contact's own sum of normal forces at the last step."""
         c = self._require_client()
+        if body_name in self._soft_skins:
+            reading = self.soft_readings.get(body_name)
+            if reading is None:
+                return ContactReading(0.0, 0, np.zeros(3))
+            return ContactReading(reading.normal_force_n, reading.points_in_contact, reading.force_world_n.copy())
         points = pb.getContactPoints(self.robot_id, self.body_ids[body_name], self.probe_link, -1, physicsClientId=c)
         friction = np.zeros(3)
         normal = 0.0
@@ -208,6 +225,46 @@ class SimRobot(Robot):
         return np.reshape(np.asarray(rgba, dtype=np.uint8), (height_px, width_px, 4))[:, :, :3].copy()
 
     # --- internals ----------------------------------------------------------------------------------------
+
+    def _add_soft_skin(self, spec: SoftSkinSpec) -> int:
+        c = self._require_client()
+        T = np.asarray(spec.T_world_body, dtype=float)
+        field = HeightField.load(Path(spec.heightfield_path))
+        extents = pb.getCollisionShapeData(self.robot_id, self.probe_link, physicsClientId=c)[0][3]  # box: full size
+        samples = face_samples(float(extents[0]), float(extents[1]))
+        self._soft_skins[spec.name] = SoftSkinContact(
+            field, T, spec.contact.stiffness_n_m, spec.contact.damping_n_s_m, spec.contact.friction, samples
+        )
+        body = -1
+        if spec.visual_obj_path is not None:
+            visual = pb.createVisualShape(
+                pb.GEOM_MESH, fileName=spec.visual_obj_path, rgbaColor=(0.93, 0.78, 0.68, 1), physicsClientId=c
+            )
+            body = pb.createMultiBody(
+                0.0, -1, visual, basePosition=T[:3, 3], baseOrientation=_quaternion_xyzw(T[:3, :3]), physicsClientId=c
+            )
+        self.body_ids[spec.name] = body
+        return body
+
+    def _apply_soft_contacts(self, c: int) -> None:
+        tip = pb.getLinkState(
+            self.robot_id, self.tip_link, computeLinkVelocity=1, computeForwardKinematics=True, physicsClientId=c
+        )
+        T = self._tip_pose
+        pose_from_position_quaternion(np.asarray(tip[4]), np.asarray(tip[5]), T)
+        p, R = T[:3, 3], T[:3, :3]
+        # The tip link is rigid with its COM frame (massless), so its reported velocity is the tip's.
+        v, w = np.asarray(tip[6]), np.asarray(tip[7])
+        for name, skin in self._soft_skins.items():
+            wrench = skin.wrench(R, p, v, w)
+            self.soft_readings[name] = wrench
+            if wrench.points_in_contact:
+                pb.applyExternalForce(
+                    self.robot_id, self.probe_link, wrench.force_world_n, p, pb.WORLD_FRAME, physicsClientId=c
+                )
+                pb.applyExternalTorque(
+                    self.robot_id, self.probe_link, wrench.moment_tip_world_nm, pb.WORLD_FRAME, physicsClientId=c
+                )
 
     def _require_client(self) -> int:
         if self._client is None:
