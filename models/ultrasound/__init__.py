@@ -11,7 +11,7 @@ See :mod:`models.ultrasound.geometry` for the probe frame and the pixel ↔ prob
 
 from models.ultrasound.frame import SP_VISIBLE_HALF_WIDTH_MM, SpinousTruth, UltrasoundFrame
 from models.ultrasound.geometry import ProbeGeometry
-from models.ultrasound.poses import probe_pose_on_skin, skin_frame
+from models.ultrasound.poses import probe_pose_on_skin, probe_pose_on_skin_m, skin_frame
 from models.ultrasound.simulator import UltrasoundConfig, UltrasoundSimulator
 
 __all__ = [
@@ -22,5 +22,6 @@ __all__ = [
     "UltrasoundFrame",
     "UltrasoundSimulator",
     "probe_pose_on_skin",
+    "probe_pose_on_skin_m",
     "skin_frame",
 ]

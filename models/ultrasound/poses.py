@@ -62,3 +62,25 @@ def probe_pose_on_skin(
     T[:3, :3] = R
     T[:3, 3] = centre / 1000.0
     return T
+
+
+def probe_pose_on_skin_m(
+    phantom: Phantom,
+    x_m: float,
+    y_m: float,
+    *,
+    tilt_lateral_rad: float = 0.0,
+    tilt_elevation_rad: float = 0.0,
+    yaw_rad: float = 0.0,
+    press_m: float = 0.0,
+) -> np.ndarray:
+    """SI twin of :func:`probe_pose_on_skin` for the robot side: (x, y) [m], angles [rad], press [m]."""
+    return probe_pose_on_skin(
+        phantom,
+        x_m * 1000.0,
+        y_m * 1000.0,
+        tilt_lateral_deg=float(np.degrees(tilt_lateral_rad)),
+        tilt_elevation_deg=float(np.degrees(tilt_elevation_rad)),
+        yaw_deg=float(np.degrees(yaw_rad)),
+        press_mm=press_m * 1000.0,
+    )

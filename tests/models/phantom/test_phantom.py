@@ -128,3 +128,29 @@ def test_contact_stiffness_is_kilonewtons_per_metre_and_softer_over_thicker_tiss
     ridge_per_area = stiff.contact.ridge_stiffness_n_m / 20.0
     sides_per_area = stiff.contact.paraspinal_stiffness_n_m / 60.0
     assert ridge_per_area > sides_per_area  # the bony ridge is stiffer
+
+
+def test_skin_mesh_loads_into_pybullet_and_rays_hit_the_height_field(spec_dict: dict[str, Any], tmp_path: Path) -> None:
+    import pybullet as pb
+
+    phantom = build_phantom(parse_spec(spec_dict))
+    phantom.save(tmp_path)
+    client = pb.connect(pb.DIRECT)
+    try:
+        shape = pb.createCollisionShape(
+            pb.GEOM_MESH,
+            fileName=str(tmp_path / "skin.obj"),
+            flags=pb.GEOM_FORCE_CONCAVE_TRIMESH,
+            physicsClientId=client,
+        )
+        pb.createMultiBody(0.0, shape, physicsClientId=client)
+        xs, ys = np.array([0.0, 0.03, -0.05]), np.array([0.05, 0.2, 0.33])
+        hits = pb.rayTestBatch(
+            [(x, y, 1.0) for x, y in zip(xs, ys, strict=True)],
+            [(x, y, -1.0) for x, y in zip(xs, ys, strict=True)],
+            physicsClientId=client,
+        )
+    finally:
+        pb.disconnect(client)
+    z_hit = np.array([h[3][2] for h in hits])
+    np.testing.assert_allclose(z_hit, phantom.skin_height_m(xs, ys), atol=3e-4)  # 4 × 5 mm facets

@@ -1,7 +1,7 @@
 import numpy as np
 
 from models.phantom import Phantom
-from models.ultrasound import ProbeGeometry, probe_pose_on_skin, skin_frame
+from models.ultrasound import ProbeGeometry, probe_pose_on_skin, probe_pose_on_skin_m, skin_frame
 
 
 def test_pixel_map_spans_80_by_60_mm_and_round_trips() -> None:
@@ -32,3 +32,9 @@ def test_resting_probe_touches_the_skin_without_cutting_into_it(phantom: Phantom
     assert gap_m.min() > -1e-4 and gap_m.min() < 1e-3
     pressed = probe_pose_on_skin(phantom, 5.0, 150.0, press_mm=3.0)
     np.testing.assert_allclose(T[:3, 3] - pressed[:3, 3], -0.003 * T[:3, 2], atol=1e-9)
+
+
+def test_si_pose_helper_matches_the_millimetre_one(phantom: Phantom) -> None:
+    a = probe_pose_on_skin(phantom, 5.0, 150.0, tilt_lateral_deg=3.0, press_mm=2.0)
+    b = probe_pose_on_skin_m(phantom, 0.005, 0.150, tilt_lateral_rad=np.radians(3.0), press_m=0.002)
+    np.testing.assert_allclose(a, b, atol=1e-12)
