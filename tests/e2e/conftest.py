@@ -38,7 +38,7 @@ CHROMIUM_ARGS = [
 ]
 SETUP_TOKEN = "e2e-setup-token"
 ADMIN = ("admin", "e2e admin password")
-BOARD_DURATION_S = 6.0  # every scan's board run: long enough to watch and stop, short enough to wait for
+BOARD_DURATION_S = 12.0  # every scan's board run: long enough to watch and stop, short enough to wait for
 SERVER_START_TIMEOUT_S = 90.0
 
 pytestmark = pytest.mark.e2e
@@ -150,10 +150,16 @@ def browser(playwright_instance: Playwright, tmp_path_factory: pytest.TempPathFa
 
 @dataclass
 class ConsoleLog:
+    """Errors the page logged. A test that provokes a refusal on purpose names it with ``allow``."""
+
     errors: list[str] = field(default_factory=list)
+    allowed: list[str] = field(default_factory=list)
+
+    def allow(self, text: str) -> None:
+        self.allowed.append(text)
 
     def on_console(self, message: ConsoleMessage) -> None:
-        if message.type == "error":
+        if message.type == "error" and not any(a in message.text for a in self.allowed):
             self.errors.append(f"console.error at {message.location.get('url', '?')}: {message.text}")
 
     def on_page_error(self, error: Exception) -> None:

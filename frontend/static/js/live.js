@@ -37,6 +37,7 @@ export class TelemetryClient {
         this.stats.received += 1;
         this.stats.firstAt ??= now;
         this.stats.lastAt = now;
+        this.stats.lastTimeS = message.time_s;
         this.stats.droppedServer = message.dropped || 0;
         this.pending.push(message);
         if (this.pending.length > MAX_PENDING) {

@@ -6,6 +6,7 @@ import { lineChart } from "../charts.js";
 import { TelemetryClient, Window } from "../live.js";
 import { announce, fmt, h, pageTitle, stateBadge } from "../ui.js";
 
+const SCENE_KEY = "sonospine.scene"; // "hidden" keeps the 3D scene closed (e.g. a machine without a GPU)
 const RENDER_PERIOD_MS = 1000 / 50; // draw at most 50 times a second (telemetry arrives at 50–100 Hz)
 
 function sceneSrc() {
@@ -38,7 +39,17 @@ export async function render(main, [id]) {
   const lateralBox = h("div", { class: "chart", id: "lateral-chart" });
   const usCanvas = h("canvas", { id: "us-frame", width: 320, height: 240, role: "img", "aria-label": "Live ultrasound frame", hidden: true });
   const usCaption = h("p", { id: "us-caption", class: "help" }, "No ultrasound frame yet.");
-  const scene = h("iframe", { id: "scene", title: "3D scene: arm, probe, back surface, probe trace and current frame", src: sceneSrc(), loading: "lazy" });
+  const sceneHidden = localStorage.getItem(SCENE_KEY) === "hidden";
+  const scene = h("iframe", { id: "scene", title: "3D scene: arm, probe, back surface, probe trace and current frame", src: sceneHidden ? null : sceneSrc(), hidden: sceneHidden });
+  const sceneToggle = h("button", { type: "button", class: "link", id: "scene-toggle", "aria-controls": "scene" }, sceneHidden ? "Show 3D scene" : "Hide 3D scene");
+  sceneToggle.addEventListener("click", () => {
+    const hide = !scene.hidden;
+    scene.hidden = hide;
+    if (hide) scene.removeAttribute("src"); // a hidden scene costs nothing: its connection is closed
+    else scene.src = sceneSrc();
+    localStorage.setItem(SCENE_KEY, hide ? "hidden" : "shown");
+    sceneToggle.textContent = hide ? "Show 3D scene" : "Hide 3D scene";
+  });
   const safety = h("ul", { id: "safety-events", class: "events" });
 
   main.append(
@@ -50,7 +61,7 @@ export async function render(main, [id]) {
       h("section", { "aria-labelledby": "force-h", class: "card" }, h("h2", { id: "force-h" }, "Contact force"), forceBox),
       h("section", { "aria-labelledby": "us-h", class: "card" }, h("h2", { id: "us-h" }, "Ultrasound"), usCanvas, usCaption),
       h("section", { "aria-labelledby": "lat-h", class: "card" }, h("h2", { id: "lat-h" }, "Lateral offset of the spinous process"), lateralBox),
-      h("section", { "aria-labelledby": "scene-h", class: "card" }, h("h2", { id: "scene-h" }, "3D scene"), scene),
+      h("section", { "aria-labelledby": "scene-h", class: "card" }, h("div", { class: "card-head" }, h("h2", { id: "scene-h" }, "3D scene"), sceneToggle), scene),
     ),
     h("section", { "aria-labelledby": "safety-h" }, h("h2", { id: "safety-h" }, "Safety events"), safety),
     h("p", {}, rates),
@@ -72,6 +83,8 @@ export async function render(main, [id]) {
   const force = new Window(3);
   const lateral = new Window(3);
   const metrics = (window.sonospineLive = { received: 0, rendered: 0, renders: [], lastForce: null, lastTime: null, dropped: 0, frames: 0, hasLateral: false });
+  // How far the newest drawn sample is behind the newest received one [s of scan time].
+  Object.defineProperty(metrics, "lag", { enumerable: true, get: () => (client.stats.lastTimeS ?? 0) - (metrics.lastTime ?? 0) });
 
   let stopping = false;
   stopButton.addEventListener("click", async () => {
