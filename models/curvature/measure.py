@@ -162,12 +162,16 @@ def _pitch_mm(tips: Tips) -> float:
 
 
 def _anchors(arches: np.ndarray, tips: Tips, pitch: float) -> list[tuple[float, str, int]]:
-    """(y, source, tip index or -1) of the places to measure: every arch, plus every tip with no arch within a
-    level pitch (where the posterior arches are out of view, deep under the skin, the tip stands in for its
-    vertebra; a single arch missed among visible ones is not replaced)."""
+    """(y, source, tip index or -1) of the places to measure: every arch, plus the tips inside stretches of more
+    than 1.8 pitches without an arch, at least half a pitch from the arches around (where the posterior arches are
+    out of view, deep under the skin, the tip stands in for its vertebra; one arch missed among visible ones is not
+    replaced)."""
     anchors = [(float(y), "arch", -1) for y in arches]
+    edges = np.concatenate([[-np.inf], np.sort(arches), [np.inf]])
     for k, (_, y) in enumerate(tips.xy_mm):
-        if arches.size == 0 or np.min(np.abs(arches - y)) > pitch:
+        i = int(np.searchsorted(edges, y))
+        below, above = edges[i - 1], edges[i]
+        if above - below > 1.8 * pitch and min(y - below, above - y) > 0.5 * pitch:
             anchors.append((float(y), "tip", k))
     return sorted(anchors)
 
@@ -252,6 +256,7 @@ def measure_curvature(
 
     measured: list[VertebraTilt] = []
     tip_of: list[int] = []
+    predicted = tips.xy_mm[:, 1].copy()
     if coronal is not None:
         bones = bone_map(coronal, cfg.vertebrae)
         x_centre = centre_line(bones, line.x_at(bones.y_mm), cfg.vertebrae)
@@ -290,7 +295,7 @@ def measure_curvature(
         notes.append("no coronal image: curves from the spinous-process line only, no Cobb estimate")
 
     curves = (
-        _curves_from_vertebrae(vertebrae, tips, line, names, cfg)
+        _curves_from_vertebrae(vertebrae, tips, predicted, pitch, cfg)
         if len(vertebrae) >= 2
         else _curves_from_line(line, cfg)
     )
@@ -299,23 +304,37 @@ def measure_curvature(
     return CurvatureResult(tuple(curves), vertebrae, tips, line, identified, tuple(notes))
 
 
+def _spinous_tilt(v: MeasuredVertebra, tips: Tips, predicted: np.ndarray, pitch: float) -> tuple[float, bool]:
+    """(SP-line tilt at the vertebra's own tip [deg], whether that tip is known for sure).
+
+    Sure: the vertebra is a tip, or its arch was matched with a tip whose shaft leads to it (within 0.35 pitch).
+    Otherwise the tip's position is interpolated: the y where a tip's predicted arch offset (smooth along the
+    spine) would put its arch at this one, and the chord tilt is interpolated there. A wrong whole-level guess
+    costs the SPA several degrees near a curve's end; this costs a fraction of that.
+    """
+    tip_y = tips.xy_mm[:, 1]
+    if v.tip >= 0 and (v.source == "tip" or abs(v.y_mm - predicted[v.tip]) <= 0.35 * pitch):
+        return float(tips.tilt_deg[v.tip]), True
+    offsets = predicted - tip_y
+    ys = np.arange(tip_y.min(), tip_y.max() + 1e-9, 0.5)
+    y_tip = ys[int(np.argmin(np.abs(ys + np.interp(ys, tip_y, offsets) - v.y_mm)))]
+    return float(np.interp(y_tip, tip_y, tips.tilt_deg)), False
+
+
 def _curves_from_vertebrae(
     vertebrae: Sequence[MeasuredVertebra],
     tips: Tips,
-    line: SpinousLine,
-    names: Sequence[str | None],
+    predicted: np.ndarray,
+    pitch: float,
     config: CurvatureConfig,
 ) -> list[MeasuredCurve]:
     tilts = np.array([v.tilt_deg for v in vertebrae])
     curves = []
     for span in find_curves(tilts, config.min_curve_deg):
         lower, upper = vertebrae[span.lower], vertebrae[span.upper]
-        if lower.tip >= 0 and upper.tip >= 0:
-            spa = float(tips.tilt_deg[upper.tip] - tips.tilt_deg[lower.tip])
-            source = "tips"
-        else:
-            spa = float(line.tilt_at(upper.y_mm) - line.tilt_at(lower.y_mm))
-            source = "line"
+        (t_up, sure_up), (t_low, sure_low) = (_spinous_tilt(v, tips, predicted, pitch) for v in (upper, lower))
+        spa = t_up - t_low
+        source = "tips" if sure_up and sure_low else "tips-interpolated"
         curves.append(
             MeasuredCurve(
                 upper.y_mm, lower.y_mm, upper.level, lower.level, upper.tilt_deg - lower.tilt_deg, spa, source

@@ -10,7 +10,7 @@ real detector passed in. Used by the tests, the benchmark and the docs figures; 
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -63,21 +63,32 @@ def simulate_sweep(
     progress: Callable[[int], None] | None = None,
 ) -> FrameBatch:
     """Render the sweep; detections from ``detector(image)`` if given, else truth + ``noise`` (default noise)."""
+    frames = list(iter_sweep(phantom, config, noise=noise, detector=detector, simulator=simulator))
+    if progress is not None:
+        progress(len(frames))
+    return FrameBatch.from_frames(frames)
+
+
+def iter_sweep(
+    phantom: Phantom,
+    config: SweepConfig | None = None,
+    *,
+    noise: DetectionNoise | None = None,
+    detector: Callable[[np.ndarray], DetectionLike] | None = None,
+    simulator: UltrasoundSimulator | None = None,
+) -> Iterator[TrackedFrame]:
+    """The sweep of :func:`simulate_sweep`, one frame at a time (for long sweeps: nothing is kept)."""
     cfg = config or SweepConfig()
     sim = simulator or UltrasoundSimulator(phantom, UltrasoundConfig(render_scale=cfg.render_scale))
     noise = noise or DetectionNoise()
     rng = np.random.default_rng(np.random.SeedSequence([noise.seed, phantom.spec.seed, 0x5EE9]))
     press_mm = cfg.force_n / phantom.contact_stiffness_n_m * 1000.0
-    frames = []
     for i, y in enumerate(sweep_positions_mm(phantom, cfg)):
         x = float(phantom.skin.midline_mm(np.array(y))[0]) + cfg.lateral_lag_mm
         T = probe_pose_on_skin(phantom, x, float(y), press_mm=press_mm)
         us = sim.render(T, cfg.force_n)
         det = FrameDetection.of(detector(us.image)) if detector is not None else noisy_truth(us, noise, rng)
-        frames.append(TrackedFrame(us.image, us.T_patient_probe, i / cfg.frame_rate_hz, cfg.force_n, det))
-        if progress is not None:
-            progress(1)
-    return FrameBatch.from_frames(frames)
+        yield TrackedFrame(us.image, us.T_patient_probe, i / cfg.frame_rate_hz, cfg.force_n, det)
 
 
 def noisy_truth(frame: UltrasoundFrame, noise: DetectionNoise, rng: np.random.Generator) -> FrameDetection:
