@@ -20,13 +20,16 @@ def _register() -> None:
         accounts,  # noqa: F401
         bench_api,  # noqa: F401
         bench_controller,  # noqa: F401
+        bench_reconstruction,  # noqa: F401
         database,  # noqa: F401
         demo,  # noqa: F401
         demos,  # noqa: F401
         detector,  # noqa: F401
         gains,  # noqa: F401
         phantom,  # noqa: F401
+        reconstruct,  # noqa: F401
         safety,  # noqa: F401
+        scan,  # noqa: F401
         serve,  # noqa: F401
         sim,  # noqa: F401
         ultrasound,  # noqa: F401
