@@ -29,6 +29,7 @@ def _register() -> None:
         phantom,  # noqa: F401
         reconstruct,  # noqa: F401
         safety,  # noqa: F401
+        scan,  # noqa: F401
         serve,  # noqa: F401
         sim,  # noqa: F401
         ultrasound,  # noqa: F401

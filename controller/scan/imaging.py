@@ -177,14 +177,18 @@ class ProcessImaging:
         return self._pending.pop(seq)
 
     def _get(self, timeout_s: float) -> tuple[str, Any]:
-        try:
-            item: tuple[str, Any] = self._results.get(timeout=timeout_s)
-            return item
-        except queue.Empty:
-            alive = self._process is not None and self._process.is_alive()
-            raise ImagingError(
-                f"no answer from the imaging process within {timeout_s:.0f} s (alive: {alive})"
-            ) from None
+        """The next message, polling so that a dead child is noticed at once rather than after the timeout."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                item: tuple[str, Any] = self._results.get(timeout=min(0.5, max(0.0, deadline - time.monotonic())))
+                return item
+            except queue.Empty:
+                if self._process is None or not self._process.is_alive():
+                    code = None if self._process is None else self._process.exitcode
+                    raise ImagingError(f"the imaging process has exited (code {code})") from None
+                if time.monotonic() >= deadline:
+                    raise ImagingError(f"no answer from the imaging process within {timeout_s:.0f} s") from None
 
     def close(self) -> None:
         if self._process is None:

@@ -50,6 +50,7 @@ class SimRobot(Robot):
         self._seq = 0
         self._gravity = np.array([0.0, 0.0, -self.config.gravity_m_s2])
         self._tip_pose = np.eye(4)
+        self._sensor_valid = False
 
     # --- lifecycle -------------------------------------------------------------------------------------------
 
@@ -115,9 +116,10 @@ class SimRobot(Robot):
         tip = pb.getLinkState(self.robot_id, self.tip_link, computeForwardKinematics=True, physicsClientId=c)
         T = np.empty((4, 4))
         pose_from_position_quaternion(np.asarray(tip[4]), np.asarray(tip[5]), T)
-        reaction = np.asarray(pb.getJointState(self.robot_id, self.sensor_joint, physicsClientId=c)[2])
-        wrench = np.empty(6)
-        contact_wrench_world(reaction, T, self.probe_inertial, self._gravity, wrench)
+        wrench = np.zeros(6)
+        if self._sensor_valid:
+            reaction = np.asarray(pb.getJointState(self.robot_id, self.sensor_joint, physicsClientId=c)[2])
+            contact_wrench_world(reaction, T, self.probe_inertial, self._gravity, wrench)
         return Observation(
             time_s=self._time_s, q_rad=q, dq_rad_s=dq, T_world_probe=T, wrench_world=wrench, wrench_seq=self._seq
         )
@@ -132,6 +134,7 @@ class SimRobot(Robot):
         if self._soft_skins:
             self._apply_soft_contacts(c)
         pb.stepSimulation(physicsClientId=c)
+        self._sensor_valid = True
         self._time_s += self.config.dt_s
         self._seq += 1
         return Action(tau_nm=tau, ddq_rad_s2=action.ddq_rad_s2)
@@ -149,6 +152,9 @@ class SimRobot(Robot):
     def reset_joint_state(self, q_rad: FloatArray, dq_rad_s: FloatArray | None = None) -> None:
         """Teleport the arm (set-up only: it bypasses the dynamics)."""
         c = self._require_client()
+        # The joint reaction PyBullet reports belongs to the last step; after a teleport there is none yet, so the
+        # F/T sensor reads zero (and its sample counter does not advance) until the next step.
+        self._sensor_valid = False
         dq = np.zeros(self.dof) if dq_rad_s is None else dq_rad_s
         for joint, qi, dqi in zip(self.arm_joints, q_rad, dq, strict=True):
             pb.resetJointState(self.robot_id, joint, float(qi), float(dqi), physicsClientId=c)

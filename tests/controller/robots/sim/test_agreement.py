@@ -7,6 +7,7 @@ import pybullet as pb
 import pytest
 
 from controller.dynamics import ArmModel
+from controller.robots.base import Action
 from controller.robots.sim import SimRobot
 from tests.controller.conftest import random_configuration
 
@@ -62,11 +63,10 @@ def test_ft_sensor_reads_an_applied_tip_force_gravity_compensated(robot: SimRobo
     tip = arm_model.tip_pose(q)[:3, 3]
     J = arm_model.tip_jacobian(q)
     tau = arm_model.gravity_torque(q) - J[:3].T @ force_world  # static balance with the force applied
-    pb.setJointMotorControlArray(robot.robot_id, robot.arm_joints, pb.TORQUE_CONTROL, forces=tau, physicsClientId=c)
     pb.applyExternalForce(
         robot.robot_id, robot.tip_link, force_world.tolist(), tip.tolist(), pb.WORLD_FRAME, physicsClientId=c
     )
-    pb.stepSimulation(physicsClientId=c)
+    robot.send_action(Action(tau_nm=tau, ddq_rad_s2=np.zeros(6)))  # sets the torques, then steps
     wrench = robot.get_observation().wrench_world
     np.testing.assert_allclose(wrench[:3], force_world, atol=1e-6)
     np.testing.assert_allclose(wrench[3:], np.zeros(3), atol=1e-6)  # applied at the tip: no moment about it
@@ -76,8 +76,6 @@ def test_ft_sensor_reads_zero_in_free_space(robot: SimRobot, arm_model: ArmModel
     q = np.array([0.0, -0.3, -0.8, 0.2, -0.5, 0.3])
     robot.reset_joint_state(q)
     dyn = arm_model.update(q, np.zeros(6))
-    from controller.robots.base import Action
-
     robot.send_action(Action(tau_nm=dyn.h.copy(), ddq_rad_s2=np.zeros(6)))
     # 1e-7 N: the weight is rotated with the single-precision orientation PyBullet reports.
     np.testing.assert_allclose(robot.get_observation().wrench_world, np.zeros(6), atol=1e-6)

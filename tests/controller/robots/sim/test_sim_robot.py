@@ -98,3 +98,9 @@ def test_urdf_without_probe_frame_is_refused(tmp_path: Path) -> None:
 def test_bad_time_step_is_refused() -> None:
     with pytest.raises(ConfigError, match="dt_s"):
         SimRobot(SimConfig(dt_s=0.5))
+
+
+def test_sensor_reads_nothing_after_a_teleport_until_the_next_step() -> None:
+    with SimRobot() as robot:
+        robot.reset_joint_state(np.array([0.3, 0.2, -0.6, 0.4, 0.9, 0.5]))
+        np.testing.assert_array_equal(robot.get_observation().wrench_world, np.zeros(6))

@@ -1,0 +1,122 @@
+"""``sonospine scan``: a whole autonomous scan, headless in simulation, with a progress bar."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import typer
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+from backend.cli.app import app, bench_app
+from controller.errors import ControllerError
+
+DEFAULT_PHANTOM_SPEC = (
+    Path(__file__).resolve().parents[2] / "controller" / "scan" / "phantoms" / "right-thoracic-30.json"
+)
+
+
+def prepare_phantom(spec_path: Path, out: Path) -> Path:
+    """Validate the spec and build the phantom into ``out/phantom`` (the scan needs its skin and bones)."""
+    from models.phantom import build_phantom, load_spec
+
+    phantom_dir = out / "phantom"
+    build_phantom(load_spec(spec_path)).save(phantom_dir)
+    return phantom_dir
+
+
+def scan_plan(
+    phantom_dir: Path, force: float | None, bmi: float | None, gains: Path | None, speed: float, imaging: str
+) -> object:
+    from controller.scan.plan import ScanPlan, ScanPlanError, force_for_bmi
+    from models.phantom import load_phantom
+
+    if force is not None and bmi is not None:
+        raise ScanPlanError("give either --force or --bmi, not both")
+    if force is None:
+        force = force_for_bmi(bmi if bmi is not None else load_phantom(phantom_dir).spec.bmi)
+    return ScanPlan(
+        phantom_dir=phantom_dir,
+        target_force_n=force,
+        gains_file=gains,
+        speed_mm_s=speed,
+        imaging=imaging,  # type: ignore[arg-type]
+    )
+
+
+def run_with_progress(plan: object, out: Path) -> object:
+    from controller.scan.run import run_scan
+
+    with Progress(
+        TextColumn("{task.fields[state]:>9}"),
+        BarColumn(),
+        TextColumn("{task.percentage:>3.0f}% of the spine"),
+        TextColumn("F={task.fields[force]:5.2f} N"),
+        TimeElapsedColumn(),
+    ) as bar:
+        task = bar.add_task("scan", total=1.0, state="start", force=0.0)
+
+        def on_tick(tick: object) -> None:
+            bar.update(task, completed=tick.values["progress"], state=tick.state, force=tick.force_n or 0.0)  # type: ignore[attr-defined]
+
+        return run_scan(plan, out, on_progress=on_tick)  # type: ignore[arg-type]
+
+
+@app.command()
+def scan(
+    phantom: Path = typer.Option(DEFAULT_PHANTOM_SPEC, help="Phantom spec (sonospine.phantom/1 JSON)."),
+    force: float | None = typer.Option(None, help="Target contact force [N] (2–20)."),
+    bmi: float | None = typer.Option(
+        None, help="Choose the force from the BMI presets instead (default: the phantom's BMI)."
+    ),
+    gains: Path | None = typer.Option(None, help="Approved gains file (sonospine.gains/1); default gains if omitted."),
+    speed: float = typer.Option(3.0, "--speed", help="Sweep speed [mm/s] (≤ 10, the speed cap near the patient)."),
+    imaging: str = typer.Option("process", help="process (rendering/detection on the second core) or inline."),
+    out: Path = typer.Option(Path("out/scan"), help="Folder for report.json, coronal.png, frames, telemetry."),
+) -> None:
+    """Scan a simulated patient from the waist to the neck and measure the spine's curves."""
+    from models.errors import ModelsError
+
+    try:
+        phantom_dir = prepare_phantom(phantom, out)
+        plan = scan_plan(phantom_dir, force, bmi, gains, speed, imaging)
+        outcome = run_with_progress(plan, out)
+    except (ControllerError, ModelsError) as error:
+        typer.echo(f"error: {error}", err=True)
+        raise typer.Exit(2) from error
+    report = outcome.report  # type: ignore[attr-defined]
+    typer.echo(
+        json.dumps(
+            {k: report.get(k) for k in ("state", "curves", "max_cobb_estimate_deg", "force", "tracking")}, indent=2
+        )
+    )
+    typer.echo(f"report: {out / 'report.json'}\ncoronal image: {out / 'coronal_annotated.png'}")
+
+
+@bench_app.command("scan")
+def bench_scan(
+    phantom: Path = typer.Option(DEFAULT_PHANTOM_SPEC, help="Phantom spec."),
+    out: Path = typer.Option(Path("out/bench-scan"), help="Scratch folder."),
+) -> None:
+    """Wall-clock speed of a full T1–L5 scan at 3 mm/s against real time (target ≥ 3×)."""
+    import os
+
+    phantom_dir = prepare_phantom(phantom, out)
+    plan = scan_plan(phantom_dir, None, None, None, 3.0, "process")
+    outcome = run_with_progress(plan, out)
+    report = outcome.report  # type: ignore[attr-defined]
+    typer.echo(
+        json.dumps(
+            {
+                "simulated_s": round(outcome.simulated_s, 2),  # type: ignore[attr-defined]
+                "wall_s": round(outcome.wall_s, 2),  # type: ignore[attr-defined]
+                "real_time_factor": round(outcome.real_time_factor, 2),  # type: ignore[attr-defined]
+                "sweep_mm": report["sweep"]["end_y_mm"] - report["sweep"]["start_y_mm"],
+                "frames": report["frames"],
+                "tick_sections_median_us": report["tick_sections_median_us"],
+                "imaging_seconds": report.get("imaging", {}).get("seconds"),
+                "cpus": os.cpu_count(),
+            },
+            indent=2,
+        )
+    )
