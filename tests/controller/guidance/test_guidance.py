@@ -1,0 +1,97 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from controller.errors import ConfigError
+from controller.guidance import LateralConfig, LateralGuidance, SurfaceModel, SweepProfile
+
+
+def test_track_follows_a_sloped_spine_and_anticipates_it() -> None:
+    guidance = LateralGuidance(0.0, 0.0)
+    for k in range(1, 200):
+        y = 0.3 * k  # 3 mm/s at 10 Hz
+        guidance.update(y, 0.25 * y, 0.9)  # the process drifts 0.25 mm per mm cranially
+    assert guidance.predict(60.0) == pytest.approx(15.0, abs=0.3)
+    assert guidance.slope == pytest.approx(0.25, abs=0.02)
+
+
+def test_false_detection_far_from_the_track_is_rejected() -> None:
+    guidance = LateralGuidance(0.0, 0.0)
+    for k in range(1, 30):
+        guidance.update(0.3 * k, 0.0, 0.9)
+    estimate = guidance.update(9.3, 25.0, 0.95)  # a bright rib 25 mm aside
+    assert not estimate.accepted and guidance.x_mm == pytest.approx(0.0, abs=1e-6)
+    low = guidance.update(9.6, 1.0, 0.2)  # below the confidence threshold
+    assert not low.accepted and low.consecutive_misses == 2
+
+
+def test_misses_coast_on_the_slope_and_the_gate_widens_to_reacquire() -> None:
+    config = LateralConfig(reacquire_after_misses=3)
+    guidance = LateralGuidance(0.0, 0.0, config)
+    for k in range(1, 100):
+        guidance.update(0.3 * k, 0.1 * 0.3 * k, 0.9)
+    x_before, y_before = guidance.x_mm, guidance.y_mm
+    for k in range(3):
+        guidance.update(y_before + 0.3 * (k + 1), None, 0.0)
+    assert guidance.x_mm == pytest.approx(x_before + 0.1 * 0.9, abs=0.05)
+    # After 3 misses a measurement 12 mm off (beyond the 8 mm gate, within twice it) is taken.
+    assert guidance.update(guidance.y_mm + 0.3, guidance.predict(guidance.y_mm + 0.3) + 12.0, 0.9).accepted
+
+
+def test_reference_moves_no_faster_than_the_rate_limit() -> None:
+    guidance = LateralGuidance(0.0, 0.0)
+    guidance.x_mm = 10.0  # the track jumped
+    reference = [guidance.reference_mm(0.0, 1e-3) for _ in range(1000)]
+    assert max(np.diff(reference)) <= guidance.config.max_rate_mm_s * 1e-3 + 1e-12
+    assert reference[-1] == pytest.approx(4.0, abs=1e-9)
+    with pytest.raises(ConfigError, match="alpha"):
+        LateralConfig(alpha=0.0)
+
+
+def test_sweep_profile_runs_at_constant_speed_with_smooth_ends() -> None:
+    sweep = SweepProfile(0.0, 300.0, 3.0, ramp_s=1.0)
+    assert sweep.duration_s == pytest.approx(101.0)
+    t = np.linspace(0, sweep.duration_s, 20001)
+    y, v = np.array([sweep.at(ti) for ti in t]).T
+    assert y[0] == 0.0 and y[-1] == pytest.approx(300.0)
+    np.testing.assert_allclose(np.gradient(y, t)[100:-100], v[100:-100], atol=1e-3)
+    assert v.max() == pytest.approx(3.0) and v[0] == 0.0 and v[-1] == 0.0
+    assert np.all(np.diff(y) >= 0)
+    with pytest.raises(ConfigError, match="cranial"):
+        SweepProfile(10.0, 5.0)
+
+
+class _Bowl:
+    """A skin z = 0.02 + 0.5 κ (x² + y²) with its analytic normal."""
+
+    kappa = 3.0
+
+    def skin_height_m(self, x: object, y: object) -> np.ndarray:
+        x, y = np.asarray(x, float), np.asarray(y, float)
+        return 0.02 + 0.5 * self.kappa * (x**2 + y**2)
+
+    def skin_normal(self, x: object, y: object) -> np.ndarray:
+        x, y = np.asarray(x, float), np.asarray(y, float)
+        n = np.stack([-self.kappa * x, -self.kappa * y, np.ones_like(x)], axis=-1)
+        return n / np.linalg.norm(n, axis=-1, keepdims=True)
+
+
+def test_surface_frame_is_normal_to_the_skin_with_y_cranial() -> None:
+    T = np.eye(4)
+    T[:3, 3] = (0.4, -0.2, 0.05)
+    analytic = SurfaceModel(_Bowl(), T)
+    gridded = SurfaceModel(_Bowl(), T, y_range_m=(-0.1, 0.1))
+    for x, y in ((0.0, 0.0), (0.031, -0.047), (-0.05, 0.083)):
+        a, g = analytic.frame_at(x, y), gridded.frame_at(x, y)
+        R = a.R_world_probe
+        np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
+        assert np.linalg.det(R) == pytest.approx(1.0)
+        np.testing.assert_allclose(a.normal_world, _Bowl().skin_normal(x, y), atol=1e-12)
+        # y_E is the cranial axis projected on the tangent plane: ⊥ n, in span(e_y, n), pointing cranially.
+        assert a.cranial_world @ a.normal_world == pytest.approx(0.0, abs=1e-12) and a.cranial_world[1] > 0.9
+        assert np.linalg.det(np.column_stack([a.cranial_world, [0, 1, 0], a.normal_world])) == pytest.approx(
+            0, abs=1e-12
+        )
+        np.testing.assert_allclose(g.p_world_m, a.p_world_m, atol=5e-6)  # the 1 mm grid's interpolation
+        np.testing.assert_allclose(g.R_world_probe, R, atol=2e-3)
