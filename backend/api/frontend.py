@@ -3,24 +3,28 @@
 The console is plain files in ``frontend/static`` (no build step) that talk to ``/api/v1`` like any other client.
 Every console path (``/patients/7``, ``/scans/3/live``, ...) returns the same page shell; its script picks the page.
 
-The 3D scene is a viser server on a private loopback port, started by ``frontend.scene`` the first time a browser
-opens ``/scene/`` (so the API's own tests never start one). The browser reaches it through ``/scene/ws``, a
-same-origin WebSocket relay that checks the user's token first; the viser port itself is never exposed.
+The 3D scene is a viser server in its own process (``python -m frontend.scene``) on a private loopback port,
+started the first time a browser opens ``/scene/`` (so the API's own tests never start one) and fed from the
+telemetry hub. The browser reaches it through ``/scene/ws``, a same-origin WebSocket relay that checks the user's
+token first; the viser port itself is never exposed. Its own process, because loading meshes, IK and viser's
+encoding must never hold this interpreter while a worker waits for its heartbeat.
 
-Imports point backend ← frontend: this module finds the console's files by path and imports the scene's code only
-inside the request that needs it.
+Imports point backend ← frontend: this module finds the console's files by path and starts the scene by module
+name; it imports no frontend code.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
-import importlib
 import importlib.util
+import json
 import logging
+import socket
+import sys
 from collections.abc import AsyncIterator
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 from fastapi import APIRouter, FastAPI, Request, WebSocket
 from fastapi.responses import FileResponse, HTMLResponse, Response
@@ -30,7 +34,7 @@ from starlette.websockets import WebSocketDisconnect
 
 from backend.api.state import AppState
 from backend.db.tables import Role, User
-from backend.errors import BackendError, Forbidden, Unauthorized
+from backend.errors import BackendError, Forbidden, Unauthorized, Unavailable
 from backend.security import read_token
 
 log = logging.getLogger(__name__)
@@ -63,35 +67,146 @@ def console_dir() -> Path | None:
     return path if (path / "index.html").is_file() else None
 
 
-class SceneService(Protocol):
-    """What ``frontend.scene.start_scene`` returns."""
+class SceneProcess:
+    """The scene's own process (``python -m frontend.scene``) and the feed that keeps it current.
 
-    port: int
+    The feed follows each active scan on the telemetry hub, as a browser would, and writes JSON lines to the
+    process's stdin: a ``scan`` line (job and parameters, for the geometry) when a scan starts, then its
+    ``telemetry`` (thinned to ``FEED_TELEMETRY_HZ``), ``frame`` and ``end`` messages. Writes never wait: while
+    the process is behind (more than ``FEED_BUFFER_BYTES`` unsent), messages are dropped.
+    """
 
-    def client_html(self) -> str: ...
+    FEED_TELEMETRY_HZ = 20.0
+    FEED_BUFFER_BYTES = 1 << 20
+    WATCH_PERIOD_S = 0.25
+    START_TIMEOUT_S = 60.0
 
-    def close(self) -> None: ...
+    def __init__(self, state: AppState) -> None:
+        self._state = state
+        self.port = _free_port()
+        self._proc: asyncio.subprocess.Process | None = None
+        self._tasks: list[asyncio.Task[None]] = []
+        self._followed: set[int] = set()
+        self.dropped = 0
+
+    async def start(self) -> None:
+        log_path = self._state.settings.data_dir / "scene.log"
+        log_path.parent.mkdir(parents=True, exist_ok=True)
+        with log_path.open("ab") as log_file:
+            self._proc = await asyncio.create_subprocess_exec(
+                sys.executable,
+                "-m",
+                SCENE_MODULE,
+                "--port",
+                str(self.port),
+                stdin=asyncio.subprocess.PIPE,
+                stdout=log_file,
+                stderr=log_file,
+                start_new_session=True,  # a Ctrl-C for the backend reaches it through the closed stdin instead
+            )
+        deadline = asyncio.get_running_loop().time() + self.START_TIMEOUT_S
+        while True:
+            try:
+                _, writer = await asyncio.open_connection("127.0.0.1", self.port)
+                writer.close()
+                break
+            except OSError:
+                if self._proc.returncode is not None or asyncio.get_running_loop().time() > deadline:
+                    raise Unavailable(f"the 3D scene process did not start; see {log_path}") from None
+                await asyncio.sleep(0.2)
+        self._tasks.append(asyncio.create_task(self._watch()))
+        log.info("3D scene process %s on 127.0.0.1:%s", self._proc.pid, self.port)
+
+    @property
+    def alive(self) -> bool:
+        return self._proc is not None and self._proc.returncode is None
+
+    def _send(self, message: dict[str, Any]) -> None:
+        if not self.alive or self._proc is None or self._proc.stdin is None:
+            return
+        if self._proc.stdin.transport.get_write_buffer_size() > self.FEED_BUFFER_BYTES:
+            self.dropped += 1
+            return
+        self._proc.stdin.write(json.dumps(message, separators=(",", ":")).encode() + b"\n")
+
+    async def _watch(self) -> None:
+        while self.alive:
+            for scan_id in self._state.supervisor.active_scan_ids():
+                if scan_id not in self._followed:
+                    self._followed.add(scan_id)
+                    self._tasks.append(asyncio.create_task(self._follow(scan_id)))
+            await asyncio.sleep(self.WATCH_PERIOD_S)
+
+    async def _follow(self, scan_id: int) -> None:
+        worker = self._state.supervisor.worker(scan_id)
+        if worker is None:
+            return
+        start = worker.start_command
+        self._send({"type": "scan", "scan_id": scan_id, "job": start.job, "params": start.params})
+        period_s, last_s = 1.0 / self.FEED_TELEMETRY_HZ, 0.0
+        sub = self._state.hub.subscribe(scan_id)
+        try:
+            while self.alive:
+                message = await sub.queue.get()
+                if message.get("type") == "telemetry":
+                    now = asyncio.get_running_loop().time()
+                    if now - last_s < period_s:
+                        continue  # the scene draws at ~15 Hz; a newer sample follows within milliseconds
+                    last_s = now
+                self._send(message)
+                if message.get("type") == "end":
+                    return
+        finally:
+            self._state.hub.unsubscribe(sub)
+
+    async def close(self) -> None:
+        for task in self._tasks:
+            task.cancel()
+        proc = self._proc
+        if proc is None or proc.returncode is not None:
+            return
+        if proc.stdin is not None:
+            proc.stdin.close()  # end of input: the process stops its server and exits
+        try:
+            await asyncio.wait_for(proc.wait(), 5.0)
+        except TimeoutError:
+            proc.kill()
+            await proc.wait()
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def viser_client_html() -> str:
+    """viser's browser client (one self-contained page) from the installed package, found without importing it."""
+    spec = importlib.util.find_spec("viser")
+    if spec is None or not spec.submodule_search_locations:
+        raise Unavailable("the 3D scene needs the viser package (pinned in pyproject.toml); it is not installed")
+    return (Path(next(iter(spec.submodule_search_locations))) / "client" / "build" / "index.html").read_text()
 
 
 class _SceneSlot:
-    """The scene service of one app, started at most once (lazily)."""
+    """The scene process of one app, started at most once (lazily), restarted if it died."""
 
     def __init__(self) -> None:
-        self.service: SceneService | None = None
+        self.process: SceneProcess | None = None
         self._lock = asyncio.Lock()
 
-    async def get(self, app: FastAPI) -> SceneService:
+    async def get(self, app: FastAPI) -> SceneProcess:
         async with self._lock:
-            if self.service is None:
-                module: Any = importlib.import_module(SCENE_MODULE)
-                state: AppState = app.state.sonospine
-                self.service = await module.start_scene(state, asyncio.get_running_loop())
-            return self.service
+            if self.process is None or not self.process.alive:
+                process = SceneProcess(app.state.sonospine)
+                await process.start()
+                self.process = process
+            return self.process
 
-    def close(self) -> None:
-        if self.service is not None:
-            self.service.close()
-            self.service = None
+    async def close(self) -> None:
+        if self.process is not None:
+            await self.process.close()
+            self.process = None
 
 
 def _slot(app: Any) -> _SceneSlot:
@@ -121,7 +236,7 @@ async def _relay_scene(websocket: WebSocket, port: int) -> None:
         f"ws://127.0.0.1:{port}",
         subprotocols=protocols or None,
         max_size=None,
-        open_timeout=10,  # type: ignore[arg-type]
+        open_timeout=10,
     ) as upstream:
         await websocket.accept(subprotocol=upstream.subprotocol)
 
@@ -159,7 +274,7 @@ def _router(static: Path) -> APIRouter:
         try:
             yield
         finally:
-            await asyncio.to_thread(_slot(app).close)
+            await _slot(app).close()
 
     router = APIRouter(include_in_schema=False, lifespan=lifespan)
     shell = static / "index.html"
@@ -173,8 +288,8 @@ def _router(static: Path) -> APIRouter:
     @router.get("/scene/", response_class=HTMLResponse)
     async def scene_client(request: Request) -> Response:
         """viser's own browser client (one self-contained page), served from this origin."""
-        service = await _slot(request.app).get(request.app)
-        return HTMLResponse(service.client_html(), headers={"Cache-Control": "no-cache"})
+        await _slot(request.app).get(request.app)
+        return HTMLResponse(viser_client_html(), headers={"Cache-Control": "no-cache"})
 
     @router.websocket("/scene/ws")
     async def scene_socket(websocket: WebSocket, token: str | None = None) -> None:
@@ -184,9 +299,9 @@ def _router(static: Path) -> APIRouter:
         except BackendError as e:
             await websocket.close(code=4401 if e.status_code == 401 else 4403)
             return
-        service = await _slot(websocket.app).get(websocket.app)
+        process = await _slot(websocket.app).get(websocket.app)
         try:
-            await _relay_scene(websocket, service.port)
+            await _relay_scene(websocket, process.port)
         except (WebSocketDisconnect, OSError) as e:
             log.info("scene relay closed: %s", e)
 

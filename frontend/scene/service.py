@@ -1,127 +1,99 @@
-"""The scene service: a viser server on a private loopback port, fed from the backend's telemetry hub.
+"""The scene process: a viser server on a loopback port, drawing what the backend feeds it on standard input.
 
-It runs beside the API in the backend process and never on the control loop's path: the worker publishes to
-the hub whether or not anyone watches; this service subscribes to each active scan like a browser would, keeps
-only the newest sample and frame (older ones are simply replaced), and draws at most ``DRAW_HZ`` on its own
-thread. The scan shown is the most recently started one.
+The backend (``backend.api.frontend``) starts this process the first time a browser opens the 3D scene and
+writes JSON lines to its stdin: ``{"type": "scan", "scan_id", "job", "params"}`` when a scan starts, then the
+scan's ``telemetry`` and ``frame`` messages as the telemetry WebSocket carries them (thinned to the rate drawn
+here), and ``end``. A separate process, so that loading meshes, IK and viser's encoding never take the
+backend's interpreter from its worker heartbeats; end of input (the backend is gone) ends it.
+
+Only the newest sample and frame are kept; drawing runs at most ``DRAW_HZ``.
 """
 
 from __future__ import annotations
 
-import asyncio
-import contextlib
+import json
 import logging
-import socket
+import sys
 import threading
-from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import IO, Any
 
 import viser
 
 from frontend.scene.geometry import geometry_for
 from frontend.scene.scene import ConsoleScene, pose_from_telemetry
 
-if TYPE_CHECKING:
-    from backend.api.state import AppState
-
 log = logging.getLogger(__name__)
 
-DRAW_HZ = 15.0  # the 3D view follows the probe; the force plots are the fast path (≥ 20 Hz, in the page)
-WATCH_PERIOD_S = 0.25  # how often the service looks for newly started scans
+DRAW_HZ = 15.0  # the 3D view follows the probe; the page's force plots are the fast path (≥ 20 Hz)
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
+class SceneFeed:
+    """The newest of each kind of message from the backend, filled by a reader thread."""
 
+    def __init__(self, stream: IO[bytes]) -> None:
+        self._stream = stream
+        self._lock = threading.Lock()
+        self.wake = threading.Event()
+        self.closed = threading.Event()
+        self._latest: dict[str, dict[str, Any] | None] = {"scan": None, "telemetry": None, "frame": None}
+        threading.Thread(target=self._read, name="scene-feed", daemon=True).start()
 
-class SceneService:
-    def __init__(self, state: AppState) -> None:
-        self._state = state
-        self.server = viser.ViserServer(host="127.0.0.1", port=_free_port(), label="SonoSpine", verbose=False)
-        self.port = self.server.get_port()
-        self.scene = ConsoleScene(self.server)
-        self._shown: int | None = None
-        self._latest: dict[str, dict[str, Any] | None] = {"telemetry": None, "frame": None}
-        self._wake = threading.Event()
-        self._closing = threading.Event()
-        self._tasks: list[asyncio.Task[None]] = []
-        self._subscribed: set[int] = set()
-        self._drawer = threading.Thread(target=self._draw_loop, name="scene-draw", daemon=True)
-        self._drawer.start()
-
-    def client_html(self) -> str:
-        return (Path(viser.__file__).parent / "client" / "build" / "index.html").read_text()
-
-    # feed (event loop) -------------------------------------------------------------------------------------
-
-    def attach(self, loop: asyncio.AbstractEventLoop) -> None:
-        self._tasks.append(loop.create_task(self._watch()))
-
-    async def _watch(self) -> None:
-        while not self._closing.is_set():
-            for scan_id in self._state.supervisor.active_scan_ids():
-                if scan_id not in self._subscribed:
-                    self._subscribed.add(scan_id)
-                    self._tasks.append(asyncio.get_running_loop().create_task(self._follow(scan_id)))
-            await asyncio.sleep(WATCH_PERIOD_S)
-
-    async def _follow(self, scan_id: int) -> None:
-        worker = self._state.supervisor.worker(scan_id)
-        if worker is None:
-            return
-        start = worker.start_command
-        geometry = await asyncio.to_thread(geometry_for, start.job, dict(start.params))
-        await asyncio.to_thread(self.scene.show_job, scan_id, start.job, geometry)
-        self._shown = scan_id
-        sub = self._state.hub.subscribe(scan_id)
+    def _read(self) -> None:
         try:
-            while True:
-                message = await sub.queue.get()
-                if self._shown != scan_id:
-                    continue  # a newer scan took the scene
+            for line in self._stream:
+                try:
+                    message = json.loads(line)
+                except json.JSONDecodeError:
+                    log.warning("scene feed: not JSON: %r", line[:80])
+                    continue
                 kind = message.get("type")
-                if kind in self._latest:
-                    self._latest[kind] = message
-                    self._wake.set()
-                elif kind == "end":
-                    return
+                with self._lock:
+                    if kind == "scan":
+                        self._latest = {"scan": message, "telemetry": None, "frame": None}
+                    elif kind in ("telemetry", "frame"):
+                        self._latest[kind] = message
+                self.wake.set()
         finally:
-            self._state.hub.unsubscribe(sub)
+            self.closed.set()
+            self.wake.set()
 
-    # drawing (own thread) ----------------------------------------------------------------------------------
-
-    def _draw_loop(self) -> None:
-        while not self._closing.is_set():
-            self._wake.wait(1.0)
-            self._wake.clear()
-            telemetry, self._latest["telemetry"] = self._latest["telemetry"], None
-            frame, self._latest["frame"] = self._latest["frame"], None
-            try:
-                if telemetry is not None:
-                    T = pose_from_telemetry(telemetry, self.scene.geometry.R_world_probe_default)
-                    if T is not None:
-                        self.scene.update_pose(T, str(telemetry.get("state")), telemetry.get("force_n"))
-                if frame is not None:
-                    self.scene.update_frame(frame)
-            except Exception:  # a drawing bug must not stop the scene (nor ever reach the scan)
-                log.exception("scene update failed")
-            self._closing.wait(1.0 / DRAW_HZ)
-
-    def close(self) -> None:
-        self._closing.set()
-        self._wake.set()
-        for task in self._tasks:
-            task.cancel()
-        self._drawer.join(2.0)
-        with contextlib.suppress(Exception):
-            self.server.stop()
+    def take(self) -> dict[str, dict[str, Any] | None]:
+        with self._lock:
+            latest = dict(self._latest)
+            self._latest = {"scan": None, "telemetry": None, "frame": None}
+        return latest
 
 
-async def start_scene(state: AppState, loop: asyncio.AbstractEventLoop) -> SceneService:
-    """Start the viser server (its own thread) and begin following the hub on ``loop``."""
-    service = await asyncio.to_thread(SceneService, state)
-    service.attach(loop)
-    log.info("3D scene on 127.0.0.1:%s (reached through /scene/)", service.port)
-    return service
+def run(port: int, stream: IO[bytes]) -> None:
+    server = viser.ViserServer(host="127.0.0.1", port=port, label="SonoSpine", verbose=False)
+    scene = ConsoleScene(server)
+    feed = SceneFeed(stream)
+    print(f"scene ready on 127.0.0.1:{server.get_port()}", flush=True)
+    while not feed.closed.is_set():
+        feed.wake.wait(1.0)
+        feed.wake.clear()
+        latest = feed.take()
+        try:
+            if (scan := latest["scan"]) is not None:
+                geometry = geometry_for(str(scan["job"]), dict(scan.get("params") or {}))
+                scene.show_job(int(scan["scan_id"]), str(scan["job"]), geometry)
+            if (telemetry := latest["telemetry"]) is not None:
+                T = pose_from_telemetry(telemetry, scene.geometry.R_world_probe_default)
+                if T is not None:
+                    scene.update_pose(T, str(telemetry.get("state")), telemetry.get("force_n"))
+            if (frame := latest["frame"]) is not None:
+                scene.update_frame(frame)
+        except Exception:  # one bad message must not end the scene
+            log.exception("scene update failed")
+        feed.closed.wait(1.0 / DRAW_HZ)
+    server.stop()
+
+
+def main(argv: list[str] | None = None) -> None:
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m frontend.scene", description=__doc__.splitlines()[0])
+    parser.add_argument("--port", type=int, required=True, help="loopback port for the viser server")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    run(args.port, sys.stdin.buffer)

@@ -1,0 +1,3 @@
+from frontend.scene.service import main
+
+main()
