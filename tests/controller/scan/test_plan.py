@@ -27,9 +27,9 @@ def test_plan_fields_out_of_range_are_refused(phantom_dir: Path, fields: dict[st
 
 
 def test_missing_phantom_and_gains_files_are_named(tmp_path: Path, phantom_dir: Path) -> None:
-    with pytest.raises(ScanPlanError, match="phantom_dir=.*is not a folder"):
+    with pytest.raises(ScanPlanError, match=r"phantom_dir=.*is not a folder"):
         ScanPlan(phantom_dir=tmp_path / "nowhere", target_force_n=9.0)
-    with pytest.raises(ScanPlanError, match="gains_file=.*does not exist"):
+    with pytest.raises(ScanPlanError, match=r"gains_file=.*does not exist"):
         ScanPlan(phantom_dir=phantom_dir, target_force_n=9.0, gains_file=tmp_path / "gains.json")
 
 
@@ -41,7 +41,7 @@ def test_a_folder_that_is_not_a_phantom_is_refused(tmp_path: Path) -> None:
 def test_gains_of_another_schema_version_are_refused(tmp_path: Path, phantom_dir: Path) -> None:
     gains = tmp_path / "gains.json"
     gains.write_text(json.dumps({"schema": "sonospine.gains/0"}))
-    with pytest.raises(ScanPlanError, match="sonospine.gains/1"):
+    with pytest.raises(ScanPlanError, match=r"sonospine\.gains/1"):
         ScanJob(ScanPlan(phantom_dir=phantom_dir, target_force_n=9.0, gains_file=gains))
 
 
