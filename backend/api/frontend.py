@@ -237,6 +237,7 @@ async def _relay_scene(websocket: WebSocket, port: int) -> None:
         subprotocols=protocols or None,
         max_size=None,
         open_timeout=10,
+        compression=None,  # loopback: compressing the meshes twice would only cost CPU
     ) as upstream:
         await websocket.accept(subprotocol=upstream.subprotocol)
 

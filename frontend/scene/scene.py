@@ -64,8 +64,8 @@ class ConsoleScene:
         # No environment map and no shadows: the scene must stay cheap where WebGL runs in software.
         server.scene.configure_environment_map(None)
         server.scene.configure_default_lights(enabled=True, cast_shadow=False)
-        server.initial_camera.position = (0.55, -1.5, 1.05)  # from the side: arm, probe and surface all in view
-        server.initial_camera.look_at = (0.4, 0.0, 0.45)
+        server.initial_camera.position = (0.45, -1.05, 0.95)  # from the side: arm, probe and surface all in view
+        server.initial_camera.look_at = (0.35, 0.0, 0.5)
         server.scene.add_grid("/floor", width=2.0, height=2.0, cell_size=0.1, position=(0.5, 0.0, 0.0))
         self._meshes = {
             v.name: (

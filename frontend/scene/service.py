@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 import sys
 import threading
 from typing import IO, Any
@@ -24,6 +25,7 @@ from frontend.scene.scene import ConsoleScene, pose_from_telemetry
 
 log = logging.getLogger(__name__)
 
+SCENE_NICENESS = 10
 DRAW_HZ = 15.0  # the 3D view follows the probe; the page's force plots are the fast path (≥ 20 Hz)
 
 
@@ -65,6 +67,9 @@ class SceneFeed:
 
 
 def run(port: int, stream: IO[bytes]) -> None:
+    # The scene is the least urgent process on the machine: the control worker and the backend that supervises it
+    # (heartbeats every 50 ms) must get the CPU first when it is short.
+    os.nice(SCENE_NICENESS)
     server = viser.ViserServer(host="127.0.0.1", port=port, label="SonoSpine", verbose=False)
     scene = ConsoleScene(server)
     feed = SceneFeed(stream)

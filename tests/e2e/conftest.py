@@ -38,7 +38,7 @@ CHROMIUM_ARGS = [
 ]
 SETUP_TOKEN = "e2e-setup-token"
 ADMIN = ("admin", "e2e admin password")
-BOARD_DURATION_S = 12.0  # every scan's board run: long enough to watch and stop, short enough to wait for
+BOARD_DURATION_S = 20.0  # every scan's board run: long enough to watch and stop, short enough to wait for
 SERVER_START_TIMEOUT_S = 90.0
 
 pytestmark = pytest.mark.e2e

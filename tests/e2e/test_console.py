@@ -196,9 +196,20 @@ def test_live_view_shows_the_force_moving_and_stop_ends_the_scan(page: Page, ser
     box = stop.bounding_box()
     viewport_height = page.viewport_size["height"] if page.viewport_size else 0
     assert box is not None and box["y"] >= 0 and box["y"] + box["height"] <= viewport_height
+    # The 3D scene (viser, its own process behind the same-origin relay) shows this scan.
     page.locator("#scene").scroll_into_view_if_needed()
-    page.wait_for_timeout(1500)
+    scene = page.frame_locator("#scene")
+    expect(scene.locator("canvas").first).to_be_visible(timeout=30_000)
+    expect(scene.get_by_text(f"Scan {scan_id}")).to_be_visible(timeout=30_000)
+    expect(scene.get_by_text("board", exact=True)).to_be_visible()
+    notice = scene.locator(".mantine-Notification-closeButton")  # viser's "software WebGL" note, headless only
+    if notice.count():
+        notice.first.click()
+    page.set_viewport_size({"width": 1280, "height": 1300})
+    page.evaluate("() => window.scrollTo(0, 0)")
+    page.wait_for_timeout(500)
     shoot("scan-live", full_page=False)
+    page.set_viewport_size({"width": 1280, "height": 900})
 
     stop.focus()
     page.keyboard.press("Enter")  # the keyboard reaches it as well as the mouse
@@ -207,7 +218,8 @@ def test_live_view_shows_the_force_moving_and_stop_ends_the_scan(page: Page, ser
     with server.api() as api:
         scan = api.get(f"/scans/{scan_id}", headers={"Authorization": f"Bearer {server.admin_token()}"}).json()
     assert scan["state"] == "done"
-    assert any("stop: stopped from the live view by admin" in e["message"] for e in scan["events"])
+    messages = [e["message"] for e in scan["events"]]
+    assert "stop: stopped from the live view by admin" in messages, messages
     assert scan["report"]["completed"] is False  # stopped before the board run's end
 
 
@@ -249,6 +261,10 @@ def test_a_short_scan_runs_to_its_end_and_shows_its_result(page: Page, server: S
     # The board job measures no curvature; the page says so rather than showing empty angles.
     expect(page.locator("#no-curvature")).to_contain_text("measures no curvature")
     expect(page.locator("#summary")).to_contain_text("qp failures")
+    # Ran to its end with the live view and the 3D scene open: no stop, no safety event (such as a backend
+    # that went silent for the worker while it served the page).
+    expect(page.locator("#safety-list")).to_have_text("None.")
+    expect(page.locator("#summary")).to_contain_text(re.compile(r"completed\s*true"))
     expect(page.get_by_role("button", name="DICOM image")).to_be_disabled()
     expect(page.get_by_role("button", name="FHIR DiagnosticReport")).to_be_disabled()
     with page.expect_download() as info:
@@ -295,7 +311,10 @@ def test_coronal_image_and_angles_of_a_full_scan(page: Page, server: Server, sho
     expect(page.locator("#coronal .overlay line").first).to_be_attached()
     expect(page.get_by_role("button", name="DICOM image")).to_be_enabled()
     expect(page.get_by_role("button", name="FHIR DiagnosticReport")).to_be_enabled()
-    shoot(f"scan-result-measured-{scan_id}")
+    shoot("scan-result-measured")
+    page.goto(f"{server.url}/patients/{patient_id}")
+    expect(page.locator("#angle-trend .uplot")).to_be_visible()  # the trend of the angles now has a point
+    shoot("patient-trend")
 
 
 # -- technician ------------------------------------------------------------------------------------------------------
