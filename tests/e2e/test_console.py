@@ -289,12 +289,12 @@ def test_coronal_image_and_angles_of_a_full_scan(page: Page, server: Server, sho
 
     if "scan" not in JOB_NAMES:
         pytest.skip("the full scan job is not registered in controller.worker.jobs yet (only the board job runs)")
-    with server.api() as api:
-        job = api.post(
-            "/scans",
-            json={"patient_id": _ensure_patient(page, server), "robot_id": 1, "target_force_n": 10.0},
-            headers={"Authorization": f"Bearer {server.admin_token()}"},
-        ).json()["job"]
+    with server.api() as api:  # which job does this server run? (a scan record shows it; it is aborted unstarted)
+        headers = {"Authorization": f"Bearer {server.admin_token()}"}
+        body = {"patient_id": _ensure_patient(page, server), "robot_id": 1, "target_force_n": 10.0}
+        probe = api.post("/scans", json=body, headers=headers).json()
+        api.post(f"/scans/{probe['id']}/abort", headers=headers).raise_for_status()
+        job = probe["job"]
     if job != "scan":
         pytest.skip(f"this server runs the {job!r} job; start it with SONOSPINE_WORKER__SCAN_JOB=scan")
     patient_id = _patient_id(server)
@@ -304,6 +304,7 @@ def test_coronal_image_and_angles_of_a_full_scan(page: Page, server: Server, sho
     expect(page.locator("#us-caption")).to_contain_text("confidence")
     expect(page.locator("#scan-ended")).to_contain_text("The scan ended: done", timeout=900_000)
     page.get_by_role("link", name="View the result").click()
+    page.wait_for_url(f"**/scans/{scan_id}")
     image = page.locator("#coronal-image")
     expect(image).to_be_visible()
     assert page.evaluate("() => document.querySelector('#coronal-image').naturalWidth") > 0
