@@ -1,4 +1,4 @@
-"""``sonospine demo``: the README's main job — the paper's board experiment on both references."""
+"""``sonospine demo``: a full headless scan of the default scoliotic phantom; says where its results are."""
 
 from __future__ import annotations
 
@@ -10,18 +10,36 @@ from backend.cli.app import app
 
 
 @app.command()
-def demo(out: Path = typer.Option(Path("out/demo"), help="Folder for the figures and metrics.")) -> None:
-    """Run the board experiment (sine and step references, μ = 0.1) and say where its figures are."""
-    from backend.cli.sim import run_board
+def demo(out: Path = typer.Option(Path("out/demo"), help="Folder for the scan's report, images and frames.")) -> None:
+    """Scan the default right-thoracic 30° phantom from the waist to the neck (simulation) and measure its curves."""
+    from backend.cli.scan import DEFAULT_PHANTOM_SPEC, prepare_phantom, run_with_progress, scan_plan
 
-    lines = []
-    for reference in ("sine", "step"):
-        result = run_board(reference, 0.1, None, "normal", out / f"board-{reference}")
-        m = result["metrics"]
-        assert isinstance(m, dict)
-        lines.append(
-            f"  {reference}: max force error {1e3 * m['force_error_contact_max_n']:.2f} mN (contact witness), "
-            f"position RMS {m['position_rms_mm']:.4f} mm, QP failures {m['qp_failures']}\n"
-            f"    figure:  {result['figure']}\n    metrics: {result['metrics_file']}"
-        )
-    typer.echo("Board experiment (paper Section IV-A) done:\n" + "\n".join(lines))
+    phantom_dir = prepare_phantom(DEFAULT_PHANTOM_SPEC, out)
+    outcome = run_with_progress(scan_plan(phantom_dir, None, None, None, 3.0, "process"), out)
+    report = outcome.report  # type: ignore[attr-defined]
+    typer.echo(summary(report, out))
+
+
+def _levels(curve: dict[str, object]) -> str:
+    levels = curve.get("levels")
+    return f" ({levels[0]}–{levels[-1]})" if isinstance(levels, list) and levels else ""
+
+
+def summary(report: dict[str, object], out: Path) -> str:
+    """What a person wants to read after a scan: outcome, force, tracking, curves, where the files are."""
+    curves = report.get("curves") or []
+    lines = [
+        f"  {i + 1}. {c['convex']}-convex {c['lower_mm']:.0f}–{c['upper_mm']:.0f} mm{_levels(c)}: "
+        f"Cobb estimate {c['cobb_estimate_deg']}°, SPA {c['spa_deg']}°"
+        for i, c in enumerate(curves)  # type: ignore[arg-type]
+    ]
+    force, tracking, durations = report["force"], report["tracking"], report["durations"]  # type: ignore[index]
+    return (
+        f"Scan {report['state']} in {durations['wall_s']} s ({durations['real_time_factor']}× real time); "
+        f"{report['frames']} frames.\n"
+        f"Force: target {force['target_n']} N, RMS error {force['rms_error_n']:.3f} N, "
+        f"max {force['max_abs_error_n']:.3f} N; lateral tracking RMS {tracking['lateral_rms_mm']:.2f} mm.\n"
+        "Curves (the default phantom's truth: right-convex T5–T12, Cobb 30°):\n" + "\n".join(lines) + "\n"
+        f"Coronal image: {out / 'coronal_annotated.png'}\nReport:        {out / 'report.json'}\n"
+        f"Force plot:    {out / 'force.png'}"
+    )
