@@ -33,6 +33,7 @@ from backend.schemas.common import ErrorBody
 from backend.services import gain_models as gain_model_service
 from backend.services import scans as scan_service
 from backend.services import users as user_service
+from backend.services.audit_sink import SINK_KEY, AuditSink
 from backend.services.gain_models import GainFitter
 from backend.services.supervisor import Supervisor
 from backend.services.telemetry import TelemetryHub
@@ -58,6 +59,8 @@ ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
 def build_state(settings: Settings) -> AppState:
     engine = make_engine(settings.resolved_database_url)
     sessions = make_session_factory(engine)
+    audit_sink = AuditSink(make_session_factory(engine))
+    sessions.configure(info={SINK_KEY: audit_sink})
     store = ArtifactStore(settings.resolved_artifact_dir)
     hub = TelemetryHub()
     state = AppState(
@@ -68,6 +71,7 @@ def build_state(settings: Settings) -> AppState:
         hub=hub,
         supervisor=Supervisor(settings.worker, sessions, store, hub),
         fitter=GainFitter(sessions, store),
+        audit_sink=audit_sink,
         signing_key=settings.signing_key(),
     )
     if settings.setup_token is not None:
@@ -100,11 +104,13 @@ def create_app(settings: Settings | None = None, state: AppState | None = None) 
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         _open(state)
         state.hub.bind(asyncio.get_running_loop())
+        state.audit_sink.start()
         try:
             yield
         finally:
             await asyncio.to_thread(state.supervisor.shutdown)
             await asyncio.to_thread(state.fitter.shutdown)
+            await asyncio.to_thread(state.audit_sink.close)
 
     app = FastAPI(
         title="SonoSpine",

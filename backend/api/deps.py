@@ -7,7 +7,7 @@ clinicians run scans; admins do everything and alone manage users and read the a
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import AsyncIterator, Awaitable, Callable
 from typing import Annotated
 
 from fastapi import Depends, Path, Query, Request
@@ -25,22 +25,32 @@ A, C, T, I = Role.admin, Role.clinician, Role.technician, Role.integration
 oauth2 = OAuth2PasswordBearer(tokenUrl="/api/v1/auth/token", auto_error=False)
 
 
-def get_state(request: Request) -> AppState:
+# Dependencies that do no I/O are ``async def``: FastAPI runs a sync dependency in the thread pool, and each
+# such hop costs a thread-pool slot and a queueing delay under load. Only the database lookups run there.
+
+
+async def get_state(request: Request) -> AppState:
     return request.app.state.sonospine  # type: ignore[no-any-return]
 
 
 StateDep = Annotated[AppState, Depends(get_state)]
 
 
-def get_db(state: StateDep) -> Iterator[Session]:
-    with state.sessions() as db:
+async def get_db(state: StateDep) -> AsyncIterator[Session]:
+    # An async generator on purpose: its clean-up (returning the connection to the pool) then runs on the event
+    # loop. A sync generator's clean-up needs a thread-pool slot, and with every slot taken by requests waiting
+    # for a connection, the connections would never come back (a deadlock under load).
+    db = state.sessions()
+    try:
         yield db
+    finally:
+        db.close()
 
 
 SessionDep = Annotated[Session, Depends(get_db)]
 
 
-def get_claims(state: StateDep, token: Annotated[str | None, Depends(oauth2)]) -> TokenClaims:
+async def get_claims(state: StateDep, token: Annotated[str | None, Depends(oauth2)]) -> TokenClaims:
     if not token:
         raise Unauthorized("sign in first: send 'Authorization: Bearer <token>' (POST /api/v1/auth/token)")
     return read_token(token, state.signing_key)
@@ -59,8 +69,8 @@ def get_user(db: SessionDep, claims: ClaimsDep) -> User:
 CurrentUser = Annotated[User, Depends(get_user)]
 
 
-def allow(*roles: Role) -> Callable[[User], User]:
-    def check(user: CurrentUser) -> User:
+def allow(*roles: Role) -> Callable[[User], Awaitable[User]]:
+    async def check(user: CurrentUser) -> User:
         if user.role not in roles:
             allowed = ", ".join(r.value for r in roles)
             raise Forbidden(f"role {user.role.value!r} may not do this; allowed roles: {allowed}")
@@ -69,10 +79,10 @@ def allow(*roles: Role) -> Callable[[User], User]:
     return check
 
 
-def allow_claims(*roles: Role) -> Callable[[TokenClaims], TokenClaims]:
+def allow_claims(*roles: Role) -> Callable[[TokenClaims], Awaitable[TokenClaims]]:
     """Role check from the token alone, without the database (for the robot stop, which must never wait)."""
 
-    def check(claims: ClaimsDep) -> TokenClaims:
+    async def check(claims: ClaimsDep) -> TokenClaims:
         if claims.role not in roles:
             raise Forbidden(
                 f"role {claims.role.value!r} may not stop robots; allowed roles: admin, clinician, technician"

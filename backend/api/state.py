@@ -9,6 +9,7 @@ from sqlalchemy import Engine
 from sqlalchemy.orm import Session, sessionmaker
 
 from backend.artifacts import ArtifactStore
+from backend.services.audit_sink import AuditSink
 from backend.services.gain_models import GainFitter
 from backend.services.supervisor import Supervisor
 from backend.services.telemetry import TelemetryHub
@@ -24,5 +25,6 @@ class AppState:
     hub: TelemetryHub
     supervisor: Supervisor
     fitter: GainFitter
+    audit_sink: AuditSink
     signing_key: str
     setup_token: str = field(default_factory=lambda: secrets.token_urlsafe(16))

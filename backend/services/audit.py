@@ -12,9 +12,11 @@ from typing import Any
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
+from backend.db.base import utcnow
 from backend.db.tables import AuditEvent, User
 from backend.schemas.audit import AuditEventPublic
 from backend.schemas.common import Page
+from backend.services.audit_sink import SINK_KEY
 
 
 def record(
@@ -40,8 +42,23 @@ def record(
 
 
 def record_read(db: Session, by: User, resource: str, resource_id: object = None, **detail: Any) -> None:
-    record(db, by, "read", resource, resource_id, detail or None)
-    db.commit()
+    """A read of patient data: through the app's group-commit sink when there is one, else committed here."""
+    sink = db.info.get(SINK_KEY)
+    if sink is None:
+        record(db, by, "read", resource, resource_id, detail or None)
+        db.commit()
+        return
+    sink.put(
+        {
+            "at": utcnow(),
+            "user_id": by.id,
+            "username": by.username,
+            "action": "read",
+            "resource": resource,
+            "resource_id": None if resource_id is None else str(resource_id),
+            "detail": detail,
+        }
+    )
 
 
 def list_events(
@@ -54,6 +71,9 @@ def list_events(
     user_id: int | None = None,
     since: dt.datetime | None = None,
 ) -> Page[AuditEventPublic]:
+    sink = db.info.get(SINK_KEY)
+    if sink is not None:
+        sink.flush()  # the reader sees every read recorded so far
     query = select(AuditEvent)
     if resource is not None:
         query = query.where(AuditEvent.resource == resource)

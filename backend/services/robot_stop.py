@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from typing import TYPE_CHECKING
 
 from sqlalchemy.orm import Session
@@ -36,7 +37,5 @@ def record(state: AppState, robot_id: int, claims: TokenClaims, reached_scan: in
 
 
 def _mark_scan(db: Session, scan_id: int, by: User | None, reason: str) -> None:
-    try:
+    with contextlib.suppress(InvalidTransition):  # it ended on its own meanwhile
         scans.request_stop(db, scan_id, by, abort=True, reason=reason)
-    except InvalidTransition:
-        pass  # it ended on its own meanwhile

@@ -11,6 +11,8 @@ import datetime as dt
 from dataclasses import dataclass
 from typing import Any
 
+from pydantic import TypeAdapter
+from pydantic_core import to_json
 from sqlalchemy import and_, case, func, literal, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, selectinload, undefer
@@ -296,6 +298,10 @@ def get(db: Session, scan_id: int, by: User) -> ScanPublic:
     return result
 
 
+_SUMMARY_COLUMNS = tuple(getattr(Scan, name) for name in ScanSummary.model_fields)
+_SUMMARIES = TypeAdapter(list[ScanSummary])
+
+
 def list_scans(
     db: Session,
     by: User,
@@ -306,21 +312,43 @@ def list_scans(
     robot_id: int | None = None,
     state: ScanState | None = None,
     since: dt.datetime | None = None,
-) -> Page[ScanSummary]:
-    query = select(Scan)
+) -> ScanPage:
+    """Newest first. Reads only the summary columns (never the report), in one query plus a count."""
+    filters = []
     if patient_id is not None:
-        query = query.where(Scan.patient_id == patient_id)
+        filters.append(Scan.patient_id == patient_id)
     if robot_id is not None:
-        query = query.where(Scan.robot_id == robot_id)
+        filters.append(Scan.robot_id == robot_id)
     if state is not None:
-        query = query.where(Scan.state == state)
+        filters.append(Scan.state == state)
     if since is not None:
-        query = query.where(Scan.created_at >= since)
-    total = db.scalar(query.with_only_columns(func.count(), maintain_column_froms=True).order_by(None)) or 0
-    rows = db.scalars(query.order_by(Scan.id.desc()).limit(limit).offset(offset)).all()
-    items = [ScanSummary.model_validate(s) for s in rows]
-    audit.record_read(db, by, "scan", None, patient_id=patient_id, returned=len(items))
-    return Page(items=items, total=total, limit=limit, offset=offset)
+        filters.append(Scan.created_at >= since)
+    total = db.scalar(select(func.count()).select_from(Scan).where(*filters)) or 0
+    query = select(*_SUMMARY_COLUMNS).where(*filters).order_by(Scan.id.desc()).limit(limit).offset(offset)
+    rows = [dict(row) for row in db.execute(query).mappings()]
+    audit.record_read(db, by, "scan", None, patient_id=patient_id, returned=len(rows))
+    return ScanPage(rows=rows, total=total, limit=limit, offset=offset)
+
+
+@dataclass(frozen=True)
+class ScanPage:
+    """A page of scan summaries as plain rows of ``ScanSummary``'s columns.
+
+    The list is the console's busiest read; its rows come from our own columns, so they are serialised
+    straight to JSON (``to_json``) instead of being validated into models first. ``page()`` gives the models.
+    """
+
+    rows: list[dict[str, Any]]
+    total: int
+    limit: int
+    offset: int
+
+    def json(self) -> bytes:
+        return to_json({"items": self.rows, "total": self.total, "limit": self.limit, "offset": self.offset})
+
+    def page(self) -> Page[ScanSummary]:
+        items = _SUMMARIES.validate_python(self.rows)
+        return Page(items=items, total=self.total, limit=self.limit, offset=self.offset)
 
 
 def artifact(db: Session, scan_id: int, name: str) -> ScanArtifact:

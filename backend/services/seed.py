@@ -16,6 +16,7 @@ from sqlalchemy.orm import Session
 
 from backend.artifacts import ArtifactStore
 from backend.db.base import utcnow
+from backend.db.tables import DemonstrationSession as SessionRow
 from backend.db.tables import (
     ForcePreset,
     GainModel,
@@ -29,7 +30,6 @@ from backend.db.tables import (
     SubjectKind,
     User,
 )
-from backend.db.tables import DemonstrationSession as SessionRow
 from backend.errors import ForceAboveCeiling, PresetOverlap
 from backend.schemas.presets import PresetCreate
 from backend.security import NO_PASSWORD

@@ -163,10 +163,8 @@ class Supervisor:
             with session_scope(self._sessions) as db:
                 self._register_artifacts(db, scan_id, info.done)
                 report = info.done.result if info.done is not None else None
-                if info.done is not None and info.returncode == 0 and not info.errors:
-                    reason = None
-                else:
-                    reason = info.reason
+                finished = info.done is not None and info.returncode == 0 and not info.errors
+                reason = None if finished else info.reason
                 if info.done is not None:
                     scans.record_worker_event(
                         db, scan_id, ScanEventKind.state, "worker finished", data={"loop": info.done.loop}

@@ -8,6 +8,7 @@ here, never on the reader — and finally calls ``on_exit`` once), and a *pulse*
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import queue
 import signal
@@ -37,6 +38,7 @@ from controller.worker.protocol import (
     Start,
     Stop,
     Telemetry,
+    WorkerHeartbeat,
 )
 
 log = logging.getLogger(__name__)
@@ -60,6 +62,8 @@ class _Status:
     done: Done | None = None
     errors: list[Error] = field(default_factory=list)
     hello: Hello | None = None
+    running: bool = False  # the control loop has ticked (heartbeats with tick > 0, or any job event)
+    launched_at: float = field(default_factory=time.monotonic)
 
 
 def _describe_exit(returncode: int | None, status: _Status) -> str:
@@ -129,7 +133,7 @@ class WorkerProcess:
         finally:
             child.close()
         self._link = Link(parent, EVENTS)
-        self._status.last_heard = time.monotonic()
+        self._status.last_heard = self._status.launched_at = time.monotonic()
         self._link.send(self.start_command)
         for target, name in ((self._read, "reader"), (self._dispatch, "dispatcher"), (self._pulse, "pulse")):
             threading.Thread(target=target, name=f"worker-{self.scan_id}-{name}", daemon=True).start()
@@ -143,10 +147,8 @@ class WorkerProcess:
         link = self._link
         if link is None:
             return
-        try:
+        with contextlib.suppress(LinkClosed):  # the worker is already gone; its exit is being handled
             link.send(Abort(reason) if abort else Stop(reason))
-        except LinkClosed:
-            pass  # the worker is already gone; its exit is being handled
 
     def kill(self, reason: str) -> None:
         if self._status.kill_reason is None:
@@ -166,7 +168,11 @@ class WorkerProcess:
             for message in self._link.receive():
                 self._status.last_heard = time.monotonic()
                 if isinstance(message, Telemetry | LiveFrame):  # live data: straight to the hub, never queued
+                    self._status.running = True
                     self._on_telemetry(self, message)
+                    continue
+                if isinstance(message, WorkerHeartbeat):
+                    self._status.running = self._status.running or message.tick > 0
                     continue
                 if isinstance(message, Hello):
                     self._status.hello = message
@@ -174,6 +180,7 @@ class WorkerProcess:
                         self.kill(f"worker speaks protocol {message.protocol}, the backend {PROTOCOL_VERSION}")
                 elif isinstance(message, Done):
                     self._status.done = message
+                    self._status.running = True
                 elif isinstance(message, Error):
                     self._status.errors.append(message)
                 self._events.put(message)
@@ -225,10 +232,13 @@ class WorkerProcess:
                 return
             now = time.monotonic()
             silent_s = now - self._status.last_heard
-            if self._status.hello is None and silent_s > self._settings.startup_timeout_s:
-                self.kill(f"worker did not start within {self._settings.startup_timeout_s:g} s")
-            elif self._status.hello is not None and silent_s > self._settings.worker_timeout_s:
+            starting_s = now - self._status.launched_at
+            if not self._status.running and starting_s > self._settings.startup_timeout_s:
+                self.kill(f"worker did not start its control loop within {self._settings.startup_timeout_s:g} s")
+            elif self._status.running and silent_s > self._settings.worker_timeout_s:
                 self.kill(f"worker silent for {silent_s:.1f} s (limit {self._settings.worker_timeout_s:g} s)")
+            elif silent_s > self._settings.startup_timeout_s:
+                self.kill(f"worker silent for {silent_s:.1f} s while starting")
             deadline = self._status.stop_deadline
             if deadline is not None and now > deadline:
                 self.kill(f"worker did not finish its controlled stop within {self._settings.stop_grace_s:g} s")

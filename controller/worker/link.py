@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import select
 import socket
 import threading
 from collections.abc import Iterator
@@ -57,6 +58,16 @@ class Link:
             if not chunk:
                 return
             buffer += chunk
+
+    def has_pending_input(self) -> bool:
+        """Whether bytes (or the end of the stream) wait to be read: the other side has spoken."""
+        if self._closed:
+            return False
+        try:
+            readable, _, _ = select.select([self._sock], [], [], 0.0)
+        except (OSError, ValueError):
+            return False
+        return bool(readable)
 
     def close(self) -> None:
         with self._send_lock:

@@ -117,7 +117,8 @@ class WorkerShell:
         return EXIT_JOB_FAILED
 
     def _setup_pulse(self, loop_started: threading.Event) -> None:
-        """Heartbeats while the job is built and started (imports, simulator set-up); the loop takes over after."""
+        """Heartbeats (tick 0) while the job is built, started and runs its first tick (imports, simulator set-up,
+        JIT compilation); the loop's own heartbeats take over after. The backend bounds this phase separately."""
         seq = 0
         while not loop_started.wait(HEARTBEAT_PERIOD_S):
             seq += 1
@@ -141,8 +142,7 @@ class WorkerShell:
         writer.start()
         try:
             job.start()
-            loop_started.set()
-            stats = self._loop(job, writer, start)
+            stats = self._loop(job, writer, start, loop_started)
             result = job.result()
         except Exception as e:
             writer.close()  # keep what was recorded (as .partial) for the backend to register
@@ -159,13 +159,21 @@ class WorkerShell:
         )
         return EXIT_OK
 
+    def _backend_silent(self) -> bool:
+        """The watchdog has expired and no message is waiting unread (after a pause of this whole process the
+        reader thread may simply not have run yet; buffered heartbeats mean the backend did speak)."""
+        if not self._watchdog.expired():
+            return False
+        return self._watchdog.closed or not self._link.has_pending_input()
+
     def _request_stop(self, job: ControlJob, tick: JobTick | None) -> None:
         """Forward the first stop request (from the backend or the watchdog) to the job, once."""
         stop = self._stop
-        if stop is None and self._watchdog.expired():
+        if stop is None and self._backend_silent():
             silent_ms = 1e3 * self._watchdog.silent_for_s()
+            why = "the backend closed the link" if self._watchdog.closed else f"backend silent for {silent_ms:.0f} ms"
             stop = self._stop = StopRequest(
-                f"backend silent for {silent_ms:.0f} ms (limit {1e3 * self._watchdog.timeout_s:.0f} ms)",
+                f"{why} (limit {1e3 * self._watchdog.timeout_s:.0f} ms)",
                 abort=True,
                 source="watchdog",
             )
@@ -180,7 +188,9 @@ class WorkerShell:
         if stop is not None:
             job.request_stop(stop.reason)
 
-    def _loop(self, job: ControlJob, writer: ArtifactWriter, start: Start) -> dict[str, Any]:
+    def _loop(
+        self, job: ControlJob, writer: ArtifactWriter, start: Start, loop_started: threading.Event
+    ) -> dict[str, Any]:
         dt_s = job.dt_s
         publish_period_s = 1.0 / start.telemetry_hz
         step_us: list[float] = []
@@ -193,12 +203,15 @@ class WorkerShell:
         next_heartbeat = self._clock()
         next_tick = self._clock()
         while True:
-            if not stop_forwarded and (self._stop is not None or self._watchdog.expired()):
+            if not stop_forwarded and (self._stop is not None or self._backend_silent()):
                 self._request_stop(job, tick)
                 stop_forwarded = True
             t0 = time.perf_counter()
             tick = job.step()
             step_us.append(1e6 * (time.perf_counter() - t0))
+            if len(step_us) == 1:  # the first tick may compile (numba) or warm caches; the loop beats from now on
+                loop_started.set()
+                next_tick = self._clock()
             if tick.state != state:
                 state = tick.state
                 self._outbox.put_event(StateChanged(state, tick.time_s))

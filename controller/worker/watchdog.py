@@ -25,6 +25,10 @@ class BackendWatchdog:
     def link_closed(self) -> None:
         self._closed = True
 
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
     def silent_for_s(self) -> float:
         return self._clock() - self._last_heard
 

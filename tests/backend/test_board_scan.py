@@ -26,7 +26,8 @@ def test_board_experiment_scan_reports_its_metrics(
     scan = wait_for_state(client, scan_id, headers, ("done", "aborted"), timeout_s=120)
     assert scan["state"] == "done", scan["abort_reason"]
     report = scan["report"]
-    assert report["reference"] == "step" and report["completed"] is True and report["qp_failures"] == 0
+    assert report["completed"] is True, report["stop_reason"]
+    assert report["reference"] == "step" and report["qp_failures"] == 0
     assert report["force_error_contact_max_n"] < 0.05  # the scan's 12 N were tracked (the paper's bound is 0.01)
     assert [e["state"] for e in scan["events"] if e["kind"] == "state"][1:4] == ["settle", "slide", "done"]
     telemetry = client.get(f"/api/v1/scans/{scan_id}/artifacts/telemetry.csv", headers=headers).text.splitlines()

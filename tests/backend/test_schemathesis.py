@@ -4,7 +4,7 @@ Every operation gets generated requests — valid ones and invalid ones — sign
 everything; the role rules have their own test), against a database with a few real records so that small
 ids hit real rows. Checks: no 5xx, documented status codes and content types, bodies matching their schemas.
 (schemathesis' pytest plugin does not run under this pytest version, so the operations are driven here with
-hypothesis directly, which is what the plugin does.)
+hypothesis directly, which is what the plugin does, and sent through the test's client.)
 """
 
 from __future__ import annotations
@@ -30,8 +30,27 @@ EXAMPLES = {GenerationMode.POSITIVE: 8, GenerationMode.NEGATIVE: 6}  # per opera
 CHECKS = [not_a_server_error, status_code_conformance, content_type_conformance, response_schema_conformance]
 
 
+def _send(client: TestClient, case: Any, headers: dict[str, str]) -> Any:
+    """Send a generated case through the test's own client (one app, one lifespan)."""
+    kwargs = case.as_transport_kwargs(base_url="http://testserver", headers=headers)
+    body = {k: kwargs[k] for k in ("json", "files") if kwargs.get(k) is not None}
+    data = kwargs.get("data")
+    if isinstance(data, bytes | str):
+        body["content"] = data
+    elif data is not None:
+        body["data"] = data
+    return client.request(
+        kwargs["method"], kwargs["url"], params=kwargs.get("params"), headers=kwargs.get("headers"), **body
+    )
+
+
 def _run(
-    operation: Any, mode: GenerationMode, headers: dict[str, str], failures: list[str], statuses: Counter[int]
+    client: TestClient,
+    operation: Any,
+    mode: GenerationMode,
+    headers: dict[str, str],
+    failures: list[str],
+    statuses: Counter[int],
 ) -> None:
     @given(case=operation.as_strategy(generation_mode=mode))
     @settings(
@@ -42,7 +61,7 @@ def _run(
         suppress_health_check=list(HealthCheck),
     )
     def check(case: Any) -> None:
-        response = case.call(headers=headers)
+        response = _send(client, case, headers)
         statuses[response.status_code] += 1
         case.validate_response(response, checks=CHECKS, headers=headers)
 
@@ -60,14 +79,14 @@ def test_no_input_breaks_the_api(
     create = {"patient_id": seeded["patient"], "robot_id": seeded["robot"], "preset_id": seeded["preset"]}
     for _ in range(2):
         assert client.post("/api/v1/scans", json=create, headers=admin).status_code == 201
-    schema = schemathesis.openapi.from_asgi("/openapi.json", client.app)
+    schema = schemathesis.openapi.from_dict(client.get("/openapi.json").json())
     failures: list[str] = []
     statuses: Counter[int] = Counter()
     operations = [result.ok() for result in schema.get_all_operations()]
     assert len(operations) >= 50
     for operation in operations:
         for mode in EXAMPLES:
-            _run(operation, mode, admin, failures, statuses)
+            _run(client, operation, mode, admin, failures, statuses)
     assert not failures, "\n\n".join(failures)
     # The run reached the handlers, not only the validation layer: it got successes and refusals.
     assert sum(n for s, n in statuses.items() if s < 300) > 50, statuses

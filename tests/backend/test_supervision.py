@@ -3,6 +3,7 @@ recorded up to then stays readable; a backend restart closes scans it left runni
 
 from __future__ import annotations
 
+import itertools
 import os
 import signal
 from pathlib import Path
@@ -60,7 +61,7 @@ def test_killed_worker_aborts_the_scan_and_keeps_its_frames(
     recovered = list(read_frames(copy))
     assert len(recovered) >= 10
     ticks = [int(f.image[0, 0]) for f in recovered]
-    assert ticks == sorted(ticks) and all(b - a == 5 for a, b in zip(ticks, ticks[1:], strict=False))
+    assert ticks == sorted(ticks) and all(b - a == 5 for a, b in itertools.pairwise(ticks))
     telemetry = client.get(f"/api/v1/scans/{scan_id}/artifacts/telemetry.csv", headers=clinician)
     assert telemetry.status_code == 200 and telemetry.text.startswith("time_s,state,force_n")
     robot = client.get(f"/api/v1/robots/{seeded['robot']}", headers=clinician).json()

@@ -41,10 +41,12 @@ def list_scans(
     since: UtcTimestamp | None = None,
     limit: Limit = 100,
     offset: Offset = 0,
-) -> Page[ScanSummary]:
-    return scans.list_scans(
+) -> Response:
+    """Newest first. (Serialised here, once: the list is the console's busiest read.)"""
+    page = scans.list_scans(
         db, by, limit=limit, offset=offset, patient_id=patient_id, robot_id=robot_id, state=state, since=since
     )
+    return Response(page.json(), media_type="application/json")
 
 
 @router.post("", response_model=ScanPublic, status_code=201)

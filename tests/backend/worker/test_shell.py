@@ -72,9 +72,16 @@ class Harness:
     def _run(self) -> None:
         self.exit_code = self.shell.run()
 
-    def start(self, realtime: bool = False) -> None:
+    def start(self, realtime: bool = False, backend_silence_s: float = 0.2) -> None:
         self._reader.start()
-        start = Start(scan_id=1, job="hold", params={}, artifact_dir=str(self.tmp_path), realtime=realtime)
+        start = Start(
+            scan_id=1,
+            job="hold",
+            params={},
+            artifact_dir=str(self.tmp_path),
+            realtime=realtime,
+            backend_silence_s=backend_silence_s,
+        )
         self.backend.send(start)
         self._runner.start()
 
@@ -111,7 +118,8 @@ def test_a_silent_backend_makes_the_worker_stop_by_itself_within_200_ms(tmp_path
 
 
 def test_a_worker_process_keeps_running_on_heartbeats_and_stops_when_they_end(tmp_path: Path) -> None:
-    """The real process on real time. The exact 200 ms bound is the previous test's; here: the wiring."""
+    """The real process on real time: the wiring. (The exact 200 ms bound is the previous test's, on a clock
+    that cannot stall; here a 1 s limit keeps a loaded CI machine from stalling the heartbeats past it.)"""
     backend_sock, worker_sock = socket.socketpair()
     proc = subprocess.Popen(
         [sys.executable, "-m", "controller.worker", "--fd", str(worker_sock.fileno())],
@@ -124,7 +132,9 @@ def test_a_worker_process_keeps_running_on_heartbeats_and_stops_when_they_end(tm
     reader = threading.Thread(target=lambda: events.extend(link.receive()), daemon=True)
     reader.start()
     params = {"ticks": 1_000_000, "dt_s": 0.01}
-    link.send(Start(scan_id=1, job="hold", params=params, artifact_dir=str(tmp_path), realtime=True))
+    link.send(
+        Start(scan_id=1, job="hold", params=params, artifact_dir=str(tmp_path), realtime=True, backend_silence_s=1.0)
+    )
     for seq in range(40):  # 2 s of heartbeats every 50 ms
         link.send(Heartbeat(seq))
         time.sleep(0.05)
@@ -134,7 +144,7 @@ def test_a_worker_process_keeps_running_on_heartbeats_and_stops_when_they_end(tm
     assert proc.wait(30) == EXIT_OK  # silence from here on
     reader.join(10)
     notice = next(e for e in events if isinstance(e, SafetyNotice))
-    assert notice.kind == "backend_silent" and 200.0 < notice.data["silent_ms"] < 1000.0
+    assert notice.kind == "backend_silent" and notice.data["limit_ms"] == 1000.0 and notice.data["silent_ms"] > 1000.0
     done = next(e for e in events if isinstance(e, Done))
     assert done.result["stopped"] is True and done.stop_reason.startswith("backend silent for")
     link.close()
@@ -143,7 +153,7 @@ def test_a_worker_process_keeps_running_on_heartbeats_and_stops_when_they_end(tm
 def test_a_stop_command_is_a_controlled_stop(tmp_path: Path) -> None:
     job = HoldJob(ticks=100_000, dt_s=0.002, retract_ticks=3)
     harness = Harness(tmp_path, job)
-    harness.start(realtime=True)
+    harness.start(realtime=True, backend_silence_s=5.0)  # here the stop must come from the command, not silence
     for seq in range(1, 6):
         harness.backend.send(Heartbeat(seq))
         threading.Event().wait(0.02)
@@ -174,3 +184,15 @@ def test_telemetry_never_blocks_the_loop_when_the_link_stalls() -> None:
     assert len(outbox._telemetry) <= 16
     backend_sock.close()
     worker_sock.close()
+
+
+def test_a_backend_that_goes_away_stops_the_job(tmp_path: Path) -> None:
+    """The backend process dies: its end of the link closes, and the worker stops and retracts by itself."""
+    job = HoldJob(ticks=100_000, dt_s=0.002, retract_ticks=3)
+    harness = Harness(tmp_path, job)
+    harness.start(realtime=True, backend_silence_s=5.0)  # silence alone would take 5 s
+    time.sleep(0.1)
+    harness.backend._sock.shutdown(socket.SHUT_WR)  # what the kernel does when the backend's process exits
+    harness.join()
+    done = harness.of(Done)[0]
+    assert done.result["stopped"] is True and done.stop_reason.startswith("the backend closed the link")
