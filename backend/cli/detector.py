@@ -143,16 +143,19 @@ def bench_detector(
         for _ in range(20):
             detector.detect(frame)
         times = []
+        cpu_started = time.process_time()
         for _ in range(repeats):
             t = time.perf_counter()
             detector.detect(frame)
             times.append((time.perf_counter() - t) * 1e3)
+        cpu_ms = (time.process_time() - cpu_started) * 1e3 / repeats
         times.sort()
         runs.append(
             {
                 "threads": threads,
                 "median_ms": round(statistics.median(times), 3),
                 "p99_ms": round(times[int(0.99 * (len(times) - 1))], 3),
+                "cpu_ms_per_frame": round(cpu_ms, 3),
                 "repeats": repeats,
             }
         )

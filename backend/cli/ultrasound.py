@@ -203,15 +203,18 @@ def bench_ultrasound(
     for T in poses[:10]:
         sim.render(T, 10.0)
     times = []
+    cpu_started = time.process_time()
     for T in poses:
         t = time.perf_counter()
         sim.render(T, 10.0)
         times.append((time.perf_counter() - t) * 1e3)
+    cpu_ms = (time.process_time() - cpu_started) * 1e3 / len(poses)
     times.sort()
     median = statistics.median(times)
     out = {
         "benchmark": "ultrasound",
         "frames_per_s": round(1000.0 / median, 1),
+        "frames_per_cpu_s": round(1000.0 / cpu_ms, 1),  # what one uncontended core gives; see load_average
         "median_ms": round(median, 3),
         "p99_ms": round(times[int(0.99 * (len(times) - 1))], 3),
         "frames": frames,

@@ -4,7 +4,7 @@ Loss: the penalty-reduced focal loss of CenterNet on the heatmap (Gaussian targe
 an L1 loss on the sub-cell offset at the true cell. Augmentation per batch: left–right flip (labels mirrored),
 gain/offset/gamma jitter and a little additive noise. AdamW with a one-cycle learning-rate schedule. The
 decision threshold is chosen on validation phantoms (their own seed stream) as the lowest confidence whose
-false-detection rate between vertebrae is ≤ 2 %, kept within [0.2, 0.7].
+false-detection rate between vertebrae is ≤ 2 %, kept within [0.2, 0.9].
 """
 
 from __future__ import annotations
@@ -88,12 +88,12 @@ def augment(x: torch.Tensor, col_px: np.ndarray, rng: np.random.Generator) -> tu
 
 
 def pick_threshold(frames: FrameSet, confidences: np.ndarray, max_false_rate: float = 0.02) -> float:
-    """Lowest threshold in [0.2, 0.7] with at most ``max_false_rate`` detections between vertebrae."""
+    """Lowest threshold in [0.2, 0.9] with at most ``max_false_rate`` detections between vertebrae."""
     between = np.isnan(frames.col_px)
-    for t in np.arange(0.2, 0.705, 0.01):
+    for t in np.arange(0.2, 0.905, 0.01):
         if between.sum() == 0 or np.mean(confidences[between] >= t) <= max_false_rate:
             return float(round(t, 2))
-    return 0.7
+    return 0.9
 
 
 def train(

@@ -18,7 +18,7 @@ def test_shipped_weights_are_small_and_carry_their_provenance(detector: SpinousP
     assert DEFAULT_WEIGHTS.stat().st_size <= 20 * 1024 * 1024
     assert (DEFAULT_WEIGHTS.parent / "MODEL_CARD.md").exists()
     assert "sonospine detector train" in detector.meta["command"]
-    assert 0.2 <= detector.threshold <= 0.7
+    assert 0.2 <= detector.threshold <= 0.9
 
 
 def test_shipped_weights_find_spinous_processes_on_unseen_phantoms(detector: SpinousProcessDetector) -> None:
