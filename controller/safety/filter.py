@@ -1,7 +1,7 @@
 """Filter on the commanded joint accelerations: the commanded probe motion stays in the workspace box, under
 the speed cap, inside the joint range, within the joint acceleration limits.
 
-Dependency-free (NumPy only): the worker passes q, q̇, the QP's q̈ and the probe's linear Jacobian as arrays, so
+Dependency-free (NumPy, and numba to compile the per-tick arithmetic): the worker passes q, q̇, the QP's q̈ and the probe's linear Jacobian as arrays, so
 any dynamics model can feed it.
 
 How it works. The command is integrated as the position-streamed backends do (semi-implicit Euler):
@@ -29,6 +29,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 import numpy.typing as npt
 
@@ -40,16 +41,130 @@ FloatArray = npt.NDArray[np.float64]
 _BISECTION_STEPS = 14  # s resolution 6e-5
 
 
+@numba.njit(cache=True)
 def _largest_root_below_one(v0: FloatArray, v1: FloatArray, cap2: float) -> float:
     """Largest s in [0, 1] with |v0 + s v1|² <= cap2, given s = 0 satisfies it (1.0 when all of [0, 1] does)."""
-    a = float(v1 @ v1)
-    b = float(v0 @ v1)
-    c = float(v0 @ v0) - cap2
+    a = b = c = 0.0
+    for i in range(v0.shape[0]):
+        a += v1[i] * v1[i]
+        b += v0[i] * v1[i]
+        c += v0[i] * v0[i]
+    c -= cap2
     if a <= 0.0 or a + 2 * b + c <= 0.0:
         return 1.0
     disc = max(b * b - a * c, 0.0)
     root = (-b + disc**0.5) / a
     return min(1.0, max(0.0, root * (1 - 1e-9)))
+
+
+@numba.njit(cache=True)
+def _safe(
+    s: float,
+    x: FloatArray,
+    y0: FloatArray,
+    y1: FloatArray,
+    a: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    dt: float,
+    cap2: float,
+    n_tip: int,
+) -> bool:
+    """The tip speed at scale s is under the cap and braking from there ends inside the box and joint range."""
+    speed2 = 0.0
+    for i in range(n_tip):
+        yi = y0[i] + s * y1[i]
+        speed2 += yi * yi
+    if speed2 > cap2:
+        return False
+    t_stop = 0.0
+    for j in range(n_tip, x.shape[0]):
+        t_stop = max(t_stop, abs(y0[j] + s * y1[j]) / a[j - n_tip])
+    horizon = dt + 0.5 * t_stop
+    for i in range(x.shape[0]):
+        yi = y0[i] + s * y1[i]
+        end = x[i] + yi * horizon
+        if (yi > 0 and end > hi[i]) or (yi < 0 and end < lo[i]):
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _filter_kernel(
+    q: FloatArray,
+    dq: FloatArray,
+    ddq_in: FloatArray,
+    J: FloatArray,
+    p: FloatArray,
+    a: FloatArray,
+    v_max: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    dt: float,
+    cap2: float,
+    bisection_steps: int,
+    ddq_out: FloatArray,
+) -> tuple[float, bool, bool]:
+    """See the module docstring: brake and command candidates, then the largest safe scale s between them."""
+    n, n_tip = dq.shape[0], 3
+    command_finite = True
+    for j in range(n):
+        if not np.isfinite(ddq_in[j]):
+            command_finite = False
+    t_now = 0.0
+    for j in range(n):
+        t_now = max(t_now, abs(dq[j]) / a[j])
+    beta = max(0.0, 1.0 - dt / t_now) if t_now > 0 else 0.0
+    dq_brake = beta * dq
+    dq_cmd = np.empty(n)
+    for j in range(n):
+        if command_finite:
+            a_dt = a[j] * dt
+            v = dq[j] + min(max(ddq_in[j] * dt, -a_dt), a_dt)
+            v = min(max(v, -v_max[j]), v_max[j])
+            dq_cmd[j] = min(max(v, dq[j] - a_dt), dq[j] + a_dt)
+        else:
+            dq_cmd[j] = dq_brake[j]  # a NaN command brakes
+    m = n_tip + n
+    x, y0, y1 = np.empty(m), np.empty(m), np.empty(m)
+    delta = dq_cmd - dq_brake
+    for i in range(n_tip):
+        x[i] = p[i]
+        s0 = 0.0
+        s1 = 0.0
+        for j in range(n):
+            s0 += J[i, j] * dq_brake[j]
+            s1 += J[i, j] * delta[j]
+        y0[i], y1[i] = s0, s1
+    for j in range(n):
+        x[n_tip + j], y0[n_tip + j], y1[n_tip + j] = q[j], dq_brake[j], delta[j]
+    if _safe(1.0, x, y0, y1, a, lo, hi, dt, cap2, n_tip):
+        s, feasible = 1.0, True
+    elif not _safe(0.0, x, y0, y1, a, lo, hi, dt, cap2, n_tip):
+        s, feasible = 0.0, False
+    else:
+        lo_s, hi_s = 0.0, 1.0
+        # The speed cap alone is a quadratic in s; when it is the binding limit its root is the answer.
+        s_speed = _largest_root_below_one(y0[:n_tip], y1[:n_tip], cap2)
+        if s_speed < 1.0:
+            if _safe(s_speed, x, y0, y1, a, lo, hi, dt, cap2, n_tip):
+                lo_s = hi_s = s_speed
+            else:
+                hi_s = s_speed
+        if hi_s > lo_s:
+            for _ in range(bisection_steps):
+                mid = 0.5 * (lo_s + hi_s)
+                if _safe(mid, x, y0, y1, a, lo, hi, dt, cap2, n_tip):
+                    lo_s = mid
+                else:
+                    hi_s = mid
+        s, feasible = lo_s, True
+    limited = s < 1.0 or not command_finite
+    for j in range(n):
+        ddq_out[j] = (dq_brake[j] + s * delta[j] - dq[j]) / dt
+        if abs(ddq_out[j] - ddq_in[j]) > 1e-12:
+            limited = True
+    return s, feasible, limited
 
 
 @dataclass(frozen=True)
@@ -137,67 +252,25 @@ class CommandFilter:
         p_world_probe_m: FloatArray,
         speed_cap_m_s: float | None = None,
     ) -> FilteredCommand:
-        """Filter one tick's command. ``J_lin_world`` is the (3, n) linear part of the probe-tip Jacobian [m/rad]."""
-        # Small arrays: np.clip and np.allclose cost several microseconds each here, so plain ufuncs are used.
-        dt, a, v_max = self.dt_s, self._a, self._v
-        dq = np.asarray(dq_rad_s, dtype=float)
+        """Filter one tick's command. ``J_lin_world`` is the (3, n) linear part of the probe-tip Jacobian [m/rad].
+
+        The arithmetic is a compiled kernel (``_filter_kernel``): it runs every control tick, and as ~30 numpy calls
+        on 3–9 element arrays it cost ~40 µs; the kernel does the same in a few."""
         cap2 = self._cap2 if speed_cap_m_s is None else (speed_cap_m_s * (1 + 1e-12)) ** 2
-
-        ddq_in = np.asarray(ddq_rad_s2, dtype=float)
-        command_finite = bool(np.isfinite(ddq_in).all())
-        t_now = float((np.abs(dq) / a).max())
-        beta = max(0.0, 1.0 - dt / t_now) if t_now > 0 else 0.0
-        dq_brake = beta * dq
-        if command_finite:
-            a_dt = a * dt
-            dq_cmd = dq + np.minimum(np.maximum(ddq_in * dt, -a_dt), a_dt)
-            dq_cmd = np.minimum(np.maximum(dq_cmd, -v_max), v_max)
-            dq_cmd = np.minimum(np.maximum(dq_cmd, dq - a_dt), dq + a_dt)
-        else:
-            dq_cmd = dq_brake  # a NaN command brakes
-
-        n_tip = 3
-        x = self._x
-        x[:n_tip] = p_world_probe_m
-        x[n_tip:] = q_rad
-        delta = dq_cmd - dq_brake
-        y0, y1 = self._y0, self._y1
-        y0[:n_tip] = J_lin_world @ dq_brake
-        y0[n_tip:] = dq_brake
-        y1[:n_tip] = J_lin_world @ delta
-        y1[n_tip:] = delta
-        lo, hi = self._lo, self._hi
-
-        def safe(s: float) -> bool:
-            y = y0 + s * y1
-            v_tip = y[:n_tip]
-            if float(v_tip @ v_tip) > cap2:
-                return False
-            t_stop = float((np.abs(y[n_tip:]) / a).max())
-            end = x + y * (dt + 0.5 * t_stop)
-            return not (((y > 0) & (end > hi)) | ((y < 0) & (end < lo))).any()
-
-        if safe(1.0):
-            s, feasible = 1.0, True
-        elif not safe(0.0):
-            s, feasible = 0.0, False
-        else:
-            lo_s, hi_s = 0.0, 1.0
-            # The speed cap alone is a quadratic in s; when it is the binding limit its root is the answer.
-            s_speed = _largest_root_below_one(y0[:n_tip], y1[:n_tip], cap2)
-            if s_speed < 1.0:
-                if safe(s_speed):
-                    lo_s = hi_s = s_speed
-                else:
-                    hi_s = s_speed
-            for _ in range(_BISECTION_STEPS if hi_s > lo_s else 0):
-                mid = 0.5 * (lo_s + hi_s)
-                if safe(mid):
-                    lo_s = mid
-                else:
-                    hi_s = mid
-            s, feasible = lo_s, True
-        dq_next = dq_brake + s * delta
-        ddq_out = (dq_next - dq) / dt
-        limited = s < 1.0 or not command_finite or bool((np.abs(ddq_out - ddq_in) > 1e-12).any())
+        ddq_out = np.empty(len(self._a))
+        s, feasible, limited = _filter_kernel(
+            np.asarray(q_rad, dtype=float),
+            np.asarray(dq_rad_s, dtype=float),
+            np.asarray(ddq_rad_s2, dtype=float),
+            np.ascontiguousarray(J_lin_world, dtype=float),
+            np.asarray(p_world_probe_m, dtype=float),
+            self._a,
+            self._v,
+            self._lo,
+            self._hi,
+            self.dt_s,
+            cap2,
+            _BISECTION_STEPS,
+            ddq_out,
+        )
         return FilteredCommand(ddq_rad_s2=ddq_out, scale=s, limited=limited, feasible=feasible)
