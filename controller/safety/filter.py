@@ -1,8 +1,8 @@
 """Filter on the commanded joint accelerations: the commanded probe motion stays in the workspace box, under
 the speed cap, inside the joint range, within the joint acceleration limits.
 
-Dependency-free (NumPy, and numba to compile the per-tick arithmetic): the worker passes q, q̇, the QP's q̈ and the probe's linear Jacobian as arrays, so
-any dynamics model can feed it.
+Dependency-free (NumPy, and numba to compile the per-tick arithmetic): the worker passes q, q̇, the QP's q̈
+and the probe's linear Jacobian as arrays, so any dynamics model can feed it.
 
 How it works. The command is integrated as the position-streamed backends do (semi-implicit Euler):
 q̇⁺ = q̇ + q̈ dt, q⁺ = q + q̇⁺ dt, and the tip moves by J q̇⁺ dt. Two candidate next velocities are formed,
