@@ -54,7 +54,7 @@ export function onUnauthorized(handler) {
 let unauthorizedHandler = () => {};
 
 /** Call the API. `json` sends a JSON body, `form` an urlencoded one; returns parsed JSON (or null for 204). */
-export async function api(method, path, { json, form, signal } = {}) {
+export async function api(method, path, { json, form, signal, redirectOn401 = true } = {}) {
   const headers = { Accept: "application/json" };
   const token = session.token;
   if (token) headers.Authorization = `Bearer ${token}`;
@@ -72,7 +72,7 @@ export async function api(method, path, { json, form, signal } = {}) {
   const data = type.includes("json") ? await response.json() : await response.text();
   if (!response.ok) {
     const error = new ApiError(response.status, typeof data === "object" ? data : { detail: data });
-    if (response.status === 401 && path !== "/auth/token") unauthorizedHandler(error);
+    if (response.status === 401 && path !== "/auth/token" && redirectOn401) unauthorizedHandler(error);
     throw error;
   }
   return data;

@@ -86,20 +86,33 @@ export async function render(main, [id]) {
   // How far the newest drawn sample is behind the newest received one [s of scan time].
   Object.defineProperty(metrics, "lag", { enumerable: true, get: () => (client.stats.lastTimeS ?? 0) - (metrics.lastTime ?? 0) });
 
+  // Stop must never navigate away (not even when the session has expired): it reports what happened instead.
+  const stayHere = { redirectOn401: false };
   let stopping = false;
   stopButton.addEventListener("click", async () => {
     if (stopping) return;
     stopping = true;
     stopButton.textContent = "Stopping…";
+    const who = (session.load() || {}).username || "the live view";
     try {
-      await post(`/scans/${scan.id}/stop`, { reason: `stopped from the live view by ${session.load().username}` });
+      await post(`/scans/${scan.id}/stop`, { reason: `stopped from the live view by ${who}` }, stayHere);
       announce("Stop sent: the probe lifts off and retracts.");
     } catch (error) {
       // The scan may have ended a moment ago, or its worker is gone: still tell the robot directly.
-      await post(`/robots/${scan.robot_id}/stop`).catch(() => null);
-      announce(`Stop: ${error.message}`, "error");
+      await post(`/robots/${scan.robot_id}/stop`, undefined, stayHere).catch(() => null);
+      const expired = error.status === 401 ? " Your session has expired: sign in again, or use the hardware emergency stop." : "";
+      announce(`Stop: ${error.message}.${expired}`, "error");
+      stopping = false;
+      stopButton.textContent = "Stop scan";
     }
   });
+  const expiry = h("span", { id: "session-expiry", class: "form-error" });
+  stopBar.querySelector(".stop-status").append(expiry);
+  const expiryTimer = setInterval(() => {
+    const s = session.load();
+    const left = s ? (s.expires_at - Date.now()) / 1000 : 0;
+    expiry.textContent = left < 180 ? ` · Session ends in ${Math.max(0, Math.round(left))} s — sign in again in another tab to keep Stop working` : "";
+  }, 1000);
 
   function drawFrame(message) {
     const ctx = usCanvas.getContext("2d");
@@ -148,6 +161,14 @@ export async function render(main, [id]) {
       );
     },
   });
+
+  if (scan.state === "done" || scan.state === "aborted") {
+    client.close(); // nothing more will come
+    stopButton.disabled = true;
+    stopButton.textContent = "Scan ended";
+    ended.hidden = false;
+    ended.replaceChildren(h("p", {}, `This scan has ended: ${scan.state}. `, h("a", { href: `/scans/${scan.id}`, id: "view-result" }, "View the result")));
+  }
 
   let last = 0;
   let raf = 0;
@@ -204,6 +225,7 @@ export async function render(main, [id]) {
   if (!metrics.hasLateral) lateralBox.append(h("p", { class: "empty", id: "no-lateral" }, "This job reports no lateral offset (e.g. the board experiment)."));
 
   return () => {
+    clearInterval(expiryTimer);
     cancelAnimationFrame(raf);
     client.close();
     forcePlot.destroy();
