@@ -133,7 +133,7 @@ class UltrasoundSimulator:
         force_factor = u * u * (3.0 - 2.0 * u)
 
         t_bone, cos_inc, sel, a, b, v = self._cast_bones(origin, ex, ey, ez)
-        spinous = self._spinous(sel, a, b, v, t_bone, coupled)
+        spinous = self._spinous(sel, a, b, v, t_bone)
         image = self._form_image(face, ez, t_skin, coupled, t_bone, cos_inc, force_factor)
         return UltrasoundFrame(
             image=image,
@@ -201,11 +201,17 @@ class UltrasoundSimulator:
         return t_hit, np.where(hit, cos, 0.0), sel, a, b, v
 
     def _spinous(
-        self, sel: np.ndarray, a: np.ndarray, b: np.ndarray, v: np.ndarray, t_bone: np.ndarray, coupled: np.ndarray
+        self, sel: np.ndarray, a: np.ndarray, b: np.ndarray, v: np.ndarray, t_bone: np.ndarray
     ) -> SpinousTruth | None:
-        """The visible spinous-process cut with the most superficial top, from the plane–ellipsoid conic."""
+        """The visible spinous-process cut with the most superficial top, from the plane–ellipsoid conic.
+
+        In plane coordinates s = (x, z) an ellipsoid term is ``|w0 + x w1 + z w2|² = 1``, a conic with centre
+        ``m = -G⁻¹ g`` and level ``r = 1 - |w0|² + gᵀ G⁻¹ g`` (> 0 when the plane cuts it); its shallowest point is
+        ``m - sqrt(r) G⁻¹ e_z / sqrt((G⁻¹)_zz)`` and its lateral half-width ``sqrt(r (G⁻¹)_xx)``. Shaft and tip of
+        one process merge: the shallower top, the wider cut.
+        """
         g = self.geometry
-        best: dict[str, tuple[float, float, float]] = {}  # level -> (depth, lateral, half width)
+        cuts: dict[str, list[tuple[float, float, float]]] = {}  # level -> [(depth, lateral, half width)]
         for i, k in enumerate(sel):
             if not self._bones.is_sp[k]:
                 continue
@@ -213,25 +219,21 @@ class UltrasoundSimulator:
             G = np.array([[w1 @ w1, w1 @ w2], [w1 @ w2, w2 @ w2]])
             gv = np.array([w0 @ w1, w0 @ w2])
             Gi = np.linalg.inv(G)
-            m = -Gi @ gv
             r = 1.0 - w0 @ w0 + gv @ Gi @ gv
             if r <= 0.0:
                 continue
-            top = m - np.sqrt(r) * Gi[:, 1] / np.sqrt(Gi[1, 1])
-            half_width = float(np.sqrt(r * Gi[0, 0]))
-            level = self._bones.level[k]
-            lateral, depth = float(top[0]), float(top[1])
-            if level not in best or depth < best[level][0]:
-                best[level] = (depth, lateral, max(half_width, best.get(level, (0, 0, 0))[2]))
-            else:
-                best[level] = (best[level][0], best[level][1], max(half_width, best[level][2]))
+            top = -Gi @ gv - np.sqrt(r) * Gi[:, 1] / np.sqrt(Gi[1, 1])
+            cuts.setdefault(self._bones.level[k], []).append(
+                (float(top[1]), float(top[0]), float(np.sqrt(r * Gi[0, 0])))
+            )
         found: SpinousTruth | None = None
-        for level, (depth, lateral, half_width) in best.items():
+        for level, parts in cuts.items():
+            depth, lateral, _ = min(parts)
+            half_width = max(p[2] for p in parts)
             col = lateral / g.pixel_mm + g.centre_col
             if not (0.0 <= col <= g.width_px - 1 and 0.0 <= depth <= g.depth_mm):
                 continue
-            c = round(lateral / self._pix_mm + (self._w - 1) / 2.0)
-            c = min(max(c, 0), self._w - 1)
+            c = min(max(round(lateral / self._pix_mm + (self._w - 1) / 2.0), 0), self._w - 1)
             if abs(t_bone[c] - depth) > 1.5:  # another bone lies above it
                 continue
             if found is None or depth < found.depth_mm:
