@@ -4,9 +4,9 @@ The console is plain files in ``frontend/static`` (no build step) that talk to `
 Every console path (``/patients/7``, ``/scans/3/live``, ...) returns the same page shell; its script picks the page.
 
 The 3D scene is a viser server in its own process (``python -m frontend.scene``) on a private loopback port,
-started the first time a browser opens ``/scene/`` (so the API's own tests never start one) and fed from the
-telemetry hub. The browser reaches it through ``/scene/ws``, a same-origin WebSocket relay that checks the user's
-token first; the viser port itself is never exposed. Its own process, because loading meshes, IK and viser's
+started the first time a signed-in browser connects to ``/scene/ws`` (so the API's own tests never start one),
+and fed from the telemetry hub. The browser reaches it through ``/scene/ws``, a same-origin WebSocket relay that
+checks the user's token first; the viser port itself is never exposed. Its own process, because loading meshes, IK and viser's
 encoding must never hold this interpreter while a worker waits for its heartbeat.
 
 Imports point backend ← frontend: this module finds the console's files by path and starts the scene by module
@@ -288,8 +288,8 @@ def _router(static: Path) -> APIRouter:
 
     @router.get("/scene/", response_class=HTMLResponse)
     async def scene_client(request: Request) -> Response:
-        """viser's own browser client (one self-contained page), served from this origin."""
-        await _slot(request.app).get(request.app)
+        """viser's own browser client (one self-contained page), served from this origin. Public, like the console's
+        files: the scene itself is started and reached only through the token-checked ``/scene/ws``."""
         return HTMLResponse(viser_client_html(), headers={"Cache-Control": "no-cache"})
 
     @router.websocket("/scene/ws")
