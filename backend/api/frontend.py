@@ -6,8 +6,8 @@ Every console path (``/patients/7``, ``/scans/3/live``, ...) returns the same pa
 The 3D scene is a viser server in its own process (``python -m frontend.scene``) on a private loopback port,
 started the first time a signed-in browser connects to ``/scene/ws`` (so the API's own tests never start one),
 and fed from the telemetry hub. The browser reaches it through ``/scene/ws``, a same-origin WebSocket relay that
-checks the user's token first; the viser port itself is never exposed. Its own process, because loading meshes, IK and viser's
-encoding must never hold this interpreter while a worker waits for its heartbeat.
+checks the user's token first; the viser port itself is never exposed. Its own process, because loading meshes,
+IK and viser's encoding must never hold this interpreter while a worker waits for its heartbeat.
 
 Imports point backend ← frontend: this module finds the console's files by path and starts the scene by module
 name; it imports no frontend code.
