@@ -131,7 +131,7 @@ def run_scan(
         report = {"schema": REPORT_SCHEMA, **scan_fields}
     report["durations"]["wall_s"] = round(time.perf_counter() - t0, 2)
     report["durations"]["real_time_factor"] = round(job.robot.time_s / wall, 2) if wall > 0 else None
-    (folder / "report.json").write_text(json.dumps(_jsonable(report), indent=2) + "\n")
+    (folder / "report.json").write_text(json.dumps(jsonable(report), indent=2) + "\n")
     return ScanOutcome(report, folder, wall, job.robot.time_s)
 
 
@@ -191,15 +191,16 @@ def _plan_json(plan: ScanPlan) -> dict[str, Any]:
     return {k: (str(v) if isinstance(v, Path) else v) for k, v in plan.__dict__.items()}
 
 
-def _jsonable(value: Any) -> Any:
+def jsonable(value: Any) -> Any:
+    """JSON-ready: numpy scalars to Python, paths to strings, NaN/inf to null."""
     if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
+        return {k: jsonable(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
+        return [jsonable(v) for v in value]
     if isinstance(value, float) and not math.isfinite(value):
         return None
     if isinstance(value, np.floating | np.integer):
-        return _jsonable(value.item())
+        return jsonable(value.item())
     if isinstance(value, Path):
         return str(value)
     return value
