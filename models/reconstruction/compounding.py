@@ -241,7 +241,8 @@ class Compounder:
             col_part = (offset[:, axis, None] + R[:, axis, 0, None] * lay.x_mm[None, :]).astype(np.float32)
             row_part = (R[:, axis, 2, None] * lay.z_mm[None, :]).astype(np.float32)
             coord = row_part[:, :, None] + col_part[:, None, :]
-            np.rint(coord, out=coord)
+            coord += np.float32(0.5)
+            np.floor(coord, out=coord)  # nearest voxel, ties up (rint's ties-to-even would merge voxel pairs)
             index = coord.astype(np.int32)
             if stride != 1:
                 index *= np.int32(stride)
@@ -341,31 +342,30 @@ def fill_holes(data: np.ndarray, known: np.ndarray, max_gap_voxels: int) -> int:
     """
     if max_gap_voxels < 1:
         return 0
-    interior = tuple(slice(1, -1) for _ in range(3))
-    inner_shape = tuple(n - 2 for n in known.shape)
-    between = np.zeros(inner_shape, dtype=bool)
+    gap = max_gap_voxels
+    between = np.zeros_like(known)
     for axis in range(3):
-        near_lo = np.zeros(inner_shape, dtype=bool)
-        near_hi = np.zeros(inner_shape, dtype=bool)
-        for k in range(1, max_gap_voxels + 1):
-            lo = [slice(1, -1)] * 3
-            hi = [slice(1, -1)] * 3
-            n = known.shape[axis]
-            lo[axis] = slice(max(1 - k, 0), n - 1 - k)  # voxel i - k
-            hi[axis] = slice(1 + k, n - 1 + k)  # voxel i + k
-            pad = max(k - 1, 0)
-            src_lo, src_hi = known[tuple(lo)], known[tuple(hi)]
-            # shifted views are shorter near the faces: align them to the interior
-            region_lo = [slice(None)] * 3
-            region_hi = [slice(None)] * 3
-            region_lo[axis] = slice(pad, None)
-            region_hi[axis] = slice(0, inner_shape[axis] - pad)
-            near_lo[tuple(region_lo)] |= src_lo
-            near_hi[tuple(region_hi)] |= src_hi
+        width = [(0, 0)] * 3
+        width[axis] = (gap, gap)
+        padded = np.pad(known, width)  # empty beyond the grid
+        n = known.shape[axis]
+        near_lo = np.zeros_like(known)
+        near_hi = np.zeros_like(known)
+        for k in range(1, gap + 1):
+            lo = [slice(None)] * 3
+            hi = [slice(None)] * 3
+            lo[axis] = slice(gap - k, gap - k + n)  # voxel i - k
+            hi[axis] = slice(gap + k, gap + k + n)  # voxel i + k
+            near_lo |= padded[tuple(lo)]
+            near_hi |= padded[tuple(hi)]
         between |= near_lo & near_hi
-    between &= ~known[interior]
-    holes = np.zeros_like(known)
-    holes[interior] = between
+    holes = between & ~known
+    for axis in range(3):  # faces of the grid stay as they are (their neighbours would wrap around)
+        face = [slice(None)] * 3
+        face[axis] = slice(0, 1)
+        holes[tuple(face)] = False
+        face[axis] = slice(-1, None)
+        holes[tuple(face)] = False
     index = np.flatnonzero(holes)
     _, nx, nz = known.shape
     flat_data, flat_known = data.reshape(-1), known.reshape(-1)
@@ -408,7 +408,8 @@ def bone_echoes(
     window = np.stack([block[f, r - j, c] for j in range(1, search + 1)], axis=1)
     level = window.max(axis=1)
     bright = level >= config.echo_level
-    f, c, r = f[bright], c[bright], (r - 1 - np.argmax(window, axis=1))[bright]
+    top_of_brightest = search - 1 - np.argmax(window[:, ::-1], axis=1)  # the shallowest of equally bright rows
+    f, c, r = f[bright], c[bright], (r - 1 - top_of_brightest)[bright]
     depth = layout.z_mm[r]
     p_probe = np.stack([layout.x_mm[c], np.zeros(len(c)), depth], axis=1)
     points = np.einsum("nij,nj->ni", T[f, :3, :3], p_probe) + T[f, :3, 3] * 1000.0
