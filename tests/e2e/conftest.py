@@ -50,7 +50,7 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def _sonospine() -> str:
+def sonospine_command() -> str:
     exe = Path(sys.executable).with_name("sonospine")
     return str(exe) if exe.exists() else shutil.which("sonospine") or "sonospine"
 
@@ -79,9 +79,8 @@ class Server:
                 client.post("/setup/admin", json=body).raise_for_status()
 
 
-@pytest.fixture(scope="session")
-def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
-    root = tmp_path_factory.mktemp("e2e-server")
+def start_server(root: Path, worker_env: dict[str, str]) -> Server:
+    """``sonospine serve --demo`` on a fresh SQLite database in ``root``, on a free port; waits until it answers."""
     port = _free_port()
     env = {
         **os.environ,
@@ -89,13 +88,13 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
         "SONOSPINE_DATABASE_URL": f"sqlite:///{root / 'sonospine.db'}",
         "SONOSPINE_SETUP_TOKEN": SETUP_TOKEN,
         "SONOSPINE_SECRET_KEY": "e2e-signing-key-not-for-production-0123456789",
-        "SONOSPINE_WORKER__JOB_PARAMS": json.dumps({"duration_s": BOARD_DURATION_S}),
+        **worker_env,
     }
     env.pop("SONOSPINE_SETTINGS_FILE", None)  # a developer's settings file must not leak into the test server
     log_path = root / "server.log"
     with log_path.open("wb") as log:
         process = subprocess.Popen(
-            [_sonospine(), "serve", "--port", str(port), "--demo", "--log-level", "warning"],
+            [sonospine_command(), "serve", "--port", str(port), "--demo", "--log-level", "warning"],
             env=env,
             stdout=log,
             stderr=subprocess.STDOUT,
@@ -108,20 +107,34 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
             pytest.fail(f"sonospine serve exited with {process.returncode}:\n{log_path.read_text()[-3000:]}")
         try:
             if httpx.get(server.url + "/api/v1/health", timeout=2.0).status_code == 200:
-                break
+                return server
         except httpx.HTTPError:
             pass
         if time.monotonic() > deadline:
             process.kill()
             pytest.fail(f"sonospine serve did not answer within {SERVER_START_TIMEOUT_S:g} s")
         time.sleep(0.3)
-    yield server
-    process.terminate()
+
+
+def stop_server(server: Server) -> None:
+    server.process.terminate()
     try:
-        process.wait(timeout=30)
+        server.process.wait(timeout=30)
     except subprocess.TimeoutExpired:
-        process.kill()
-        process.wait(timeout=10)
+        server.process.kill()
+        server.process.wait(timeout=10)
+
+
+@pytest.fixture(scope="session")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
+    """The server every test shares; its scans run the board job for ``BOARD_DURATION_S``."""
+    worker_env = {
+        "SONOSPINE_WORKER__SCAN_JOB": "board",
+        "SONOSPINE_WORKER__JOB_PARAMS": json.dumps({"duration_s": BOARD_DURATION_S}),
+    }
+    running = start_server(tmp_path_factory.mktemp("e2e-server"), worker_env)
+    yield running
+    stop_server(running)
 
 
 @pytest.fixture(scope="session")

@@ -8,16 +8,19 @@ pages, and accessibility checks on every page. Each test fails if the browser lo
 
 from __future__ import annotations
 
+import json
+import os
 import re
+import subprocess
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
 from playwright.sync_api import Page, expect
 
-from tests.e2e.conftest import ADMIN, SETUP_TOKEN, ConsoleLog, Server, sign_in
+from tests.e2e.conftest import ADMIN, SETUP_TOKEN, ConsoleLog, Server, sign_in, sonospine_command, start_server, stop_server
 
 pytestmark = pytest.mark.e2e
 
@@ -31,6 +34,7 @@ PATIENT = {
     "weight": "50.5",
 }
 LIVE_RATE_MIN_HZ = 20.0
+PHANTOM_SPEC = Path(__file__).with_name("phantom.json")
 
 
 def _patient_id(server: Server, mrn: str = PATIENT["mrn"]) -> int:
@@ -281,32 +285,52 @@ def test_a_short_scan_runs_to_its_end_and_shows_its_result(page: Page, server: S
     shoot("patient")
 
 
-def test_coronal_image_and_angles_of_a_full_scan(page: Page, server: Server, shoot: Shoot) -> None:
-    """Runs once the worker offers the full scan job ('scan') and the server is set to run it
-    (SONOSPINE_E2E_SCAN_JOB=scan): the result page then shows the coronal image with the curves drawn on it and
-    the measured angles, and the DICOM and FHIR downloads are enabled. Nothing here is faked."""
+@pytest.fixture(scope="module")
+def scan_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
+    """A second server whose scans run the full scan job on a phantom made for it (``tests/e2e/phantom.json``).
+
+    Its job parameters are ``SONOSPINE_E2E_SCAN_PARAMS`` (JSON) if set, else the phantom folder and the speed
+    cap, as the scan plan names them; the worker runs as fast as it can (not paced to real time)."""
     from controller.worker.jobs import JOB_NAMES
 
     if "scan" not in JOB_NAMES:
         pytest.skip("the full scan job is not registered in controller.worker.jobs yet (only the board job runs)")
-    with server.api() as api:  # which job does this server run? (a scan record shows it; it is aborted unstarted)
-        headers = {"Authorization": f"Bearer {server.admin_token()}"}
-        body = {"patient_id": _ensure_patient(page, server), "robot_id": 1, "target_force_n": 10.0}
-        probe = api.post("/scans", json=body, headers=headers).json()
-        api.post(f"/scans/{probe['id']}/abort", headers=headers).raise_for_status()
-        job = probe["job"]
-    if job != "scan":
-        pytest.skip(f"this server runs the {job!r} job; start it with SONOSPINE_WORKER__SCAN_JOB=scan")
-    patient_id = _patient_id(server)
+    root = tmp_path_factory.mktemp("e2e-scan-server")
+    phantom_dir = root / "phantom"
+    subprocess.run(
+        [sonospine_command(), "phantom", "make", str(PHANTOM_SPEC), "--out", str(phantom_dir)],
+        check=True,
+        capture_output=True,
+    )
+    params = os.environ.get("SONOSPINE_E2E_SCAN_PARAMS") or json.dumps(
+        {"phantom_dir": str(phantom_dir), "speed_mm_s": 10.0}
+    )
+    worker_env = {
+        "SONOSPINE_WORKER__SCAN_JOB": "scan",
+        "SONOSPINE_WORKER__JOB_PARAMS": params,
+        "SONOSPINE_WORKER__REALTIME": "false",
+    }
+    running = start_server(root, worker_env)
+    running.ensure_admin()
+    yield running
+    stop_server(running)
+
+
+def test_coronal_image_and_angles_of_a_full_scan(page: Page, scan_server: Server, shoot: Shoot) -> None:
+    """Runs once the worker offers the full scan job ('scan'): a scan of the phantom to its end, then the result
+    page shows the coronal image with the curves drawn on it and the measured angles, the DICOM and FHIR
+    downloads are enabled, and the patient's angle trend has its first point. Nothing here is faked."""
+    server = scan_server
+    patient_id = _ensure_patient(page, server)
     sign_in(page, server, path=f"/patients/{patient_id}")
     scan_id = _start_scan(page, server, patient_id)
     _wait_live(page, "window.sonospineLive.frames > 2", timeout_s=120)
     expect(page.locator("#us-caption")).to_contain_text("confidence")
+    expect(page.locator("#progress-text")).to_contain_text("%")
     expect(page.locator("#scan-ended")).to_contain_text("The scan ended: done", timeout=900_000)
     page.get_by_role("link", name="View the result").click()
     page.wait_for_url(f"**/scans/{scan_id}")
-    image = page.locator("#coronal-image")
-    expect(image).to_be_visible()
+    expect(page.locator("#coronal-image")).to_be_visible()
     assert page.evaluate("() => document.querySelector('#coronal-image').naturalWidth") > 0
     expect(page.locator("#max-cobb")).to_contain_text(re.compile(r"\d+\.\d °"))
     expect(page.locator("#coronal .overlay line").first).to_be_attached()
