@@ -20,7 +20,16 @@ from typing import Any
 import pytest
 from playwright.sync_api import Page, expect
 
-from tests.e2e.conftest import ADMIN, SETUP_TOKEN, ConsoleLog, Server, sign_in, sonospine_command, start_server, stop_server
+from tests.e2e.conftest import (
+    ADMIN,
+    SETUP_TOKEN,
+    ConsoleLog,
+    Server,
+    sign_in,
+    sonospine_command,
+    start_server,
+    stop_server,
+)
 
 pytestmark = pytest.mark.e2e
 
