@@ -34,7 +34,14 @@ from controller.safety import (
     SafetyMonitor,
     Verdict,
 )
-from controller.scan.imaging import STORED_PIXEL_MM, FrameRequest, FrameResult, ImagingPipeline, make_imaging
+from controller.scan.imaging import (
+    STORED_PIXEL_MM,
+    FrameRequest,
+    FrameResult,
+    ImagingError,
+    ImagingPipeline,
+    make_imaging,
+)
 from controller.scan.plan import ScanPlan, ScanPlanError
 from controller.scan.procedure import ProcedureConfig, ScanPhase, ScanProcedure
 from controller.worker.job import Frame, JobSafetyEvent, JobTick
@@ -188,6 +195,7 @@ class ScanJob:
         self._next_capture_s = 0.0
         self._seq = 0
         self._pending: list[tuple[int, float, FloatArray, FloatArray]] = []  # seq, due time, T_world_probe, wrench
+        self.imaging_error: str | None = None  # why the imaging pipeline stopped answering, once it has
         self._zero_samples: list[FloatArray] = []
         self._phase_seen = ScanPhase.HOME
         self._gain_buffer = self.schedule.buffer() if self.schedule is not None else None
@@ -345,14 +353,22 @@ class ScanJob:
         return action
 
     def _imaging(self, obs: Observation) -> Frame | None:
-        """Submit a frame request every period while pressing; apply the detection due now (one period later)."""
+        """Submit a frame request every period while pressing; apply the detection due now (one period later).
+
+        A pipeline that fails (``ImagingError``: its detector process died or stopped answering) is not asked again
+        and is silence to the safety monitor, whose detector watchdog then holds and stops the scan; letting the
+        error out of the tick would end the job without lift-off and retract."""
         frame = None
         t = obs.time_s
         if self._pending and t + 1e-9 >= self._pending[0][1]:
             seq, _, T_world_probe, wrench = self._pending.pop(0)
-            result = self.imaging.result(seq)
-            frame = self._use_result(result, T_world_probe, wrench)
-        if self.procedure.status.imaging and t + 1e-9 >= self._next_capture_s:
+            try:
+                result = self.imaging.result(seq)
+            except ImagingError as error:
+                self.imaging_error, self._pending = str(error), []
+            else:
+                frame = self._use_result(result, T_world_probe, wrench)
+        if self.procedure.status.imaging and self.imaging_error is None and t + 1e-9 >= self._next_capture_s:
             T_patient_probe = self.surface.to_patient(obs.T_world_probe)
             self.imaging.submit(FrameRequest(self._seq, t, T_patient_probe, max(obs.pressing_force_n, 0.0)))
             self._pending.append(
