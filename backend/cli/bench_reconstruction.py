@@ -104,3 +104,62 @@ def bench_reconstruction(
         "curves": best["curves"],
     }
     typer.echo(json.dumps(result, indent=2))
+
+
+@bench_app.command("curvature")
+def bench_curvature(
+    step_mm: float = typer.Option(0.3, help="Frame spacing in mm (0.3 = 3 mm/s at 10 frames/s, the paper's scan)."),
+    render_scale: float = typer.Option(1.0, help="Simulator resolution (1.0 = 640 × 480; 0.5 renders faster)."),
+    phantoms: int = typer.Option(0, help="Only the first N phantoms of the evaluation set (0 = all)."),
+    detector: bool = typer.Option(False, help="Detections from the shipped detector instead of truth + noise."),
+) -> None:
+    """Accuracy of SPA and Cobb estimate on the evaluation set (simulated sweeps, detections = truth + noise): JSON
+    with every curve's errors and the mean/max against the targets (SPA ≤ 3° mean, ≤ 5° max; Cobb ≤ 4° mean)."""
+    import time
+
+    from models.curvature.evaluation import EVALUATION_SET, curve_errors, summarise
+    from models.curvature.measure import measure_curvature
+    from models.phantom import build_phantom
+    from models.reconstruction.pipeline import reconstruct_frames
+    from models.reconstruction.simulate import SweepConfig, simulate_sweep
+
+    specs = EVALUATION_SET[: phantoms or None]
+    detect = None
+    if detector:
+        from models.detector import SpinousProcessDetector
+
+        detect = SpinousProcessDetector.load_default().detect
+    errors = []
+    seconds = []
+    with progress_bar() as bar:
+        task = bar.add_task("sweeping, reconstructing, measuring", total=len(specs))
+        for spec in specs:
+            phantom = build_phantom(spec)
+            sweep = SweepConfig(step_mm=step_mm, render_scale=render_scale, margin_mm=10.0)
+            batch = simulate_sweep(phantom, sweep, detector=detect)
+            started = time.perf_counter()
+            rec = reconstruct_frames(batch)
+            result = measure_curvature(rec.tracking, rec.coronal)
+            seconds.append(time.perf_counter() - started)
+            errors += curve_errors(phantom, result)
+            bar.advance(task, 1)
+    summary = summarise(errors)
+    out = {
+        "benchmark": "curvature",
+        "step_mm": step_mm,
+        "render_scale": render_scale,
+        "detections": "shipped detector (models/detector/weights/spinous_v1.pt)"
+        if detector
+        else "simulator truth + noise (lateral σ 0.8 mm, depth σ 0.5 mm, 5 % misses, 3 % false)",
+        "phantoms": [s.name for s in specs],
+        "summary": summary.to_json(),
+        "targets": {"spa_mean_abs_deg": 3.0, "spa_max_abs_deg": 5.0, "cobb_mean_abs_deg": 4.0},
+        "met": {
+            "spa_mean": summary.spa_mean_abs_deg <= 3.0,
+            "spa_max": summary.spa_max_abs_deg <= 5.0,
+            "cobb_mean": summary.cobb_mean_abs_deg <= 4.0,
+        },
+        "reconstruct_and_measure_s_median": round(statistics.median(seconds), 3),
+        "curves": [e.to_json() for e in errors],
+    }
+    typer.echo(json.dumps(out, indent=2))
