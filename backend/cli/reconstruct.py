@@ -80,7 +80,7 @@ def reconstruct(
         with progress_bar() as bar:
             task = bar.add_task("compounding", total=total)
             outcome = analyse_directory(frames_dir, out, config, progress=lambda k: bar.advance(task, k))
-    except (ModelsError, OSError, ValueError) as exc:
+    except (ModelsError, OSError, ValueError) as exc:  # ValueError: a bad option value (config checks)
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(2) from None
     typer.echo(

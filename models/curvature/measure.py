@@ -12,8 +12,9 @@ Pipeline (each step in its own module):
    vertebrae are the most tilted ones. **Cobb estimate** = tilt(upper end) - tilt(lower end).
 5. :mod:`~models.curvature.levels` — arch ↔ tip association and level names. **SPA** of a curve = tilt of the
    spinous-process line at the tips of the same end vertebrae (chord from the tip below to the tip above, as in
-   ``truth.json``). If an end vertebra's tip is not known, the line's tangent at the arch is used instead and the
-   curve says so (``spa_source``).
+   ``truth.json``). If an end vertebra's tip is not known for sure, it is interpolated from the neighbouring
+   processes' arch–tip offsets and the curve says so (``spa_source`` 'tips-interpolated'); with fewer than two
+   tips the line's own tangent is used ('line').
 
 Signs: + = convex to the patient's right (x of frame P). If no vertebral tilt can be measured at all, curves come
 from the spinous line alone (``cobb_deg`` None).
@@ -48,6 +49,7 @@ from models.curvature.vertebrae import (
 )
 from models.phantom.anatomy import LEVEL_NAMES
 from models.reconstruction.coronal import CoronalImage
+from models.reconstruction.errors import CurvatureError
 from models.reconstruction.frames import FrameBatch
 from models.ultrasound.geometry import ProbeGeometry
 
@@ -242,7 +244,10 @@ def measure_curvature(
     notes: list[str] = []
     points = spinous_points(tracking, g, cfg.spinous)
     if len(points) < 10:
-        raise ValueError(f"only {len(points)} frames have a spinous-process detection; at least 10 are needed")
+        raise CurvatureError(
+            f"only {len(points)} frames have a spinous-process detection (confidence >= "
+            f"{cfg.spinous.min_confidence}); at least 10 are needed to trace the spine"
+        )
     line = fit_line(points, cfg.spinous)
     tips = find_tips(points, line, cfg.spinous)
     pitch = _pitch_mm(tips)
@@ -294,13 +299,15 @@ def measure_curvature(
         vertebrae = ()
         notes.append("no coronal image: curves from the spinous-process line only, no Cobb estimate")
 
-    curves = (
-        _curves_from_vertebrae(vertebrae, tips, predicted, pitch, cfg)
-        if len(vertebrae) >= 2
-        else _curves_from_line(line, cfg)
-    )
-    if len(vertebrae) < 2 and coronal is not None:
-        notes.append("too few vertebral tilts in the coronal image: curves from the spinous-process line only")
+    if len(vertebrae) >= 2 and len(tips) >= 2:
+        curves = _curves_from_vertebrae(vertebrae, tips, predicted, pitch, cfg)
+    else:
+        curves = _curves_from_line(line, cfg)
+        if coronal is not None:
+            notes.append(
+                f"{len(vertebrae)} vertebral tilts and {len(tips)} spinous-process tips: too few, curves and SPA "
+                "from the spinous-process line's own extremes, no Cobb estimate"
+            )
     return CurvatureResult(tuple(curves), vertebrae, tips, line, identified, tuple(notes))
 
 
@@ -313,6 +320,8 @@ def _spinous_tilt(v: MeasuredVertebra, tips: Tips, predicted: np.ndarray, pitch:
     costs the SPA several degrees near a curve's end; this costs a fraction of that.
     """
     tip_y = tips.xy_mm[:, 1]
+    if len(tips) < 2:
+        raise CurvatureError("fewer than two spinous-process tips were found; the SPA needs the tips")
     if v.tip >= 0 and (v.source == "tip" or abs(v.y_mm - predicted[v.tip]) <= 0.35 * pitch):
         return float(tips.tilt_deg[v.tip]), True
     offsets = predicted - tip_y

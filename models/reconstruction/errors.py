@@ -16,3 +16,7 @@ class FrameError(SpecError):
 
 class ReconstructionError(ModelsError):
     """The frames cannot be compounded (e.g. none of them, or a volume larger than the allowed size)."""
+
+
+class CurvatureError(ModelsError):
+    """The curvature cannot be measured (e.g. too few spinous-process detections); the message says what is missing."""
