@@ -193,6 +193,7 @@ class _SceneSlot:
 
     def __init__(self) -> None:
         self.process: SceneProcess | None = None
+        self.prestart: asyncio.Task[None] | None = None
         self._lock = asyncio.Lock()
 
     async def get(self, app: FastAPI) -> SceneProcess:
@@ -204,6 +205,9 @@ class _SceneSlot:
             return self.process
 
     async def close(self) -> None:
+        if self.prestart is not None:
+            with contextlib.suppress(Exception):
+                await self.prestart
         if self.process is not None:
             await self.process.close()
             self.process = None
@@ -212,6 +216,21 @@ class _SceneSlot:
 def _slot(app: Any) -> _SceneSlot:
     slot: _SceneSlot = app.state.console_scene
     return slot
+
+
+def _prestart_scene(app: Any) -> None:
+    """Start the scene process when the console is first opened, not when a scan's live view first needs it: its
+    start-up (imports, meshes) then does not compete for the CPU with a scan that is just starting."""
+    slot = _slot(app)
+    if slot.process is None and slot.prestart is None:
+        slot.prestart = asyncio.create_task(_prestart(app, slot))
+
+
+async def _prestart(app: Any, slot: _SceneSlot) -> None:
+    try:
+        await slot.get(app)
+    except Exception as e:  # the console works without its 3D scene; /scene/ws retries and reports
+        log.warning("3D scene not started: %s", e)
 
 
 def _authorize_scene(app: AppState, token: str | None) -> None:
@@ -281,6 +300,7 @@ def _router(static: Path) -> APIRouter:
     shell = static / "index.html"
 
     async def page(request: Request) -> FileResponse:
+        _prestart_scene(request.app)
         return FileResponse(shell, media_type="text/html", headers={"Cache-Control": "no-cache"})
 
     for path in PAGE_PATHS:
