@@ -12,6 +12,9 @@ from tests.backend.conftest import Actor
 from tests.backend.helpers import create_scan, wait_for_state
 
 
+pytestmark = pytest.mark.sqlite_only  # the worker's job is what is tested; the database part is elsewhere
+
+
 @pytest.fixture
 def worker_options() -> dict[str, Any]:
     return {"scan_job": "board", "job_params": {"duration_s": 1.0}}

@@ -110,6 +110,7 @@ def test_one_active_scan_per_robot(client: TestClient, seeded: dict[str, int], c
     wait_for_state(client, second, clinician, ("done", "aborted"))
 
 
+@pytest.mark.sqlite_only
 def test_starting_twice_or_after_the_end_is_refused(
     client: TestClient, seeded: dict[str, int], clinician: dict[str, str]
 ) -> None:
@@ -145,6 +146,7 @@ class TestLongScans:
         )
         return scan_id
 
+    @pytest.mark.sqlite_only
     def test_stop_is_a_controlled_stop_that_ends_done(
         self, client: TestClient, seeded: dict[str, int], clinician: dict[str, str]
     ) -> None:
@@ -156,6 +158,7 @@ class TestLongScans:
         states = [e["state"] for e in scan["events"]]
         assert states.index("stopping") < states.index("retract")
 
+    @pytest.mark.sqlite_only
     def test_abort_retracts_and_ends_aborted_with_the_reason(
         self, client: TestClient, seeded: dict[str, int], clinician: dict[str, str]
     ) -> None:

@@ -68,6 +68,7 @@ def test_killed_worker_aborts_the_scan_and_keeps_its_frames(
     assert robot["activity"] == "idle"  # the robot is free for the next scan
 
 
+@pytest.mark.sqlite_only
 class TestFaultyJobs:
     @pytest.fixture
     def worker_options(self) -> dict[str, Any]:
@@ -81,6 +82,7 @@ class TestFaultyJobs:
         assert scan["state"] == "aborted" and "worker silent for" in scan["abort_reason"]
 
 
+@pytest.mark.sqlite_only
 class TestFailingJob:
     @pytest.fixture
     def worker_options(self) -> dict[str, Any]:
@@ -96,6 +98,7 @@ class TestFailingJob:
         assert any(e["kind"] == "error" for e in scan["events"])
 
 
+@pytest.mark.sqlite_only
 class TestBadJobName:
     @pytest.fixture
     def worker_options(self) -> dict[str, Any]:
@@ -109,6 +112,7 @@ class TestBadJobName:
         assert scan["state"] == "aborted" and "'no-such-job' is not known" in scan["abort_reason"]
 
 
+@pytest.mark.sqlite_only
 def test_telemetry_streams_over_the_websocket(
     client: TestClient, seeded: dict[str, int], actors: dict[Role, Actor]
 ) -> None:
@@ -132,6 +136,7 @@ def test_telemetry_streams_over_the_websocket(
         assert message["state"] == "done"
 
 
+@pytest.mark.sqlite_only
 def test_telemetry_needs_a_clinician_token(
     client: TestClient, seeded: dict[str, int], actors: dict[Role, Actor]
 ) -> None:

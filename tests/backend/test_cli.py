@@ -1,0 +1,66 @@
+"""The backend's commands: db upgrade/current, users create-admin (once, no default password), demo seeding."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from sqlalchemy import select
+from typer.testing import CliRunner
+
+from backend.api.state import AppState
+from backend.cli.app import app
+from backend.db.engine import session_scope
+from backend.db.tables import ForcePreset, GainModel, Patient, Robot, User
+from backend.services import users
+from backend.services.seed import seed_demo
+
+
+@pytest.fixture
+def env(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> str:
+    url = f"sqlite:///{tmp_path / 'cli.db'}"
+    monkeypatch.setenv("SONOSPINE_DATABASE_URL", url)
+    monkeypatch.setenv("SONOSPINE_DATA_DIR", str(tmp_path / "data"))
+    return url
+
+
+def test_db_upgrade_then_create_the_first_admin_once(env: str) -> None:
+    runner = CliRunner()
+    upgraded = runner.invoke(app, ["db", "upgrade"])
+    assert upgraded.exit_code == 0, upgraded.output
+    assert json.loads(upgraded.output)["revision"] == json.loads(runner.invoke(app, ["db", "current"]).output)["head"]
+    created = runner.invoke(
+        app, ["users", "create-admin", "--username", "chief", "--password-stdin"], input="a long admin password\n"
+    )
+    assert created.exit_code == 0, created.output
+    assert json.loads(created.output.strip().splitlines()[-1])["role"] == "admin"
+    again = runner.invoke(
+        app, ["users", "create-admin", "--username", "other", "--password-stdin"], input="a long admin password\n"
+    )
+    assert again.exit_code == 1 and "users exist already" in again.output
+    short = runner.invoke(app, ["users", "create", "nurse", "--role", "clinician", "--password-stdin"], input="short\n")
+    assert short.exit_code != 0
+
+
+def test_demo_seed_is_idempotent_and_leaves_the_admin_to_create(state: AppState) -> None:
+    with session_scope(state.sessions) as db:
+        first = seed_demo(db, state.store, ceiling_n=30.0)
+    with session_scope(state.sessions) as db:
+        second = seed_demo(db, state.store, ceiling_n=30.0)
+    assert first == second
+    with state.sessions() as db:
+        assert db.scalar(select(Patient.mrn)) == "DEMO-0001"
+        assert [p.name for p in db.scalars(select(ForcePreset).order_by(ForcePreset.bmi_min))] == [
+            "underweight",
+            "normal",
+            "overweight",
+            "obese",
+        ]
+        assert db.scalar(select(Robot.kind)).value == "sim"
+        model = db.get(GainModel, first.gain_model_id)
+        assert model is not None and model.approved_at is not None and model.gains_path
+        assert state.store.path(model.gains_path).is_file()
+        seed_user = db.scalar(select(User))
+        assert seed_user is not None and not seed_user.is_active
+        assert users.count(db, people_only=True) == 0  # the first-admin flow is still open
