@@ -11,7 +11,6 @@ from backend.db.tables import Role
 from tests.backend.conftest import Actor
 from tests.backend.helpers import create_scan, wait_for_state
 
-
 pytestmark = pytest.mark.sqlite_only  # the worker's job is what is tested; the database part is elsewhere
 
 
