@@ -268,11 +268,20 @@ class Compounder:
         self._window[lo - base : hi - base] += np.bincount(linear, weights=weights, minlength=hi - lo)
 
     def _hold(self, slab_lo: int, slab_hi: int) -> None:
-        """Make the window cover slabs [min(window start, slab_lo), slab_hi)."""
-        start = min(self._window_lo, slab_lo) if self._window.size else slab_lo
-        stop = max(self._window_lo + self._window.size // self._slab, slab_hi)
-        if start == self._window_lo and stop == self._window_lo + self._window.size // self._slab:
+        """Make the window cover slabs [slab_lo, slab_hi) (and what it holds); it grows with room to spare in the
+        direction it had to grow, so a steady sweep re-allocates it rarely."""
+        held = self._window.size // self._slab
+        if self._window.size and self._window_lo <= slab_lo and slab_hi <= self._window_lo + held:
             return
+        spare = 64  # slabs
+        if not self._window.size:
+            start, stop = slab_lo, min(slab_hi + spare, self.grid.shape[0])
+        else:
+            start, stop = self._window_lo, self._window_lo + held
+            if slab_lo < start:
+                start = max(slab_lo - spare, self._done)
+            if slab_hi > stop:
+                stop = min(slab_hi + spare, self.grid.shape[0])
         grown = np.empty((stop - start) * self._slab, dtype=np.float64)
         grown.fill(0.0)  # fault the pages in order; scattered first touches cost ~10x more
         if self._window.size:
