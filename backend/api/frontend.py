@@ -306,6 +306,11 @@ def _router(static: Path) -> APIRouter:
     for path in PAGE_PATHS:
         router.add_api_route(path, page, methods=["GET"], response_class=FileResponse)
 
+    @router.get("/favicon.ico", response_class=FileResponse)
+    async def favicon() -> FileResponse:
+        """What browsers ask for on pages that name no icon (the API's JSON, the docs)."""
+        return FileResponse(static / "favicon.svg", media_type="image/svg+xml")
+
     @router.get("/scene/", response_class=HTMLResponse)
     async def scene_client(request: Request) -> Response:
         """viser's own browser client (one self-contained page), served from this origin. Public, like the console's

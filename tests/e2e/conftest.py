@@ -11,6 +11,7 @@ appeared. Screenshots go to ``SONOSPINE_E2E_SCREENSHOTS`` (``docs/console`` to r
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -149,6 +150,7 @@ def playwright_instance() -> Iterator[Playwright]:
 def browser(playwright_instance: Playwright, tmp_path_factory: pytest.TempPathFactory) -> Iterator[BrowserContext]:
     """One Chromium with a fresh profile; each test opens its own page (own sessionStorage, so own sign-in)."""
     profile = tmp_path_factory.mktemp("chromium-profile")
+    _PROFILES.append(profile)
     context = playwright_instance.chromium.launch_persistent_context(
         str(profile),
         executable_path=CHROMIUM,
@@ -157,8 +159,28 @@ def browser(playwright_instance: Playwright, tmp_path_factory: pytest.TempPathFa
         viewport={"width": 1280, "height": 900},
         accept_downloads=True,
     )
+    _lower_priority(profile)
     yield context
     context.close()
+
+
+_PROFILES: list[Path] = []
+
+
+def _lower_priority(profile: Path, niceness: int = 10) -> None:
+    """Renice this test's Chromium processes (found by their profile folder): here the browser shares two cores
+    with the robot's control worker and the backend that supervises it (heartbeats every 50 ms); on a clinic's
+    workstation it is a different machine. Processes it starts later inherit the niceness."""
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            cmdline = (proc / "cmdline").read_bytes()
+        except OSError:
+            continue
+        if str(profile).encode() in cmdline:
+            with contextlib.suppress(OSError):
+                os.setpriority(os.PRIO_PROCESS, int(proc.name), niceness)
 
 
 @dataclass
@@ -185,9 +207,11 @@ def console_log() -> ConsoleLog:
 
 
 @pytest.fixture
-def page(browser: BrowserContext, console_log: ConsoleLog) -> Iterator[Page]:
+def page(browser: BrowserContext, console_log: ConsoleLog, server: Server) -> Iterator[Page]:
     """A fresh tab; after the test, no console error or uncaught exception may have occurred in it."""
     tab = browser.new_page()
+    tab.goto(server.url + "/static/favicon.svg")  # the server's site: the renderer every page of the test uses
+    _lower_priority(_PROFILES[-1])  # that renderer too (Chromium starts it at its own priority)
     tab.on("console", console_log.on_console)
     tab.on("pageerror", console_log.on_page_error)
     tab.set_default_timeout(15_000)

@@ -68,7 +68,10 @@ export function navigate(path, { replace = false } = {}) {
   route();
 }
 
+let routeSeq = 0; // a newer navigation supersedes one whose page is still loading
+
 async function route() {
+  const seq = ++routeSeq;
   const path = location.pathname.replace(/\/+$/, "") || "/";
   const match = ROUTES.map(([re, page, roles]) => [path.match(re), page, roles]).find(([m]) => m);
   const main = document.getElementById("main");
@@ -96,12 +99,17 @@ async function route() {
     return;
   }
   const module = await import(`./pages/${page}.js`);
-  main.replaceChildren();
+  if (seq !== routeSeq) return;
+  // Each page renders into its own element: one superseded while loading writes into a detached one.
+  const view = h("div", { class: "view" });
+  main.replaceChildren(view);
   const params = Object.fromEntries(new URLSearchParams(location.search));
   try {
-    cleanup = (await module.render(main, m.slice(1), params)) || null;
+    const done = (await module.render(view, m.slice(1), params)) || null;
+    if (seq === routeSeq) cleanup = done;
+    else if (done) done(); // the person navigated on while this page was loading
   } catch (error) {
-    main.append(h("p", { class: "form-error", role: "alert" }, error.message || String(error)));
+    if (seq === routeSeq) view.append(h("p", { class: "form-error", role: "alert" }, error.message || String(error)));
   }
   const heading = main.querySelector("h1");
   if (heading && document.activeElement === document.body) heading.setAttribute("tabindex", "-1");
