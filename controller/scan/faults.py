@@ -373,6 +373,8 @@ class RigidObstacle(Fault):
         self.length_mm, self.width_mm, self.stiffness_n_m = length_mm, width_mm, stiffness_n_m
         self.body_id: int | None = None
         self.first_touch_s: float | None = None
+        if gap_mm > 0:
+            self.description = f"rigid step {height_mm:g} mm high, {gap_mm:g} mm ahead of the probe"
 
     def inject(self, job: ScanJob) -> None:
         import pybullet as pb
@@ -479,8 +481,12 @@ class DetectorDeath(Fault):
         self.frame_period_s = 0.1
 
     def inject(self, job: ScanJob) -> None:
-        robot = job.robot
-        self.pipeline = DeadImaging(job.imaging, robot.time_s, lambda: float(robot.time_s))
+        robot = install(job)
+
+        def tick_time_s() -> float:  # the time of the tick's reading (imaging runs after the physics step)
+            return robot.true_observation.time_s if robot.true_observation is not None else float(robot.time_s)
+
+        self.pipeline = DeadImaging(job.imaging, tick_time_s(), tick_time_s)
         self.frame_period_s = 1.0 / job.plan.frame_rate_hz
         job.imaging = self.pipeline
 
@@ -532,19 +538,29 @@ class UnsolvableQp(Fault):
         controller.solver = ContradictoryForceBound(controller.solver, job.model.n)
 
 
+FAULTS: dict[str, Callable[[], Fault]] = {
+    "rigid_obstacle": RigidObstacle,
+    "ramping_push_out": lambda: RampingPush(rate_n_s=40.0, direction="out"),
+    "runaway_force": RunawayForce,
+    "frozen_sensor": FrozenSensor,
+    "nan_sensor": NanSensor,
+    "saturated_sensor": SaturatedSensor,
+    "backend_silent": BackendSilence,
+    "detector_dies": DetectorDeath,
+    "unsolvable_qp": UnsolvableQp,
+}
+"""The faults of the docs' table (each with a test), in its order; fresh instances from the factories."""
+
+OBSERVATIONS: dict[str, Callable[[], Fault]] = {
+    "obstacle_ahead": lambda: RigidObstacle(gap_mm=1.0, height_mm=3.0),
+    "ramping_push_in": lambda: RampingPush(rate_n_s=10.0, direction="in"),
+}
+"""Faults no rule stops (or not for the fault's own reason), kept to measure what happens (docs/safety.md)."""
+
+
 def all_faults() -> list[Fault]:
-    """One fresh instance of every fault, in the order of the docs' table."""
-    return [
-        RigidObstacle(),
-        RampingPush(direction="out"),
-        RunawayForce(),
-        FrozenSensor(),
-        NanSensor(),
-        SaturatedSensor(),
-        BackendSilence(),
-        DetectorDeath(),
-        UnsolvableQp(),
-    ]
+    """One fresh instance of every fault of the table, in its order."""
+    return [make() for make in FAULTS.values()]
 
 
 # --- running a fault and measuring the reaction -------------------------------------------------------------------
@@ -582,6 +598,7 @@ class FaultOutcome:
     stop_detail: str
     stop_direction_world: tuple[float, float, float] | None
     first_touch_s: float | None  # obstacle: the first contact between probe and box
+    imaging_error: str | None  # why the job's imaging pipeline stopped answering, if it did
     violation_rule: str | None  # force faults: the rule the simulated world broke first
     events: tuple[dict[str, Any], ...]  # the job's safety events from the injection on
     transitions: tuple[tuple[float, str, str, str], ...]  # (time, from, to, reason) from the injection on
@@ -758,10 +775,21 @@ def run_fault(
         details["from_first_touch_ms"] = 1e3 * (recorder.stop_s - recorder.first_touch_s)
     if isinstance(fault, RampingPush | RunawayForce) and fault.onset_s is not None and recorder.stop_s is not None:
         details["from_ramp_start_ms"] = 1e3 * (recorder.stop_s - fault.onset_s)
+    trace = recorder.columns
     if recorder.stop_s is not None:
-        trace = recorder.columns
         k = trace["time_s"].index(recorder.stop_s)
         details["force_at_stop_n"] = trace["witness_force_n"][k]
+        patient = trace["patient_force_n"][k:]
+        details["peak_patient_force_after_stop_n"] = max(patient)
+        pressing = [i for i, mode in enumerate(trace["contact_mode"][k:]) if mode == "normal"]
+        if pressing:  # how hard the patient was still pressed when the contact model let go
+            details["force_at_release_n"] = patient[pressing[-1]]
+    sweeping = [i for i, phase in enumerate(trace["phase"]) if phase == "sweep"]
+    if sweeping and recorder.stop_s is None:  # not stopped: how far the probe went, against its reference
+        p0, p1 = trace["p_world_m"][0], trace["p_world_m"][sweeping[-1]]
+        details["sweep_travel_mm"] = 1e3 * float(np.linalg.norm(p1 - p0))
+        progress = trace["progress"][sweeping[-1]] - trace["progress"][0]
+        details["sweep_reference_travel_mm"] = progress * (job.sweep.end_y_mm - job.sweep.start_y_mm)
     if isinstance(fault, BackendSilence) and recorder.stop_s is not None:
         details["from_last_heartbeat_ms"] = 1e3 * (recorder.stop_s - (injected_s - job.dt_s))
     if not job.done:
@@ -780,6 +808,7 @@ def run_fault(
         stop_direction_world=None if stop is None else stop.retract_direction_world,
         first_touch_s=recorder.first_touch_s,
         violation_rule=recorder.violation_rule,
+        imaging_error=job.imaging_error,
         events=tuple(job.safety_events[events_before:]),
         transitions=tuple((t.time_s, t.source, t.target, t.reason) for t in status.transitions[transitions_before:]),
         final_phase=status.phase.value,
