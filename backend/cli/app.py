@@ -25,6 +25,7 @@ def _register() -> None:
         demo,  # noqa: F401
         demos,  # noqa: F401
         detector,  # noqa: F401
+        faults,  # noqa: F401
         gains,  # noqa: F401
         phantom,  # noqa: F401
         reconstruct,  # noqa: F401
