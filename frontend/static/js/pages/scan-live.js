@@ -51,6 +51,7 @@ export async function render(main, [id]) {
     sceneToggle.textContent = hide ? "Show 3D scene" : "Hide 3D scene";
   });
   const safety = h("ul", { id: "safety-events", class: "events" });
+  const noSafety = h("p", { id: "no-safety", class: "help" }, "None so far.");
 
   main.append(
     stopBar,
@@ -63,7 +64,7 @@ export async function render(main, [id]) {
       h("section", { "aria-labelledby": "lat-h", class: "card" }, h("h2", { id: "lat-h" }, "Lateral offset of the spinous process"), lateralBox),
       h("section", { "aria-labelledby": "scene-h", class: "card" }, h("div", { class: "card-head" }, h("h2", { id: "scene-h" }, "3D scene"), sceneToggle), scene),
     ),
-    h("section", { "aria-labelledby": "safety-h" }, h("h2", { id: "safety-h" }, "Safety events"), safety),
+    h("section", { "aria-labelledby": "safety-h" }, h("h2", { id: "safety-h" }, "Safety events"), noSafety, safety),
     h("p", {}, rates),
   );
 
@@ -146,7 +147,10 @@ export async function render(main, [id]) {
   let frameDirty = null;
   const client = new TelemetryClient(scan.id, {
     onState: (state) => stateEl.replaceChildren(stateBadge(state)),
-    onSafety: (event) => safety.append(h("li", {}, `${fmt(event.time_s, 2)} s — ${event.kind}: ${event.message}`)),
+    onSafety: (event) => {
+      noSafety.remove();
+      safety.append(h("li", {}, `${fmt(event.time_s, 2)} s — ${event.kind}: ${event.message}`));
+    },
     onFrame: (message) => {
       frameDirty = message;
       metrics.frames += 1;
