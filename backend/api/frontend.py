@@ -29,13 +29,15 @@ from typing import Any
 from fastapi import APIRouter, FastAPI, Request, WebSocket
 from fastapi.responses import FileResponse, HTMLResponse, Response
 from fastapi.staticfiles import StaticFiles
+from sqlalchemy import select
 from starlette.concurrency import run_in_threadpool
 from starlette.websockets import WebSocketDisconnect
 
 from backend.api.state import AppState
-from backend.db.tables import Role, User
+from backend.db.tables import DemonstrationSession, Robot, RobotKind, Role, SessionState, User
 from backend.errors import BackendError, Forbidden, Unauthorized, Unavailable
 from backend.security import read_token
+from backend.services import demonstrations
 
 log = logging.getLogger(__name__)
 
@@ -79,6 +81,7 @@ class SceneProcess:
     FEED_TELEMETRY_HZ = 20.0
     FEED_BUFFER_BYTES = 1 << 20
     WATCH_PERIOD_S = 0.25
+    TEACH_CHECK_EVERY = 4  # look for recording teach sessions once a second
     START_TIMEOUT_S = 60.0
 
     def __init__(self, state: AppState) -> None:
@@ -100,21 +103,27 @@ class SceneProcess:
                 "--port",
                 str(self.port),
                 stdin=asyncio.subprocess.PIPE,
-                stdout=log_file,
+                stdout=asyncio.subprocess.PIPE,  # JSON lines back: demonstrations recorded in the 3D view
                 stderr=log_file,
                 start_new_session=True,  # a Ctrl-C for the backend reaches it through the closed stdin instead
             )
         deadline = asyncio.get_running_loop().time() + self.START_TIMEOUT_S
         while True:
-            try:
-                _, writer = await asyncio.open_connection("127.0.0.1", self.port)
+            try:  # ready when its HTTP side answers (a bare connect would leave viser a broken handshake to log)
+                reader, writer = await asyncio.open_connection("127.0.0.1", self.port)
+                writer.write(b"GET / HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n")
+                await writer.drain()
+                answered = await reader.readline()
                 writer.close()
-                break
+                if answered.startswith(b"HTTP/"):
+                    break
+                await asyncio.sleep(0.2)
             except OSError:
                 if self._proc.returncode is not None or asyncio.get_running_loop().time() > deadline:
                     raise Unavailable(f"the 3D scene process did not start; see {log_path}") from None
                 await asyncio.sleep(0.2)
         self._tasks.append(asyncio.create_task(self._watch()))
+        self._tasks.append(asyncio.create_task(self._read_back(log_path)))
         log.info("3D scene process %s on 127.0.0.1:%s", self._proc.pid, self.port)
 
     @property
@@ -130,12 +139,39 @@ class SceneProcess:
         self._proc.stdin.write(json.dumps(message, separators=(",", ":")).encode() + b"\n")
 
     async def _watch(self) -> None:
+        teaching: set[int] = set()
+        checks = 0
         while self.alive:
             for scan_id in self._state.supervisor.active_scan_ids():
                 if scan_id not in self._followed:
                     self._followed.add(scan_id)
                     self._tasks.append(asyncio.create_task(self._follow(scan_id)))
+            if checks % self.TEACH_CHECK_EVERY == 0:
+                now = await run_in_threadpool(_recording_sim_sessions, self._state)
+                for session_id, phantom in now.items():
+                    if session_id not in teaching:
+                        self._send({"type": "teach", "session_id": session_id, "phantom_name": phantom})
+                for session_id in teaching - now.keys():
+                    self._send({"type": "teach_end", "session_id": session_id})
+                teaching = set(now)
+            checks += 1
             await asyncio.sleep(self.WATCH_PERIOD_S)
+
+    async def _read_back(self, log_path: Path) -> None:
+        """Demonstrations the technician recorded in the 3D view, stored in their session like any recording."""
+        assert self._proc is not None and self._proc.stdout is not None
+        while line := await self._proc.stdout.readline():
+            try:
+                message = json.loads(line)
+            except json.JSONDecodeError:
+                with log_path.open("ab") as log_file:  # the scene's libraries may print; keep it with its log
+                    log_file.write(line)
+                continue
+            if isinstance(message, dict) and message.get("type") == "demonstration":
+                try:
+                    await run_in_threadpool(_store_demonstration, self._state, message)
+                except BackendError as e:
+                    log.warning("demonstration from the 3D view not stored: %s", e.message)
 
     async def _follow(self, scan_id: int) -> None:
         worker = self._state.supervisor.worker(scan_id)
@@ -172,6 +208,27 @@ class SceneProcess:
         except TimeoutError:
             proc.kill()
             await proc.wait()
+
+
+def _recording_sim_sessions(state: AppState) -> dict[int, str]:
+    """Teach sessions recording on a simulated robot: the scene offers them its drag handle."""
+    with state.sessions() as db:
+        rows = db.execute(
+            select(DemonstrationSession.id, DemonstrationSession.phantom_name)
+            .join(Robot, Robot.id == DemonstrationSession.robot_id)
+            .where(DemonstrationSession.state == SessionState.recording, Robot.kind == RobotKind.sim)
+        ).all()
+    return {int(session_id): phantom or "" for session_id, phantom in rows}
+
+
+def _store_demonstration(state: AppState, message: dict[str, Any]) -> None:
+    """Add a demonstration recorded in the 3D view to its session, as the session's technician."""
+    session_id = int(message["session_id"])
+    with state.sessions() as db:
+        session = demonstrations.load_session(db, session_id)
+        technician = db.get(User, session.technician_id)
+        demo = demonstrations.parse(message.get("document") or {})
+        demonstrations.add(db, state.store, session_id, demo, technician)
 
 
 def _free_port() -> int:

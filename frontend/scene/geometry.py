@@ -66,6 +66,14 @@ def _skin(params: dict[str, Any]) -> JobGeometry:
     return JobGeometry((0.0, 0.0, 0.0), None, surface)
 
 
+def teach_geometry(skin_obj: Path, T_world_patient: FloatArray) -> JobGeometry:
+    """A teach session's scene: the simulated arm at the origin over the skin corridor it is guided on."""
+    mesh = trimesh.load_mesh(skin_obj, process=True)
+    vertices = np.asarray(mesh.vertices, dtype=np.float64) @ T_world_patient[:3, :3].T + T_world_patient[:3, 3]
+    surface = Surface("skin", vertices.astype(np.float32), np.asarray(mesh.faces, dtype=np.uint32), (231, 190, 165))
+    return JobGeometry((0.0, 0.0, 0.0), None, surface)
+
+
 def geometry_for(job: str, params: dict[str, Any]) -> JobGeometry:
     """The scene geometry of a job; unknown jobs get a bare arm at the origin (nothing is guessed)."""
     if job == "board":

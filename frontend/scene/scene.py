@@ -114,6 +114,22 @@ class ConsoleScene:
             self._label.content = f"**Scan {scan_id}** · job `{job}`"
             self._draw_arm()
 
+    def show_teach(self, session_id: int, geometry: JobGeometry) -> None:
+        """A teach session: the arm is drawn from the teach simulation's joint angles (``draw_arm_q``)."""
+        self.show_job(session_id, "teach", geometry)
+        with self._lock:
+            self._label.content = f"**Teach session {session_id}** · drag the handle at the probe"
+
+    def draw_arm_q(self, q_rad: FloatArray, T_world_probe: FloatArray) -> None:
+        with self._lock:
+            self._arm.q_rad = np.asarray(q_rad, dtype=float).copy()
+            self._draw_arm()
+            p = T_world_probe[:3, 3]
+            if not self._trace_points or np.linalg.norm(p - self._trace_points[-1]) >= TRACE_STEP_M:
+                self._trace_points.append(p.copy())
+                del self._trace_points[:-TRACE_MAX_POINTS]
+                self._draw_trace()
+
     def _draw_arm(self) -> None:
         placements = self._arm.placements()
         with self.server.atomic():

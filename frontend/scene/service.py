@@ -20,8 +20,9 @@ from typing import IO, Any
 
 import viser
 
-from frontend.scene.geometry import geometry_for
+from frontend.scene.geometry import geometry_for, teach_geometry
 from frontend.scene.scene import ConsoleScene, pose_from_telemetry
+from frontend.scene.teach import TeachDriver
 
 log = logging.getLogger(__name__)
 
@@ -38,6 +39,7 @@ class SceneFeed:
         self.wake = threading.Event()
         self.closed = threading.Event()
         self._latest: dict[str, dict[str, Any] | None] = {"scan": None, "telemetry": None, "frame": None}
+        self.teach: list[dict[str, Any]] = []  # teach / teach_end messages, in order (never dropped)
         threading.Thread(target=self._read, name="scene-feed", daemon=True).start()
 
     def _read(self) -> None:
@@ -54,10 +56,17 @@ class SceneFeed:
                         self._latest = {"scan": message, "telemetry": None, "frame": None}
                     elif kind in ("telemetry", "frame"):
                         self._latest[kind] = message
+                    elif kind in ("teach", "teach_end"):
+                        self.teach.append(message)
                 self.wake.set()
         finally:
             self.closed.set()
             self.wake.set()
+
+    def take_teach(self) -> list[dict[str, Any]]:
+        with self._lock:
+            out, self.teach = self.teach, []
+        return out
 
     def take(self) -> dict[str, dict[str, Any] | None]:
         with self._lock:
@@ -73,12 +82,15 @@ def run(port: int, stream: IO[bytes]) -> None:
     server = viser.ViserServer(host="127.0.0.1", port=port, label="SonoSpine", verbose=False)
     scene = ConsoleScene(server)
     feed = SceneFeed(stream)
-    print(f"scene ready on 127.0.0.1:{server.get_port()}", flush=True)
+    log.info("scene ready on 127.0.0.1:%s", server.get_port())
+    teaching: TeachDriver | None = None
     while not feed.closed.is_set():
         feed.wake.wait(1.0)
         feed.wake.clear()
         latest = feed.take()
         try:
+            for message in feed.take_teach():
+                teaching = _teach_message(server, scene, teaching, message)
             if (scan := latest["scan"]) is not None:
                 geometry = geometry_for(str(scan["job"]), dict(scan.get("params") or {}))
                 scene.show_job(int(scan["scan_id"]), str(scan["job"]), geometry)
@@ -91,7 +103,38 @@ def run(port: int, stream: IO[bytes]) -> None:
         except Exception:  # one bad message must not end the scene
             log.exception("scene update failed")
         feed.closed.wait(1.0 / DRAW_HZ)
+    if teaching is not None:
+        teaching.close()
     server.stop()
+
+
+def send_to_backend(message: dict[str, Any]) -> None:
+    """One JSON line on stdout: how the scene hands a recorded demonstration to the backend."""
+    with _STDOUT_LOCK:
+        sys.stdout.write(json.dumps(message, separators=(",", ":")) + "\n")
+        sys.stdout.flush()
+
+
+_STDOUT_LOCK = threading.Lock()
+
+
+def _teach_message(
+    server: viser.ViserServer, scene: ConsoleScene, teaching: TeachDriver | None, message: dict[str, Any]
+) -> TeachDriver | None:
+    session_id = int(message["session_id"])
+    if message["type"] == "teach_end":
+        if teaching is not None and teaching.session_id == session_id:
+            teaching.close()
+            return None
+        return teaching
+    if teaching is not None:
+        if teaching.session_id == session_id:
+            return teaching
+        teaching.close()
+    driver = TeachDriver(server, scene.draw_arm_q, session_id, str(message.get("phantom_name") or ""), send_to_backend)
+    scene.show_teach(session_id, teach_geometry(driver.skin_obj, driver.T_world_patient))
+    driver.start()
+    return driver
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -100,5 +143,6 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m frontend.scene", description=__doc__.splitlines()[0])
     parser.add_argument("--port", type=int, required=True, help="loopback port for the viser server")
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    # Logs go to stderr; stdout carries only the JSON lines for the backend (``send_to_backend``).
+    logging.basicConfig(stream=sys.stderr, level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     run(args.port, sys.stdin.buffer)

@@ -394,6 +394,30 @@ def test_record_two_demonstrations_fit_a_model_and_approve_it(page: Page, server
     shoot("demonstrations")
 
 
+def test_a_demonstration_guided_in_the_3d_view_lands_in_its_session(page: Page, server: Server, shoot: Shoot) -> None:
+    """The teach handle appears in the scene while a session records on the simulated arm; recording with the
+    scene's own buttons stores a demonstration in the session. (Dragging the handle is covered in
+    tests/frontend: a pointer drag on a WebGL gizmo is not something this test can aim reliably.)"""
+    sign_in(page, server, path="/demonstrations")
+    page.get_by_label("Notes").fill("guided in the 3D view")
+    page.get_by_role("button", name="Start teach session").click()
+    page.wait_for_url(re.compile(r"/demonstrations/\d+$"))
+    scene = page.frame_locator("#teach-scene")
+    expect(scene.get_by_text(re.compile(r"Teach session \d+ · drag the handle"))).to_be_visible(timeout=60_000)
+    scene.get_by_role("button", name="Start recording").click()
+    page.wait_for_timeout(2500)
+    scene.get_by_role("button", name="Stop and save").click()
+    expect(scene.get_by_text(re.compile(r"Saved demonstration 1 \("))).to_be_visible(timeout=30_000)
+    expect(page.locator("#demo-list input[type=checkbox]")).to_have_count(1, timeout=15_000)
+    notice = scene.locator(".mantine-Notification-closeButton")
+    if notice.count():
+        notice.first.click()
+    page.locator("#teach-scene").scroll_into_view_if_needed()
+    shoot("session-teach", full_page=False)
+    page.get_by_role("button", name="Stop session").click()
+    expect(page.locator("#session-state")).to_have_text("stopped")
+
+
 def test_presets_show_problems_inline(page: Page, server: Server, console_log: ConsoleLog, shoot: Shoot) -> None:
     sign_in(page, server, path="/presets")
     row = page.get_by_role("form", name="preset normal")

@@ -99,3 +99,42 @@ def test_the_feed_keeps_only_the_newest_of_each_kind() -> None:
     assert latest["telemetry"] == {"type": "telemetry", "seq": 4}
     assert latest["frame"] == {"type": "frame", "time_s": 0.2}
     assert feed.take() == {"scan": None, "telemetry": None, "frame": None}
+
+
+def test_in_teach_mode_the_arm_follows_the_handle_and_recordings_are_handed_over() -> None:
+    import socket
+
+    import viser
+
+    from frontend.scene.teach import TeachDriver
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
+    drawn: list[np.ndarray] = []
+    handed: list[dict[str, object]] = []
+    driver = TeachDriver(server, lambda q, T: drawn.append(T), 7, "parametric-back", handed.append)
+    try:
+        start = driver.step().p_world_probe_m.copy()
+        for _ in range(300):  # settle on the skin, pressing
+            driver.step()
+        target = driver._handle.position + np.array([0.0, 0.03, 0.0])  # drag 3 cm along the spine
+        driver._handle.position = target
+        driver._moved(None)
+        driver.start_recording()
+        for _ in range(1500):  # 1.5 s of teach mode at 1 kHz
+            obs = driver.step()
+        driver.stop_and_save()
+        moved = obs.p_world_probe_m - start
+        assert moved[1] == pytest.approx(0.03, abs=0.005), moved  # the arm followed the hand along y
+        assert abs(moved[0]) < 0.005  # and did not wander sideways
+        assert obs.pressing_force_n > 1.0  # still pressing on the back
+        assert len(handed) == 1 and handed[0]["session_id"] == 7
+        document = handed[0]["document"]
+        assert isinstance(document, dict) and document["schema"] == "sonospine.demo/1"
+        samples = document["samples"]["time_s"]
+        assert 28 <= len(samples) <= 32  # 1.5 s at 20 Hz
+    finally:
+        driver.close()
+        server.stop()

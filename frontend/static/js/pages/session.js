@@ -1,7 +1,7 @@
 // One teach session: record demonstrations (in simulation, by the seeded simulated expert), pick some, fit a gain
 // model with a progress bar, then open it to look at the fit and approve it.
 
-import { get, post } from "../api.js";
+import { get, post, session } from "../api.js";
 import { announce, clearErrors, field, fmt, fmtDateTime, h, pageTitle, showApiError, stateBadge } from "../ui.js";
 
 const POLL_MS = 400;
@@ -115,8 +115,12 @@ export async function render(main, [id]) {
     fit.querySelector("#fit-selection").textContent = n ? `${n} demonstration(s) selected.` : "Pick at least one demonstration above.";
   }
 
+  let shown = -1;
   async function loadDemos() {
     const demos = await get(`/demonstrations/sessions/${id}/demonstrations`);
+    if (demos.length === shown) return; // nothing new: keep the person's selection as it is
+    const unchecked = new Set([...list.querySelectorAll("input[type=checkbox]:not(:checked)")].map((c) => c.value));
+    shown = demos.length;
     if (!demos.length) {
       list.replaceChildren(h("p", { class: "empty" }, "No demonstrations yet."));
     } else {
@@ -124,7 +128,7 @@ export async function render(main, [id]) {
         h("fieldset", { class: "checklist" },
           h("legend", {}, "Demonstrations (pick the ones to fit)"),
           demos.map((d) => h("div", {},
-            h("input", { type: "checkbox", id: `demo-${d.id}`, value: d.id, checked: true }),
+            h("input", { type: "checkbox", id: `demo-${d.id}`, value: d.id, checked: !unchecked.has(String(d.id)) }),
             h("label", { for: `demo-${d.id}` }, `#${d.seq}: ${fmt(d.duration_s, 1)} s, ${d.samples} samples (${d.format})`)))),
       );
     }
@@ -132,7 +136,25 @@ export async function render(main, [id]) {
   }
   list.addEventListener("change", updateSelection);
 
+  // Guiding by hand in the 3D view (simulated robots): the scene shows a handle at the probe while the session
+  // records; its "Start recording" / "Stop and save" store demonstrations here, so the list is refreshed.
+  let refresh = null;
+  if (robot.kind === "sim" && s.state === "recording") {
+    const scheme = location.protocol === "https:" ? "wss:" : "ws:";
+    const ws = `${scheme}//${location.host}/scene/ws?token=${session.token}`;
+    main.append(
+      h("section", { class: "card", "aria-labelledby": "guide-h" },
+        h("h2", { id: "guide-h" }, "Guide the probe in the 3D view"),
+        h("p", {}, "Drag the handle at the probe: the simulated arm follows in teach mode, pressing with the force set in the scene's panel. Use the panel's ",
+          h("em", {}, "Start recording"), " and ", h("em", {}, "Stop and save"), "; saved demonstrations appear below."),
+        h("iframe", { id: "teach-scene", class: "teach-scene", title: "3D scene with the teach handle", src: `/scene/?websocket=${encodeURIComponent(ws)}` })),
+    );
+    refresh = setInterval(loadDemos, 2000);
+  }
   main.append(record, h("section", { "aria-labelledby": "demos-h" }, h("h2", { id: "demos-h" }, "Recorded"), list), fit);
   await loadDemos();
-  return () => clearTimeout(timer);
+  return () => {
+    clearTimeout(timer);
+    if (refresh) clearInterval(refresh);
+  };
 }

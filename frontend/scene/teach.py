@@ -1,0 +1,164 @@
+"""Teach mode in the 3D view: the technician drags a handle, the simulated arm follows it in teach mode, and the
+recorder samples it at 20 Hz.
+
+While a teach session records on a simulated robot, the scene runs ``SimTeachSession`` (gravity-compensated arm
+guided by a hand spring towards the handle's pose, pressing with the force set on the slider) over the session's
+back, in its own thread and paced to real time. "Start recording" starts a ``DemoRecorder``; "Stop and save"
+finishes it and hands the ``sonospine.demo/1`` document to ``on_demonstration`` (the scene process passes it to
+the backend, which stores it in the session like any recording).
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import viser
+from scipy.spatial.transform import Rotation
+
+from controller.impedance.back import ParametricBack, default_phantom_back
+from controller.impedance.demonstration import Provenance, to_document
+from controller.impedance.expert import SimulatedExpert
+from controller.impedance.recorder import DemoRecorder
+from controller.impedance.teach import Q_SEED_DOWN_RAD, SimTeachSession, back_scene
+from controller.robots.base import Observation
+
+log = logging.getLogger(__name__)
+
+FloatArray = npt.NDArray[np.float64]
+DRAW_PERIOD_S = 1.0 / 15.0
+MAX_PRESS_N = 15.0
+
+
+def _wxyz(R: FloatArray) -> FloatArray:
+    return np.asarray(Rotation.from_matrix(R).as_quat(scalar_first=True))
+
+
+class TeachDriver:
+    """One teach session in the scene: the simulation, the handle and its GUI, and the recorder."""
+
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        draw_arm: Callable[[FloatArray, FloatArray], None],
+        session_id: int,
+        phantom_name: str,
+        on_demonstration: Callable[[dict[str, Any]], None],
+    ) -> None:
+        self.session_id = session_id
+        self._phantom_name = phantom_name
+        self._on_demonstration = on_demonstration
+        self._draw_arm = draw_arm
+        back = ParametricBack() if phantom_name == "parametric-back" else default_phantom_back()
+        expert = SimulatedExpert(back=back, seed=0)  # only for where the patient lies and where to start
+        self._scene = back_scene(back, expert.T_world_P)
+        self._scene.robot.connect()
+        self._session = SimTeachSession(self._scene.robot, self._scene.model)
+        T_start, press_n = expert.guide(0, 0.0)
+        ik = self._scene.model.inverse_kinematics(T_start, Q_SEED_DOWN_RAD)
+        self._scene.robot.reset_joint_state(ik.q_rad)
+        self._session.enter_teach_mode()
+        self._T_target = T_start.copy()
+        self._recorder: DemoRecorder | None = None
+        self._recorded = 0
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
+
+        self._handle = server.scene.add_transform_controls(
+            "/teach/hand", scale=0.15, position=T_start[:3, 3], wxyz=_wxyz(T_start[:3, :3])
+        )
+        self._handle.on_update(self._moved)
+        folder = server.gui.add_folder(f"Teach session {session_id}")
+        with folder:
+            self._press = server.gui.add_slider("Press (N)", 0.0, MAX_PRESS_N, 0.5, float(round(press_n)))
+            self._record = server.gui.add_button("Start recording")
+            self._save = server.gui.add_button("Stop and save", disabled=True)
+            self._status = server.gui.add_markdown("Drag the handle: the arm follows in teach mode.")
+        self._folder = folder
+        self._record.on_click(lambda _: self.start_recording())
+        self._save.on_click(lambda _: self.stop_and_save())
+        self.skin_obj, self.T_world_patient = self._scene.skin_obj, self._scene.T_world_patient
+        self._thread = threading.Thread(target=self._run, name=f"teach-{session_id}", daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def _moved(self, _: Any) -> None:
+        T = np.eye(4)
+        T[:3, :3] = Rotation.from_quat(self._handle.wxyz, scalar_first=True).as_matrix()
+        T[:3, 3] = self._handle.position
+        with self._lock:
+            self._T_target = T
+
+    def start_recording(self) -> None:
+        with self._lock:
+            self._recorder = DemoRecorder(model=self._scene.model)
+        self._record.disabled, self._save.disabled = True, False
+        self._status.content = "**Recording** at 20 Hz…"
+
+    def stop_and_save(self) -> None:
+        with self._lock:
+            recorder, self._recorder = self._recorder, None
+        self._record.disabled, self._save.disabled = False, True
+        if recorder is None:
+            return
+        self._recorded += 1
+        provenance = Provenance(
+            source="teach",
+            robot="sim:xarm6-teach",
+            phantom=self._phantom_name,
+            operator="technician (3D view)",
+            notes=f"guided in the console's 3D view, teach session {self.session_id}",
+        )
+        try:
+            demo = recorder.finish(f"teach-{self.session_id}-{self._recorded:03d}", provenance)
+        except Exception as e:  # too short, or not a valid demonstration: say so, record again
+            self._status.content = f"Not saved: {e}"
+            return
+        self._on_demonstration({"type": "demonstration", "session_id": self.session_id, "document": to_document(demo)})
+        self._status.content = (
+            f"Saved demonstration {self._recorded} ({demo.duration_s:.1f} s, {demo.n_samples} samples)."
+        )
+
+    def step(self) -> Observation:
+        """One teach-mode tick: the hand pulls the probe towards the handle and presses; the recorder samples."""
+        with self._lock:
+            T, recorder = self._T_target, self._recorder
+        self._session.set_guide_target(T, float(self._press.value))
+        obs = self._session.teach_step()
+        if recorder is not None:
+            recorder.observe(obs)
+        return obs
+
+    def _run(self) -> None:
+        dt = self._scene.robot.config.dt_s
+        next_tick, next_draw = time.monotonic(), 0.0
+        try:
+            while not self._stop.is_set():
+                obs = self.step()
+                now = time.monotonic()
+                if now >= next_draw:
+                    self._draw_arm(obs.q_rad, obs.T_world_probe)
+                    next_draw = now + DRAW_PERIOD_S
+                next_tick += dt
+                delay = next_tick - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+                elif delay < -0.1:
+                    next_tick = time.monotonic()  # fell behind (the scene process is niced): don't catch up
+        except Exception:
+            log.exception("teach simulation of session %s failed", self.session_id)
+            self._status.content = "The teach simulation stopped on an error; see scene.log."
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(2.0)
+        self._handle.remove()
+        self._folder.remove()
+        self._scene.robot.disconnect()
