@@ -3,9 +3,10 @@ recorder samples it at 20 Hz.
 
 While a teach session records on a simulated robot, the scene runs ``SimTeachSession`` (gravity-compensated arm
 guided by a hand spring towards the handle's pose, pressing with the force set on the slider) over the session's
-back, in its own thread and paced to real time. "Start recording" starts a ``DemoRecorder``; "Stop and save"
-finishes it and hands the ``sonospine.demo/1`` document to ``on_demonstration`` (the scene process passes it to
-the backend, which stores it in the session like any recording).
+back, in its own thread, paced to real time, and only while a browser shows the scene. "Start recording" starts
+a ``DemoRecorder``; "Stop and save" finishes it and hands the ``sonospine.demo/1`` document to
+``on_demonstration`` (the scene process passes it to the backend, which stores it in the session like any
+recording).
 """
 
 from __future__ import annotations
@@ -51,6 +52,7 @@ class TeachDriver:
         on_demonstration: Callable[[dict[str, Any]], None],
     ) -> None:
         self.session_id = session_id
+        self._server = server
         self._phantom_name = phantom_name
         self._on_demonstration = on_demonstration
         self._draw_arm = draw_arm
@@ -140,6 +142,10 @@ class TeachDriver:
         next_tick, next_draw = time.monotonic(), 0.0
         try:
             while not self._stop.is_set():
+                if not self._server.get_clients():  # nobody is guiding: don't spend a core on the simulation
+                    self._stop.wait(0.2)
+                    next_tick = time.monotonic()
+                    continue
                 obs = self.step()
                 now = time.monotonic()
                 if now >= next_draw:
