@@ -46,6 +46,7 @@ from models.curvature.vertebrae import (
     centre_line,
     find_arches,
     lamina_depth,
+    scaled_to_pitch,
 )
 from models.phantom.anatomy import LEVEL_NAMES
 from models.reconstruction.coronal import CoronalImage
@@ -263,6 +264,8 @@ def measure_curvature(
     tip_of: list[int] = []
     predicted = tips.xy_mm[:, 1].copy()
     if coronal is not None:
+        vcfg = scaled_to_pitch(cfg.vertebrae, pitch)
+        cfg = CurvatureConfig(**{**cfg.__dict__, "vertebrae": vcfg})
         bones = bone_map(coronal, cfg.vertebrae)
         x_centre = centre_line(bones, line.x_at(bones.y_mm), cfg.vertebrae)
         arches = find_arches(bones, x_centre, cfg.vertebrae)

@@ -41,6 +41,24 @@ class VertebraConfig:
     max_offset_mm: float = 8.0  # axis search across the first guess
 
 
+REFERENCE_PITCH_MM = 24.0  # the level pitch the lengths above are set for (mid-spine of an average adult)
+
+
+def scaled_to_pitch(config: VertebraConfig, pitch_mm: float) -> VertebraConfig:
+    """The arch band, the arches' spacing and the window's height scaled with the spine's measured level pitch
+    (a tall patient's vertebrae are larger); the window's width stays: the image is 80 mm wide whatever the
+    patient."""
+    k = float(np.clip(pitch_mm / REFERENCE_PITCH_MM, 0.75, 1.5))
+    return VertebraConfig(
+        **{
+            **config.__dict__,
+            "arch_band_mm": (config.arch_band_mm[0] * k, config.arch_band_mm[1] * k),
+            "arch_min_spacing_mm": config.arch_min_spacing_mm * k,
+            "half_height_mm": config.half_height_mm * k,
+        }
+    )
+
+
 @dataclass(frozen=True)
 class BoneMap:
     """The bone silhouette on a ``sample_mm`` grid: ``value[iy, ix]`` in [0, 1] at (x0 + ix·s, y0 + iy·s)."""
