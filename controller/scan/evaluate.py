@@ -21,7 +21,8 @@ from typing import Any
 import numpy as np
 
 from controller.scan.plan import ScanPlan, force_for_bmi
-from controller.scan.run import jsonable, run_scan
+from controller.scan.recording import jsonable
+from controller.scan.run import run_scan
 from controller.worker.job import JobTick
 
 EVALUATION_SET = Path(__file__).resolve().parent / "phantoms" / "evaluation"

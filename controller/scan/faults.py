@@ -350,7 +350,7 @@ class RigidObstacle(Fault):
 
     The default is a rigid step under the leading 2 mm of the face, 0.2 mm proud of it, with a contact stiffness
     of 1e5 N/m (20 × the back's): the face lands on rigid material within one physics step, the force spike of the
-    issue (~20 N on top of the scan's force). A box *ahead* of the probe (``gap_mm > 0``) does not make a spike at
+    issue (measured: 10 → 70 N in one step). A box *ahead* of the probe (``gap_mm > 0``) does not make a spike at
     sweep speed: the compliant sweep impedance lets the probe stall against it (see docs/safety.md).
     ``stiffness_n_m=None`` uses PyBullet's constraint contact, whose push-out of the overlap is an impulse."""
 
@@ -401,8 +401,7 @@ class RigidObstacle(Fault):
         top = face_level + self.height_mm / 1e3
         bottom = top - (self.height_mm + self.depth_mm) / 1e3
         centre = frame.p_world_m + 0.5 * (top + bottom) * n
-        up, down = top, -bottom
-        half_extents = [width / 2, length / 2, (up + down) / 2]
+        half_extents = [width / 2, length / 2, (top - bottom) / 2]
         quat = _quaternion_xyzw(frame.R_world_probe)
         box = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half_extents, physicsClientId=c)
         visual = pb.createVisualShape(

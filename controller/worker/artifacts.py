@@ -12,6 +12,7 @@ import csv
 import hashlib
 import json
 import math
+import mimetypes
 import os
 import queue
 import threading
@@ -187,4 +188,10 @@ class ArtifactWriter:
             path = self.directory / name
             if path.exists():
                 infos.append(ArtifactInfo(name, MEDIA_TYPES[name], path.stat().st_size, sha256_of(path)))
+        # Files a job wrote into the folder itself (the scan's coronal image, curvature, force plot); folders, such
+        # as the scan's frames directory, stay on disk beside them and are read in place.
+        for path in sorted(self.directory.iterdir()):
+            if path.is_file() and path.name not in MEDIA_TYPES and not path.name.endswith(PARTIAL_SUFFIX):
+                media = mimetypes.guess_type(path.name)[0] or "application/octet-stream"
+                infos.append(ArtifactInfo(path.name, media, path.stat().st_size, sha256_of(path)))
         return infos

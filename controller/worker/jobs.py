@@ -7,7 +7,7 @@ from typing import Any
 from controller.errors import UnknownChoice
 from controller.worker.job import ControlJob
 
-JOB_NAMES: tuple[str, ...] = ("board", "hold")
+JOB_NAMES: tuple[str, ...] = ("board", "scan", "hold")
 
 
 def make_job(name: str, params: dict[str, Any]) -> ControlJob:
@@ -15,6 +15,10 @@ def make_job(name: str, params: dict[str, Any]) -> ControlJob:
         from controller.worker.testing import HoldJob
 
         return HoldJob.from_params(params)
+    if name == "scan":  # the full scan of a simulated patient, recorded and measured (controller.scan.recording)
+        from controller.scan.recording import RecordedScan
+
+        return RecordedScan.from_params(params)
     if name == "board":
         from controller.worker.board_job import make_board_job
 

@@ -75,6 +75,7 @@ class WorkerShell:
         self._start: Start | None = None
         self._stop: StopRequest | None = None  # set by the reader thread, read by the loop (one assignment)
         self._watchdog = BackendWatchdog(0.2, clock)
+        self._records_frames = True
 
     # reader thread -----------------------------------------------------------------------------------------------
 
@@ -139,6 +140,10 @@ class WorkerShell:
         except Exception as e:
             return self._fail("job_config", e)
         writer = ArtifactWriter(Path(start.artifact_dir))
+        bind = getattr(job, "bind_artifacts", None)
+        if bind is not None:  # jobs that record into the scan's folder themselves (the scan's frames directory)
+            bind(Path(start.artifact_dir))
+        self._records_frames = not getattr(job, "records_own_frames", False)
         writer.start()
         try:
             job.start()
@@ -218,7 +223,8 @@ class WorkerShell:
             for event in tick.safety_events:
                 self._outbox.put_event(SafetyNotice(event.kind, event.message, tick.time_s, dict(event.data)))
             if tick.frame is not None:
-                writer.record_frame(tick.frame)
+                if self._records_frames:
+                    writer.record_frame(tick.frame)
                 self._outbox.offer_frame(tick.frame)  # the live view's preview; newest only, never blocks
             if tick.time_s + 0.5 * dt_s >= next_publish_s or tick.done:
                 self._outbox.offer_telemetry(tick)

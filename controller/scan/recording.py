@@ -1,0 +1,214 @@
+"""A scan with its recording: frames appended during the sweep, then the coronal image, angles and report.
+
+``RecordedScan`` wraps ``ScanJob`` for both runners: the worker (``controller.worker.jobs``, job ``scan``) and the
+command line (``controller.scan.run``). During the sweep every frame goes to ``frames/`` (``sonospine.frames/1``,
+written in the background in chunks of at most one second, so a crash loses at most the last second). When the
+scan has ended — the probe lifted off and the arm retracted — ``result()`` reconstructs the volume, projects the
+coronal image, measures the curves and returns the whole ``sonospine.report/1``; its files (``coronal.png``,
+``coronal_annotated.png``, ``curvature.json``, ``force.png``) are written beside the frames.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from controller.errors import ConfigError
+from controller.scan.imaging import STORED_PIXEL_MM, STORED_SHAPE
+from controller.scan.job import ScanJob
+from controller.scan.plan import ScanPlan
+from controller.worker.job import Frame, JobTick
+
+FRAMES_DIR = "frames"
+FORCE_PNG = "force.png"
+PLAN_FIELDS = (
+    "phantom_dir",
+    "target_force_n",
+    "speed_mm_s",
+    "gains_file",
+    "start_y_mm",
+    "end_y_mm",
+    "friction_mu",
+    "frame_rate_hz",
+    "imaging",
+    "render_scale",
+)
+IGNORED_FIELDS = ("scan_id", "robot", "reference", "duration_s")  # the backend's, or the board job's
+
+
+def stored_geometry() -> Any:
+    from models.ultrasound import ProbeGeometry
+
+    return ProbeGeometry(width_px=STORED_SHAPE[1], height_px=STORED_SHAPE[0], pixel_mm=STORED_PIXEL_MM)
+
+
+class RecordedScan:
+    """A ``ControlJob`` (start / step / request_stop / result) that records its frames and reports its angles."""
+
+    records_own_frames = True  # the worker shell leaves the frames to this job (sonospine.frames/1, not its own)
+
+    def __init__(self, plan: ScanPlan, folder: Path | None = None, analyse: bool = True) -> None:
+        self.job = ScanJob(plan)
+        self.plan = plan
+        self.dt_s = self.job.dt_s
+        self.folder = folder
+        self.analyse = analyse
+        self._frames: Any = None
+        self._samples: list[tuple[float, float, float]] = []
+        self._next_sample_s = 0.0
+
+    @classmethod
+    def from_params(cls, params: dict[str, Any]) -> RecordedScan:
+        """The worker's parameters (``SONOSPINE_WORKER__JOB_PARAMS`` merged with the scan's) as a plan."""
+        unknown = set(params) - set(PLAN_FIELDS) - set(IGNORED_FIELDS)
+        if unknown:
+            raise ConfigError(f"scan job: unknown parameter(s) {sorted(unknown)}; allowed: {sorted(PLAN_FIELDS)}")
+        missing = [k for k in ("phantom_dir", "target_force_n") if params.get(k) is None]
+        if missing:
+            raise ConfigError(f"scan job: missing parameter(s) {missing} (set phantom_dir in the worker's job_params)")
+        fields = {k: params[k] for k in PLAN_FIELDS if params.get(k) is not None}
+        for key in ("phantom_dir", "gains_file"):
+            if key in fields:
+                fields[key] = Path(fields[key])
+        return cls(ScanPlan(**fields))
+
+    def bind_artifacts(self, folder: Path) -> None:
+        """Where the recording goes (the worker shell calls this with the scan's artifact folder)."""
+        self.folder = folder
+
+    # --- ControlJob ----------------------------------------------------------------------------------------
+
+    @property
+    def done(self) -> bool:
+        return self.job.done
+
+    def start(self) -> None:
+        from models.reconstruction import FramesWriter
+
+        if self.folder is None:
+            raise ConfigError("RecordedScan needs a folder for its frames before start() (bind_artifacts)")
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self._frames = FramesWriter(
+            self.folder / FRAMES_DIR, geometry=stored_geometry(), background=True, meta={"plan": plan_json(self.plan)}
+        )
+        try:
+            self.job.start()
+        except BaseException:
+            self._frames.close()
+            raise
+
+    def step(self) -> JobTick:
+        tick = self.job.step()
+        frame = tick.frame
+        if frame is not None and frame.detection and frame.detection.get("in_sweep"):
+            self._frames.append(self._tracked(frame))
+        if tick.time_s + 1e-9 >= self._next_sample_s or tick.done:
+            self._next_sample_s = tick.time_s + 0.02
+            self._samples.append((tick.time_s, tick.force_n or 0.0, tick.target_force_n or 0.0))
+        if tick.done:
+            self._frames.close()
+        return tick
+
+    def request_stop(self, reason: str) -> None:
+        self.job.request_stop(reason)
+
+    def set_link_alive(self, alive: bool) -> None:
+        self.job.set_link_alive(alive)
+
+    def close(self) -> None:
+        self.job.close()
+        if self._frames is not None:
+            self._frames.close()
+
+    def result(self) -> dict[str, Any]:
+        from models.curvature import REPORT_SCHEMA, analyse_directory, build_report
+        from models.errors import ModelsError
+
+        assert self.folder is not None
+        self.close()
+        scan = self.job.result()
+        scan["plan"] = plan_json(self.plan)
+        scan["artifacts"] = {"frames": FRAMES_DIR, "force_plot": FORCE_PNG, "telemetry": "telemetry.csv"}
+        force_plot(self._samples, self.job, self.folder / FORCE_PNG)
+        if self.analyse and scan["frames"] > 10:
+            try:
+                outcome = analyse_directory(self.folder / FRAMES_DIR, self.folder)
+            except ModelsError as error:
+                # Too short or too poor a sweep to measure (e.g. stopped early): the scan's record still stands.
+                scan["imaging"] = {"error": f"{type(error).__name__}: {error}"}
+            else:
+                return jsonable(build_report(outcome.report, scan))
+        return jsonable({"schema": REPORT_SCHEMA, **scan})
+
+    # --- helpers ------------------------------------------------------------------------------------------
+
+    def _tracked(self, frame: Frame) -> Any:
+        """The job's frame as a ``models.reconstruction.TrackedFrame`` (patient frame, stored pixel grid)."""
+        from models.reconstruction import FrameDetection, TrackedFrame
+
+        d = frame.detection or {}
+        scale = 640 / STORED_SHAPE[1]
+        detection = FrameDetection(
+            present=bool(d["present"]) and d["confidence"] >= self.job.guidance.config.min_confidence,
+            confidence=float(d["confidence"]),
+            x_px=(float(d["x_px"]) + 0.5) / scale - 0.5,
+            y_px=(float(d["y_px"]) + 0.5) / scale - 0.5,
+            lateral_offset_mm=float(d["lateral_offset_mm"]),
+        )
+        force = float(-frame.T_world_probe[:3, 2] @ frame.wrench_world[:3])
+        return TrackedFrame(
+            frame.image, self.job.surface.to_patient(frame.T_world_probe), frame.time_s, force, detection
+        )
+
+
+def force_plot(samples: list[tuple[float, float, float]], job: ScanJob, path: Path) -> None:
+    """Force against target over the whole scan, with the phase changes marked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not samples:
+        return
+    a = np.asarray(samples)
+    top = max(float(a[:, 1].max()), float(a[:, 2].max()), 1.0)
+    fig, ax = plt.subplots(figsize=(10, 3.6), constrained_layout=True)
+    ax.plot(a[:, 0], a[:, 2], "r--", lw=1.5, label="target")
+    ax.plot(a[:, 0], a[:, 1], "b-", lw=0.9, label="measured (F/T)")
+    for t in job.procedure.status.transitions:
+        if t.source != t.target:
+            ax.axvline(t.time_s, color="0.8", lw=0.6)
+            ax.text(t.time_s, top * 1.02, t.target, fontsize=7, rotation=90, va="bottom", color="0.4")
+    r = job.result()["force"]
+    ax.set(
+        xlabel="time [s]",
+        ylabel="pressing force [N]",
+        ylim=(min(0.0, float(a[:, 1].min())) - 0.2, top * 1.25),
+        title=f"force during the scan — sweep RMS error {r['rms_error_n']:.3f} N, max {r['max_abs_error_n']:.3f} N",
+    )
+    ax.legend(loc="lower right")
+    ax.grid(alpha=0.3)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plan_json(plan: ScanPlan) -> dict[str, Any]:
+    return {k: (str(v) if isinstance(v, Path) else v) for k, v in plan.__dict__.items()}
+
+
+def jsonable(value: Any) -> Any:
+    """JSON-ready: numpy scalars to Python, paths to strings, NaN/inf to null."""
+    if isinstance(value, dict):
+        return {k: jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [jsonable(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, np.floating | np.integer):
+        return jsonable(value.item())
+    if isinstance(value, Path):
+        return str(value)
+    return value
