@@ -352,31 +352,23 @@ def fill_holes(data: np.ndarray, known: np.ndarray, max_gap_voxels: int) -> int:
     if max_gap_voxels < 1:
         return 0
     gap = max_gap_voxels
-    between = np.zeros_like(known)
-    for axis in range(3):
-        width = [(0, 0)] * 3
-        width[axis] = (gap, gap)
-        padded = np.pad(known, width)  # empty beyond the grid
-        n = known.shape[axis]
-        near_lo = np.zeros_like(known)
-        near_hi = np.zeros_like(known)
-        for k in range(1, gap + 1):
-            lo = [slice(None)] * 3
-            hi = [slice(None)] * 3
-            lo[axis] = slice(gap - k, gap - k + n)  # voxel i - k
-            hi[axis] = slice(gap + k, gap + k + n)  # voxel i + k
-            near_lo |= padded[tuple(lo)]
-            near_hi |= padded[tuple(hi)]
-        between |= near_lo & near_hi
-    holes = between & ~known
-    for axis in range(3):  # faces of the grid stay as they are (their neighbours would wrap around)
-        face = [slice(None)] * 3
-        face[axis] = slice(0, 1)
-        holes[tuple(face)] = False
-        face[axis] = slice(-1, None)
-        holes[tuple(face)] = False
-    index = np.flatnonzero(holes)
-    _, nx, nz = known.shape
+    ny, nx, nz = known.shape
+    slab = nx * nz
+    block = max(8, 2_000_000 // max(slab, 1))  # y-slabs per block: the masks stay in cache
+    found = []
+    for y0 in range(0, ny, block):
+        y1 = min(y0 + block, ny)
+        lo, hi = max(y0 - gap, 0), min(y1 + gap, ny)  # the block plus a halo along y
+        holes = _between(known[lo:hi], gap)[y0 - lo : y1 - lo] & ~known[y0:y1]
+        # faces of the grid stay as they are (their neighbours would wrap around)
+        holes[:, 0, :] = holes[:, -1, :] = False
+        holes[:, :, 0] = holes[:, :, -1] = False
+        if y0 == 0:
+            holes[0] = False
+        if y1 == ny:
+            holes[-1] = False
+        found.append(np.flatnonzero(holes) + y0 * slab)
+    index = np.concatenate(found) if found else np.zeros(0, dtype=np.int64)
     flat_data, flat_known = data.reshape(-1), known.reshape(-1)
     filled = 0
     for _ in range(2 * max_gap_voxels):
@@ -397,6 +389,26 @@ def fill_holes(data: np.ndarray, known: np.ndarray, max_gap_voxels: int) -> int:
         filled += int(ready.sum())
         index = index[~ready]
     return filled
+
+
+def _between(known: np.ndarray, gap: int) -> np.ndarray:
+    """Voxels with a known voxel within ``gap`` on both sides along at least one axis (they may be known too)."""
+    between = np.zeros_like(known)
+    near_lo = np.empty_like(known)
+    near_hi = np.empty_like(known)
+    for axis in range(3):
+        n = known.shape[axis]
+        near_lo.fill(False)
+        near_hi.fill(False)
+        for k in range(1, min(gap, n - 1) + 1):
+            upper = [slice(None)] * 3
+            lower = [slice(None)] * 3
+            upper[axis], lower[axis] = slice(k, n), slice(0, n - k)
+            np.logical_or(near_lo[tuple(upper)], known[tuple(lower)], out=near_lo[tuple(upper)])  # voxel i - k
+            np.logical_or(near_hi[tuple(lower)], known[tuple(upper)], out=near_hi[tuple(lower)])  # voxel i + k
+        np.logical_and(near_lo, near_hi, out=near_lo)
+        between |= near_lo
+    return between
 
 
 def bone_echoes(
