@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime as dt
+import functools
 from dataclasses import dataclass
 
 import jwt
@@ -54,6 +55,16 @@ def issue_token(user_id: int, role: Role, key: str, ttl_s: int, now: dt.datetime
 
 
 def read_token(token: str, key: str) -> TokenClaims:
+    claims = _verified_claims(token, key)
+    if claims.expires_at <= dt.datetime.now(dt.UTC):
+        raise Unauthorized("the access token has expired; sign in again")
+    return claims
+
+
+@functools.lru_cache(maxsize=4096)
+def _verified_claims(token: str, key: str) -> TokenClaims:
+    """Signature and claims of a token, checked once per token (a console sends the same one many times a
+    second); the expiry is still checked on every use by ``read_token``."""
     try:
         claims = jwt.decode(
             token, key, algorithms=[_ALGORITHM], audience=_AUDIENCE, options={"require": ["sub", "exp", "role"]}

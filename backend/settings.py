@@ -63,6 +63,9 @@ class Settings(BaseSettings):
     setup_token: SecretStr | None = Field(
         None, description="one-time token for creating the first admin; default: random, printed at start"
     )
+    threadpool_size: int = Field(
+        8, ge=1, le=200, description="threads serving request handlers (they are CPU-bound; more only contend)"
+    )
     force_ceiling_n: float = Field(
         HARD_FORCE_CEILING_N, gt=0, le=HARD_FORCE_CEILING_N, description="highest pressing force any scan may use"
     )

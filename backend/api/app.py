@@ -8,6 +8,7 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from typing import Any
 
+import anyio.to_thread
 from fastapi import APIRouter, FastAPI
 
 from backend.api import errors, extensions, frontend
@@ -105,6 +106,9 @@ def create_app(settings: Settings | None = None, state: AppState | None = None) 
         _open(state)
         state.hub.bind(asyncio.get_running_loop())
         state.audit_sink.start()
+        # Handlers are short and CPU-bound under the GIL: a few threads serve them faster than anyio's default 40,
+        # which starve the event loop (it parses requests and sends responses) and thrash the GIL under load.
+        anyio.to_thread.current_default_thread_limiter().total_tokens = state.settings.threadpool_size
         try:
             yield
         finally:

@@ -61,6 +61,10 @@ ClaimsDep = Annotated[TokenClaims, Depends(get_claims)]
 
 def get_user(db: SessionDep, claims: ClaimsDep) -> User:
     user = db.get(User, claims.user_id)
+    # End the read transaction now: it returns the connection to the pool while the request waits for its next
+    # thread-pool slot (the handler). Holding it across that wait lets queued requests take every connection
+    # while the running ones wait for one — a deadlock under load. (Objects stay loaded: expire_on_commit=False.)
+    db.commit()
     if user is None or not user.is_active:
         raise Unauthorized("this account no longer exists or is deactivated; ask an administrator")
     return user
