@@ -22,7 +22,7 @@ import viser
 
 from frontend.scene.geometry import geometry_for, teach_geometry
 from frontend.scene.scene import ConsoleScene, pose_from_telemetry
-from frontend.scene.teach import TeachDriver
+from frontend.scene.teach import TeachDriver, TeachPanel
 
 log = logging.getLogger(__name__)
 
@@ -82,6 +82,7 @@ def run(port: int, stream: IO[bytes]) -> None:
     server = viser.ViserServer(host="127.0.0.1", port=port, label="SonoSpine", verbose=False)
     scene = ConsoleScene(server)
     feed = SceneFeed(stream)
+    panel = TeachPanel(server)
     log.info("scene ready on 127.0.0.1:%s", server.get_port())
     teaching: TeachDriver | None = None
     while not feed.closed.is_set():
@@ -90,7 +91,7 @@ def run(port: int, stream: IO[bytes]) -> None:
         latest = feed.take()
         try:
             for message in feed.take_teach():
-                teaching = _teach_message(server, scene, teaching, message)
+                teaching = _teach_message(server, scene, panel, teaching, message)
             if (scan := latest["scan"]) is not None:
                 geometry = geometry_for(str(scan["job"]), dict(scan.get("params") or {}))
                 scene.show_job(int(scan["scan_id"]), str(scan["job"]), geometry)
@@ -119,7 +120,11 @@ _STDOUT_LOCK = threading.Lock()
 
 
 def _teach_message(
-    server: viser.ViserServer, scene: ConsoleScene, teaching: TeachDriver | None, message: dict[str, Any]
+    server: viser.ViserServer,
+    scene: ConsoleScene,
+    panel: TeachPanel,
+    teaching: TeachDriver | None,
+    message: dict[str, Any],
 ) -> TeachDriver | None:
     session_id = int(message["session_id"])
     if message["type"] == "teach_end":
@@ -131,7 +136,8 @@ def _teach_message(
         if teaching.session_id == session_id:
             return teaching
         teaching.close()
-    driver = TeachDriver(server, scene.draw_arm_q, session_id, str(message.get("phantom_name") or ""), send_to_backend)
+    phantom = str(message.get("phantom_name") or "")
+    driver = TeachDriver(server, panel, scene.draw_arm_q, session_id, phantom, send_to_backend)
     scene.show_teach(session_id, teach_geometry(driver.skin_obj, driver.T_world_patient))
     driver.start()
     return driver

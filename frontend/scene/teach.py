@@ -40,12 +40,33 @@ def _wxyz(R: FloatArray) -> FloatArray:
     return np.asarray(Rotation.from_matrix(R).as_quat(scalar_first=True))
 
 
+class TeachPanel:
+    """The teach controls, made once when the scene starts and shown while a session records.
+
+    Made once, not per session: viser clients that connect while GUI elements are being added can receive an
+    element's first update before the element itself (and log an error); showing and hiding existing elements
+    has no such race. The buttons call whichever driver is current.
+    """
+
+    def __init__(self, server: viser.ViserServer) -> None:
+        self.folder = server.gui.add_folder("Teach mode", visible=False)
+        with self.folder:
+            self.press = server.gui.add_slider("Press (N)", 0.0, MAX_PRESS_N, 0.5, 10.0)
+            self.record = server.gui.add_button("Start recording")
+            self.save = server.gui.add_button("Stop and save", disabled=True)
+            self.status = server.gui.add_markdown("Drag the handle: the arm follows in teach mode.")
+        self.driver: TeachDriver | None = None
+        self.record.on_click(lambda _: self.driver.start_recording() if self.driver else None)
+        self.save.on_click(lambda _: self.driver.stop_and_save() if self.driver else None)
+
+
 class TeachDriver:
     """One teach session in the scene: the simulation, the handle and its GUI, and the recorder."""
 
     def __init__(
         self,
         server: viser.ViserServer,
+        panel: TeachPanel,
         draw_arm: Callable[[FloatArray, FloatArray], None],
         session_id: int,
         phantom_name: str,
@@ -75,15 +96,13 @@ class TeachDriver:
             "/teach/hand", scale=0.15, position=T_start[:3, 3], wxyz=_wxyz(T_start[:3, :3])
         )
         self._handle.on_update(self._moved)
-        folder = server.gui.add_folder(f"Teach session {session_id}")
-        with folder:
-            self._press = server.gui.add_slider("Press (N)", 0.0, MAX_PRESS_N, 0.5, float(round(press_n)))
-            self._record = server.gui.add_button("Start recording")
-            self._save = server.gui.add_button("Stop and save", disabled=True)
-            self._status = server.gui.add_markdown("Drag the handle: the arm follows in teach mode.")
-        self._folder = folder
-        self._record.on_click(lambda _: self.start_recording())
-        self._save.on_click(lambda _: self.stop_and_save())
+        self._panel = panel
+        panel.driver = self
+        panel.press.value = float(round(press_n))  # type: ignore[misc]  # settable at run time; viser types it read-only
+        panel.record.disabled, panel.save.disabled = False, True
+        panel.status.content = f"Session {session_id}: drag the handle, the arm follows in teach mode."
+        panel.folder.visible = True
+        self._press, self._record, self._save, self._status = panel.press, panel.record, panel.save, panel.status
         self.skin_obj, self.T_world_patient = self._scene.skin_obj, self._scene.T_world_patient
         self._thread = threading.Thread(target=self._run, name=f"teach-{session_id}", daemon=True)
 
@@ -166,5 +185,7 @@ class TeachDriver:
         if self._thread.is_alive():
             self._thread.join(2.0)
         self._handle.remove()
-        self._folder.remove()
+        if self._panel.driver is self:
+            self._panel.driver = None
+            self._panel.folder.visible = False
         self._scene.robot.disconnect()

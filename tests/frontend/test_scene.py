@@ -106,7 +106,7 @@ def test_in_teach_mode_the_arm_follows_the_handle_and_recordings_are_handed_over
 
     import viser
 
-    from frontend.scene.teach import TeachDriver
+    from frontend.scene.teach import TeachDriver, TeachPanel
 
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -114,7 +114,9 @@ def test_in_teach_mode_the_arm_follows_the_handle_and_recordings_are_handed_over
     server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
     drawn: list[np.ndarray] = []
     handed: list[dict[str, object]] = []
-    driver = TeachDriver(server, lambda q, T: drawn.append(T), 7, "parametric-back", handed.append)
+    panel = TeachPanel(server)
+    driver = TeachDriver(server, panel, lambda q, T: drawn.append(T), 7, "parametric-back", handed.append)
+    assert panel.folder.visible and panel.driver is driver
     try:
         start = driver.step().p_world_probe_m.copy()
         for _ in range(300):  # settle on the skin, pressing
@@ -138,3 +140,4 @@ def test_in_teach_mode_the_arm_follows_the_handle_and_recordings_are_handed_over
     finally:
         driver.close()
         server.stop()
+    assert not panel.folder.visible and panel.driver is None  # hidden again for the next session
