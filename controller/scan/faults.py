@@ -452,6 +452,9 @@ class DeadImaging:
     def start(self) -> None:
         self.inner.start()
 
+    def ready(self) -> bool:
+        return self.inner.ready()  # it died after starting
+
     def submit(self, request: FrameRequest) -> None:
         self.unanswered += 1  # the request goes nowhere
 

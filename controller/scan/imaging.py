@@ -95,7 +95,11 @@ class Imager:
 
 
 class ImagingPipeline(Protocol):
-    def start(self) -> None: ...
+    def start(self) -> None:
+        """Begin starting up; returns at once (``ready`` says when frames can be asked for)."""
+
+    def ready(self) -> bool:
+        """Whether the pipeline has started; raises ``ImagingError`` if it cannot."""
 
     def submit(self, request: FrameRequest) -> None: ...
 
@@ -112,6 +116,9 @@ class InlineImaging:
 
     def start(self) -> None:
         self._imager = Imager(*self._args)
+
+    def ready(self) -> bool:
+        return self._imager is not None
 
     def submit(self, request: FrameRequest) -> None:
         if self._imager is None:
@@ -159,10 +166,31 @@ class ProcessImaging:
             target=_imaging_process, args=(*self._args, self._requests, self._results), daemon=True
         )
         self._process.start()
-        kind, payload = self._get(self._startup_timeout_s)
+        self._started_at = time.monotonic()
+        self._ready = False
+
+    def ready(self) -> bool:
+        """Non-blocking: the child loads torch, the phantom and the detector (seconds), while the arm waits at home.
+
+        The timeout is wall-clock time: it is about a process starting, not about the simulated scan."""
+        if self._ready:
+            return True
+        try:
+            kind, payload = self._results.get_nowait()
+        except queue.Empty:
+            if self._process is None or not self._process.is_alive():
+                raise ImagingError("the imaging process exited while starting") from None
+            if time.monotonic() - self._started_at > self._startup_timeout_s:
+                self.close()
+                raise ImagingError(
+                    f"the imaging process did not start within {self._startup_timeout_s:.0f} s"
+                ) from None
+            return False
         if kind != "ready":
             self.close()
             raise ImagingError(f"the imaging process did not start: {payload}")
+        self._ready = True
+        return True
 
     def submit(self, request: FrameRequest) -> None:
         self._requests.put(request)

@@ -234,6 +234,8 @@ class ScanJob:
         obs = self.robot.get_observation()
         t1 = pc()
         decision = self._safety(obs)
+        if self.procedure.status.phase is ScanPhase.HOME:
+            self._check_imaging_ready()
         t2 = pc()
         ref = self.procedure.step(obs, self.dt_s)
         self._apply_contact_mode()
@@ -302,6 +304,15 @@ class ScanJob:
             self.procedure.request_stop(reason)
         self.procedure.hold(decision.verdict is Verdict.HOLD)
         return decision
+
+    def _check_imaging_ready(self) -> None:
+        """The arm stays at home until the imaging pipeline has started; if it cannot, the scan ends there."""
+        try:
+            self.procedure.cleared_to_start = self.imaging_error is None and self.imaging.ready()
+        except ImagingError as error:
+            self.imaging_error = str(error)
+            self.procedure.cleared_to_start = False
+            self.procedure.request_stop(f"imaging: {error}")
 
     def _apply_contact_mode(self) -> None:
         wanted = self.procedure.status.contact_mode

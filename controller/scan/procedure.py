@@ -64,6 +64,7 @@ class ProcedureConfig:
     lift_height_m: float = 0.04
     lift_speed_m_s: float = 0.01
     retract_speed_m_s: float = 0.05
+    max_sweep_lag_mm: float = 8.0  # the probe behind its sweep reference by more than this: stop
 
 
 @dataclass
@@ -101,6 +102,7 @@ class ScanProcedure:
         self._sweep_clock_s = 0.0
         self._held = False
         self._stop_pending = False  # a stop request not yet turned into lift-off / retract
+        self.cleared_to_start = True  # the job holds the arm at home until everything it needs is up
         self.abort_reason: str | None = None
         self._trajectory: MinJerkPose | None = None
         self._force_from_n = 0.0
@@ -133,7 +135,7 @@ class ScanProcedure:
             phase = self.status.phase
         if phase is ScanPhase.HOME:
             self._hold_pose(obs)
-            if obs.time_s >= self.config.home_hold_s:
+            if obs.time_s >= self.config.home_hold_s and self.cleared_to_start:
                 self._begin_approach(obs)
         elif phase is ScanPhase.APPROACH:
             self._approach(obs)
@@ -243,6 +245,10 @@ class ScanProcedure:
         r.force_n[0] = self.target_force_n
         self.status.progress = self.sweep.progress(self._sweep_clock_s)
         self.status.sweep_y_mm, self.status.lateral_reference_mm = y_mm, x_mm
+        lag_mm = 1e3 * float((frame.p_world_m - obs.p_world_probe_m) @ frame.cranial_world)
+        if lag_mm > self.config.max_sweep_lag_mm:
+            # Something holds the probe back (a step in the skin, a hand on the probe): do not drag it on.
+            self.request_stop(f"the probe lags the sweep by {lag_mm:.1f} mm (limit {self.config.max_sweep_lag_mm} mm)")
         if self._sweep_clock_s >= self.sweep.duration_s:
             self._begin_lift_off(obs, "reached the end of the sweep", self.config.lift_ramp_s)
 
@@ -263,18 +269,22 @@ class ScanProcedure:
             ramp = _smoothstep(t / self._force_ramp_s)
             r.force_n[0] = self._force_from_n + ramp * (c.lift_force_n - self._force_from_n)
             if ramp >= 1.0:
-                self.status.contact_mode = "free"
-                normal_out = -obs.R_world_probe[:, 2]
-                above = obs.p_world_probe_m + c.lift_height_m * normal_out
-                self._trajectory = MinJerkPose.with_speed(
-                    obs.p_world_probe_m, obs.R_world_probe, above, obs.R_world_probe, c.lift_speed_m_s, 0.2
-                )
-                self._phase_t0 = obs.time_s
+                self._release_contact(obs)
             return
         if self._trajectory is None:  # stopped before touching: nothing to lift
             self._begin_retract(obs, "lift-off not needed")
         elif self._follow(obs.time_s):
             self._begin_retract(obs, "lifted off")
+
+    def _release_contact(self, obs: Observation) -> None:
+        """Contact control ends; the probe lifts along its own axis."""
+        c = self.config
+        self.status.contact_mode = "free"
+        above = obs.p_world_probe_m - c.lift_height_m * obs.R_world_probe[:, 2]
+        self._trajectory = MinJerkPose.with_speed(
+            obs.p_world_probe_m, obs.R_world_probe, above, obs.R_world_probe, c.lift_speed_m_s, 0.2
+        )
+        self._phase_t0 = obs.time_s
 
     def _begin_retract(self, obs: Observation, reason: str) -> None:
         self._trajectory = MinJerkPose.with_speed(
@@ -302,7 +312,12 @@ class ScanProcedure:
     def _handle_stop(self, obs: Observation) -> None:
         phase, reason = self.status.phase, self.abort_reason or "stop"
         in_contact = phase in (ScanPhase.CONTACT, ScanPhase.SWEEP) and self.status.contact_mode == "normal"
-        if in_contact:
+        if in_contact and obs.pressing_force_n < self.config.contact_threshold_n:
+            # Already off the skin (pushed away): ramping the force down from its reference would press the probe
+            # back on first. Lift straight away instead.
+            self._begin_lift_off(obs, f"stop: {reason}", self.config.stop_ramp_s)
+            self._release_contact(obs)
+        elif in_contact:
             self._begin_lift_off(obs, f"stop: {reason}", self.config.stop_ramp_s)
         elif phase is ScanPhase.HOME:
             self._goto(ScanPhase.ABORTED, obs.time_s, f"stop before moving: {reason}")

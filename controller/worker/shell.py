@@ -207,10 +207,13 @@ class WorkerShell:
         heartbeat_seq = 0
         next_heartbeat = self._clock()
         next_tick = self._clock()
+        set_link_alive = getattr(job, "set_link_alive", None)
         while True:
             if not stop_forwarded and (self._stop is not None or self._backend_silent()):
                 self._request_stop(job, tick)
                 stop_forwarded = True
+            if set_link_alive is not None:  # the job's safety monitor hears what the watchdog hears
+                set_link_alive(not self._watchdog.expired())
             t0 = time.perf_counter()
             tick = job.step()
             step_us.append(1e6 * (time.perf_counter() - t0))
