@@ -115,33 +115,60 @@ def _percentiles(values_ms: list[float]) -> dict[str, float]:
     }
 
 
-async def _load(base: str, path: str, token: str, rate: float, total: int, progress: Any) -> list[Sample]:
-    import httpx
+class _Connection:
+    """One keep-alive HTTP/1.1 connection. The load generator shares the 2 cores with the server, so it is a
+    minimal client (a request line, headers, a Content-Length body): ~10× less CPU per request than httpx."""
 
+    def __init__(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        self.reader, self.writer = reader, writer
+
+    async def get(self, request: bytes) -> int:
+        self.writer.write(request)
+        head = await self.reader.readuntil(b"\r\n\r\n")
+        status = int(head.split(b" ", 2)[1])
+        length = 0
+        for line in head.split(b"\r\n"):
+            if line[:15].lower() == b"content-length:":
+                length = int(line[15:])
+        await self.reader.readexactly(length)
+        return status
+
+
+async def _load(host: str, port: int, path: str, token: str, rate: float, total: int, progress: Any) -> list[Sample]:
+    request = (
+        f"GET {path} HTTP/1.1\r\nHost: {host}:{port}\r\nAuthorization: Bearer {token}\r\n"
+        "Accept: application/json\r\n\r\n"
+    ).encode()
+    idle: list[_Connection] = []
     samples: list[Sample] = []
-    limits = httpx.Limits(max_connections=256, max_keepalive_connections=64)
-    async with httpx.AsyncClient(base_url=base, limits=limits, timeout=30.0) as client:
-        headers = {"Authorization": f"Bearer {token}"}
 
-        async def one(scheduled: float) -> None:
-            sent = time.perf_counter()
+    async def one(scheduled: float) -> None:
+        sent = time.perf_counter()
+        status = 0
+        for attempt in range(2):  # a kept-alive connection the server has closed meanwhile gets one retry
+            reused = bool(idle) and attempt == 0
             try:
-                response = await client.get(path, headers=headers)
-                status = response.status_code
-            except httpx.HTTPError:
-                status = 0
-            samples.append(Sample(scheduled, sent, time.perf_counter(), status))
-            progress.update(1)
+                connection = idle.pop() if reused else _Connection(*await asyncio.open_connection(host, port))
+                status = await connection.get(request)
+                idle.append(connection)
+                break
+            except (OSError, asyncio.IncompleteReadError, ValueError):
+                if not reused:
+                    break
+        samples.append(Sample(scheduled, sent, time.perf_counter(), status))
+        progress.update(1)
 
-        t0 = time.perf_counter() + 0.05
-        tasks = []
-        for i in range(total):
-            scheduled = t0 + i / rate
-            delay = scheduled - time.perf_counter()
-            if delay > 0:
-                await asyncio.sleep(delay)
-            tasks.append(asyncio.create_task(one(scheduled)))
-        await asyncio.gather(*tasks)
+    t0 = time.perf_counter() + 0.05
+    tasks = []
+    for i in range(total):
+        scheduled = t0 + i / rate
+        delay = scheduled - time.perf_counter()
+        if delay > 0:
+            await asyncio.sleep(delay)
+        tasks.append(asyncio.create_task(one(scheduled)))
+    await asyncio.gather(*tasks)
+    for connection in idle:
+        connection.writer.close()
     return samples
 
 
@@ -202,8 +229,10 @@ def bench_api(
         token = issue_token(user_id, __import__("backend.db.tables", fromlist=["Role"]).Role.clinician, secret, 3600)
         path = f"/api/v1/scans?limit={limit}"
         n_warm, n_total = int(warmup * rate), int((warmup + duration) * rate)
+        cpu_before = _cpu_s(server.pid)
         with typer.progressbar(length=n_total, label=f"GET {path} at {rate:g}/s", file=sys.stderr) as bar:
-            samples = asyncio.run(_load(base, path, token, rate, n_total, bar))
+            samples = asyncio.run(_load("127.0.0.1", port, path, token, rate, n_total, bar))
+        server_cpu_ms_per_request = 1e3 * (_cpu_s(server.pid) - cpu_before) / n_total
         samples.sort(key=lambda s: s.scheduled_s)
         measured = samples[n_warm:]
         ok = [s for s in measured if s.status == 200]
@@ -221,7 +250,9 @@ def bench_api(
             "latency_ms": _percentiles([1e3 * (s.done_s - s.sent_s) for s in ok]),
             "latency_from_schedule_ms": _percentiles([1e3 * (s.done_s - s.scheduled_s) for s in ok]),
             "target_p99_ms": TARGET_P99_MS,
+            "server_cpu_ms_per_request": round(server_cpu_ms_per_request, 2),
             "cpu_count": os.cpu_count(),
+            "load_average_1min": round(os.getloadavg()[0], 2),
         }
         result["meets_target"] = bool(ok) and result["latency_from_schedule_ms"]["p99"] < TARGET_P99_MS  # type: ignore[index]
         text = json.dumps(result, indent=2)
@@ -240,6 +271,12 @@ def bench_api(
 
             with psycopg.connect(PG_ADMIN_DSN, autocommit=True) as conn:
                 conn.execute(f'DROP DATABASE IF EXISTS "{pg_name}" WITH (FORCE)')
+
+
+def _cpu_s(pid: int) -> float:
+    """User + system CPU seconds of a process (Linux /proc): what the server itself spent, whatever the load."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def _wait_up(base: str, server: subprocess.Popen[bytes]) -> None:
