@@ -299,7 +299,7 @@ def scan_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
     """A second server whose scans run the full scan job on a phantom made for it (``tests/e2e/phantom.json``).
 
     Its job parameters are ``SONOSPINE_E2E_SCAN_PARAMS`` (JSON) if set, else the phantom folder and the speed
-    cap (10 mm/s, a T1–L5 sweep in under a minute), as the scan plan names them."""
+    6 mm/s (below the 10 mm/s cap: a T1–L5 sweep in about 75 s), as the scan plan names them."""
     from controller.worker.jobs import JOB_NAMES
 
     if "scan" not in JOB_NAMES:
@@ -312,7 +312,7 @@ def scan_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
         capture_output=True,
     )
     params = os.environ.get("SONOSPINE_E2E_SCAN_PARAMS") or json.dumps(
-        {"phantom_dir": str(phantom_dir), "speed_mm_s": 10.0}
+        {"phantom_dir": str(phantom_dir), "speed_mm_s": 6.0}
     )
     # Paced to real time: the detector runs beside the loop at the frame rate, and the job checks it keeps up.
     worker_env = {"SONOSPINE_WORKER__SCAN_JOB": "scan", "SONOSPINE_WORKER__JOB_PARAMS": params}

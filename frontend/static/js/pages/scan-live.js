@@ -7,7 +7,8 @@ import { TelemetryClient, Window } from "../live.js";
 import { announce, fmt, h, pageTitle, stateBadge } from "../ui.js";
 
 const SCENE_KEY = "sonospine.scene"; // "hidden" keeps the 3D scene closed (e.g. a machine without a GPU)
-const RENDER_PERIOD_MS = 1000 / 50; // draw at most 50 times a second (telemetry arrives at 50–100 Hz)
+const RENDER_PERIOD_MS = 1000 / 50;
+const MAX_SAFETY_LINES = 50; // draw at most 50 times a second (telemetry arrives at 50–100 Hz)
 
 function sceneSrc() {
   const scheme = location.protocol === "https:" ? "wss:" : "ws:";
@@ -149,7 +150,17 @@ export async function render(main, [id]) {
     onState: (state) => stateEl.replaceChildren(stateBadge(state)),
     onSafety: (event) => {
       noSafety.remove();
-      safety.append(h("li", {}, `${fmt(event.time_s, 2)} s — ${event.kind}: ${event.message}`));
+      // A rule that keeps firing (e.g. every tick at a limit) is one line with a count, not thousands.
+      const lastItem = safety.lastElementChild;
+      if (lastItem && lastItem.dataset.kind === event.kind) {
+        const count = Number(lastItem.dataset.count) + 1;
+        lastItem.dataset.count = String(count);
+        lastItem.textContent = `${lastItem.dataset.first} s — ${event.kind}: ${event.message} (×${count}, last at ${fmt(event.time_s, 2)} s)`;
+        return;
+      }
+      const first = fmt(event.time_s, 2);
+      safety.append(h("li", { dataset: { kind: event.kind, count: "1", first } }, `${first} s — ${event.kind}: ${event.message}`));
+      while (safety.children.length > MAX_SAFETY_LINES) safety.firstElementChild.remove();
     },
     onFrame: (message) => {
       frameDirty = message;

@@ -132,13 +132,23 @@ export async function render(main, [id]) {
     main.append(h("p", { id: "no-curvature" }, "The scan ended without a report."));
   }
 
-  const safety = [
-    ...scan.events.filter((e) => e.kind === "safety" || e.kind === "error").map((e) => `${fmtDateTime(e.at)} — ${e.kind}: ${e.message}`),
-  ];
+  // Consecutive events of one rule are one line with a count (a rule at its limit can fire every tick).
+  const safety = [];
+  for (const e of scan.events.filter((x) => x.kind === "safety" || x.kind === "error")) {
+    const rule = (e.data && e.data.kind) || e.message.split(":")[0];
+    const last = safety[safety.length - 1];
+    if (last && last.rule === rule) {
+      last.count += 1;
+      last.lastAt = e.at;
+    } else {
+      safety.push({ rule, count: 1, at: e.at, lastAt: e.at, text: `${e.kind}: ${e.message}` });
+    }
+  }
+  const safetyLines = safety.map((x) => `${fmtDateTime(x.at)} — ${x.text}` + (x.count > 1 ? ` (×${x.count}, until ${fmtDateTime(x.lastAt)})` : ""));
   main.append(
     h("section", { "aria-labelledby": "safety-h" },
       h("h2", { id: "safety-h" }, "Safety events"),
-      safety.length ? h("ul", { class: "events", id: "safety-list" }, safety.map((s) => h("li", {}, s))) : h("p", { id: "safety-list" }, "None.")),
+      safetyLines.length ? h("ul", { class: "events", id: "safety-list" }, safetyLines.map((s) => h("li", {}, s))) : h("p", { id: "safety-list" }, "None.")),
   );
 
   const ended = scan.state === "done" || scan.state === "aborted";
