@@ -182,3 +182,51 @@ def test_restart_closes_scans_left_running(
     fresh.engine.dispose()
     assert scan["state"] == "aborted"
     assert "backend stopped while the scan was running" in scan["abort_reason"]
+
+
+@pytest.mark.sqlite_only
+def test_robot_stop_reaches_the_worker_while_the_database_is_locked(
+    client: TestClient, state: AppState, seeded: dict[str, int], clinician: dict[str, str]
+) -> None:
+    """The stop goes to the worker before any database access: with every write blocked, the worker still
+    stops and retracts; the bookkeeping follows once the database is free."""
+    import sqlite3
+    import threading
+
+    scan_id = _start(client, seeded, clinician)
+    wait_for(lambda: state.supervisor.worker(scan_id) is not None, what="the worker")
+    worker = state.supervisor.worker(scan_id)
+    assert worker is not None and worker.pid is not None
+    wait_for(
+        lambda: any(e["state"] == "hold" for e in scan_state(client, scan_id, clinician)["events"]),
+        what="the job to hold",
+    )
+    database = state.settings.resolved_database_url.removeprefix("sqlite:///")
+    blocker = sqlite3.connect(database, isolation_level=None, timeout=1)
+    blocker.execute("BEGIN IMMEDIATE")  # holds the write lock: no commit can happen until it is released
+    responses: list[int] = []
+    caller = threading.Thread(
+        target=lambda: responses.append(
+            client.post(f"/api/v1/robots/{seeded['robot']}/stop", headers=clinician).status_code
+        )
+    )
+    try:
+        caller.start()
+        wait_for(lambda: _exited(worker.pid), timeout_s=20, what="the worker to stop with the database locked")
+        assert not responses  # the request is still waiting to write its record
+    finally:
+        blocker.execute("ROLLBACK")
+        blocker.close()
+    caller.join(60)
+    assert responses == [202]
+    scan = wait_for_state(client, scan_id, clinician, ("aborted", "done"))
+    assert scan["state"] == "aborted" and "robot stop" in scan["abort_reason"]
+
+
+def _exited(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    with open(f"/proc/{pid}/stat") as f:  # a zombie (exited, not yet reaped) counts as exited
+        return f.read().rsplit(")", 1)[1].split()[0] == "Z"
