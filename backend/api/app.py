@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import gc
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
@@ -38,6 +39,7 @@ from backend.services.audit_sink import SINK_KEY, AuditSink
 from backend.services.gain_models import GainFitter
 from backend.services.supervisor import Supervisor
 from backend.services.telemetry import TelemetryHub
+from backend.services.user_cache import UserCache
 from backend.settings import Settings
 
 log = logging.getLogger(__name__)
@@ -73,6 +75,7 @@ def build_state(settings: Settings) -> AppState:
         supervisor=Supervisor(settings.worker, sessions, store, hub),
         fitter=GainFitter(sessions, store),
         audit_sink=audit_sink,
+        users=UserCache(),
         signing_key=settings.signing_key(),
     )
     if settings.setup_token is not None:
@@ -109,6 +112,10 @@ def create_app(settings: Settings | None = None, state: AppState | None = None) 
         # Handlers are short and CPU-bound under the GIL: a few threads serve them faster than anyio's default 40,
         # which starve the event loop (it parses requests and sends responses) and thrash the GIL under load.
         anyio.to_thread.current_default_thread_limiter().total_tokens = state.settings.threadpool_size
+        # Everything loaded so far (modules, models, metadata) lives as long as the process: keep it out of the
+        # collector's full passes, which would otherwise walk it all every few hundred requests (latency spikes).
+        gc.collect()
+        gc.freeze()
         try:
             yield
         finally:

@@ -13,6 +13,7 @@ from typing import Annotated
 from fastapi import Depends, Path, Query, Request
 from fastapi.security import OAuth2PasswordBearer
 from sqlalchemy.orm import Session
+from starlette.concurrency import run_in_threadpool
 
 from backend.api.state import AppState
 from backend.db.tables import Role, User
@@ -59,12 +60,19 @@ async def get_claims(state: StateDep, token: Annotated[str | None, Depends(oauth
 ClaimsDep = Annotated[TokenClaims, Depends(get_claims)]
 
 
-def get_user(db: SessionDep, claims: ClaimsDep) -> User:
-    user = db.get(User, claims.user_id)
-    # End the read transaction now: it returns the connection to the pool while the request waits for its next
-    # thread-pool slot (the handler). Holding it across that wait lets queued requests take every connection
-    # while the running ones wait for one — a deadlock under load. (Objects stay loaded: expire_on_commit=False.)
-    db.commit()
+def _load_user(state: AppState, user_id: int) -> User | None:
+    # Its own short session: the connection goes back to the pool at once, not when the request ends (holding it
+    # while the request waits for its handler's thread-pool slot lets queued requests take every connection
+    # while the running ones wait for one — a deadlock under load). expire_on_commit=False keeps it loaded.
+    with state.sessions() as db:
+        user = db.get(User, user_id)
+    if user is not None:
+        state.users.put(user)
+    return user
+
+
+async def get_user(state: StateDep, claims: ClaimsDep) -> User:
+    user = state.users.get(claims.user_id) or await run_in_threadpool(_load_user, state, claims.user_id)
     if user is None or not user.is_active:
         raise Unauthorized("this account no longer exists or is deactivated; ask an administrator")
     return user

@@ -13,6 +13,7 @@ from backend.services.audit_sink import AuditSink
 from backend.services.gain_models import GainFitter
 from backend.services.supervisor import Supervisor
 from backend.services.telemetry import TelemetryHub
+from backend.services.user_cache import UserCache
 from backend.settings import Settings
 
 
@@ -26,5 +27,6 @@ class AppState:
     supervisor: Supervisor
     fitter: GainFitter
     audit_sink: AuditSink
+    users: UserCache
     signing_key: str
     setup_token: str = field(default_factory=lambda: secrets.token_urlsafe(16))

@@ -13,6 +13,7 @@ import queue
 import threading
 from typing import Any
 
+from sqlalchemy import insert
 from sqlalchemy.orm import Session, sessionmaker
 
 from backend.db.tables import AuditEvent
@@ -80,7 +81,7 @@ class AuditSink:
             return
         try:
             with self._sessions() as db:
-                db.add_all([AuditEvent(**entry) for entry in batch])
+                db.execute(insert(AuditEvent), batch)  # one executemany, no ORM objects
                 db.commit()
             self.written += len(batch)
         except Exception:  # never lose silently: say what could not be written

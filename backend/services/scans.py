@@ -325,7 +325,9 @@ def list_scans(
         filters.append(Scan.created_at >= since)
     total = db.scalar(select(func.count()).select_from(Scan).where(*filters)) or 0
     query = select(*_SUMMARY_COLUMNS).where(*filters).order_by(Scan.id.desc()).limit(limit).offset(offset)
-    rows = [dict(row) for row in db.execute(query).mappings()]
+    result = db.connection().execute(query)  # Core, plain tuples: a third of the ORM path's cost per row
+    keys = list(result.keys())
+    rows = [dict(zip(keys, row, strict=True)) for row in result.all()]
     audit.record_read(db, by, "scan", None, patient_id=patient_id, returned=len(rows))
     return ScanPage(rows=rows, total=total, limit=limit, offset=offset)
 

@@ -2,7 +2,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
-from backend.api.deps import AdminOnly, IdPath, Limit, Offset, SessionDep
+from backend.api.deps import AdminOnly, IdPath, Limit, Offset, SessionDep, StateDep
 from backend.schemas.common import Page
 from backend.schemas.users import UserCreate, UserPublic, UserUpdate
 from backend.services import users
@@ -26,5 +26,7 @@ def get_user(user_id: IdPath, db: SessionDep, _: AdminOnly) -> UserPublic:
 
 
 @router.patch("/{user_id}", response_model=UserPublic)
-def update_user(user_id: IdPath, body: UserUpdate, db: SessionDep, by: AdminOnly) -> UserPublic:
-    return UserPublic.model_validate(users.update(db, user_id, body, by))
+def update_user(user_id: IdPath, body: UserUpdate, db: SessionDep, by: AdminOnly, state: StateDep) -> UserPublic:
+    updated = users.update(db, user_id, body, by)
+    state.users.invalidate(user_id)  # a new role or a deactivation applies to the very next request
+    return UserPublic.model_validate(updated)
