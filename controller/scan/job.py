@@ -202,7 +202,26 @@ class ScanJob:
         self._set_default_gains()
         self._last_detection: FrameResult | None = None
         self._force_last = np.zeros(0)
+        self._warm_up()
         self._started = True
+
+    def _warm_up(self) -> None:
+        """Compile every numba kernel of the tick now, for both contact models, while the worker is in its set-up
+        phase: a first compilation later (entering contact) holds the GIL for a second or two, which starves the
+        threads that carry the worker's heartbeats. The robot is not commanded; controller state is reset after."""
+        obs = self.robot.get_observation()
+        ref = self.procedure.ref
+        for contact in (ContactModel.normal(self.plan.friction_mu), ContactModel.free()):
+            self.controller.set_contact(contact)
+            self._set_default_gains()
+            ref.force_n[:] = 1.0
+            out = self.controller.step(obs, ref, self.dt_s)
+            self.command_filter.apply(
+                obs.q_rad, obs.dq_rad_s, out.action.ddq_rad_s2, self.model.state.J_world[:3], obs.p_world_probe_m
+            )
+        ref.force_n[:] = 0.0
+        self.surface.frame_at(0.0, self.sweep.start_y_mm / 1e3)
+        self.robot.warm_up_contacts()
 
     def _set_default_gains(self) -> None:
         from controller.impedance.gains import APPARENT_INERTIA_KG_M2, APPARENT_MASS_KG

@@ -90,6 +90,12 @@ class RecordedScan:
 
         if self.folder is None:
             raise ConfigError("RecordedScan needs a folder for its frames before start() (bind_artifacts)")
+        # What result() needs, imported now, in the set-up phase: importing scipy.stats, matplotlib and the imaging
+        # packages holds the GIL for seconds, which after the loop has started would starve the heartbeat threads.
+        import matplotlib.pyplot  # noqa: F401
+
+        import models.curvature  # noqa: F401
+
         self.folder.mkdir(parents=True, exist_ok=True)
         self._frames = FramesWriter(
             self.folder / FRAMES_DIR, geometry=stored_geometry(), background=True, meta={"plan": plan_json(self.plan)}

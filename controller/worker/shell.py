@@ -148,7 +148,14 @@ class WorkerShell:
         try:
             job.start()
             stats = self._loop(job, writer, start, loop_started)
-            result = job.result()
+            finished = threading.Event()  # heartbeats go on while the job reports (a scan reconstructs its images)
+            threading.Thread(
+                target=self._setup_pulse, args=(finished,), name="worker-result-pulse", daemon=True
+            ).start()
+            try:
+                result = job.result()
+            finally:
+                finished.set()
         except Exception as e:
             writer.close()  # keep what was recorded (as .partial) for the backend to register
             return self._fail("job_failed", e)

@@ -252,6 +252,11 @@ class SimRobot(Robot):
         self.body_ids[spec.name] = body
         return body
 
+    def warm_up_contacts(self) -> None:
+        """Evaluate each soft contact once (compiles its kernel before the control loop needs it); applies nothing."""
+        for skin in self._soft_skins.values():
+            skin.wrench(np.eye(3), np.zeros(3), np.zeros(3), np.zeros(3))
+
     def _apply_soft_contacts(self, c: int) -> None:
         tip = pb.getLinkState(
             self.robot_id, self.tip_link, computeLinkVelocity=1, computeForwardKinematics=True, physicsClientId=c
