@@ -16,11 +16,9 @@ if TYPE_CHECKING:
 
 
 def start(state: AppState, db: Session, scan_id: int, by: User) -> ScanPublic:
-    gains_path = None
     plan = scans.begin(db, scan_id, by, ceiling_n=state.settings.force_ceiling_n)
     if plan.params.get("gains_file"):
-        gains_path = str(state.store.path(plan.params["gains_file"]))
-        plan.params["gains_file"] = gains_path
+        plan.params["gains_file"] = str(state.store.path(plan.params["gains_file"]))
     try:
         state.supervisor.launch(plan)
     except BackendError as e:

@@ -134,7 +134,7 @@ def _busy_message(db: Session, robot_id: int) -> str:
     return f"robot {robot_id} is in a teach session; stop the recording first"
 
 
-def begin(db: Session, scan_id: int, by: User, *, ceiling_n: float, gains_path: str | None = None) -> RunPlan:
+def begin(db: Session, scan_id: int, by: User, *, ceiling_n: float) -> RunPlan:
     """Mark the scan running (the database refuses a second active scan on the robot) and return its plan."""
     scan = load(db, scan_id)
     if scan.state != ScanState.queued:
@@ -163,7 +163,7 @@ def begin(db: Session, scan_id: int, by: User, *, ceiling_n: float, gains_path: 
     params = {
         "scan_id": scan.id,
         "target_force_n": scan.target_force_n,
-        "gains_file": gains_path if gains_path is not None else gains_file,
+        "gains_file": gains_file,  # relative to the artifact store; the runner makes it absolute
         "robot": {"kind": robot.kind.value, "address": robot.address, "calibration": robot.calibration},
     }
     return RunPlan(scan.id, robot.id, scan.job, params)

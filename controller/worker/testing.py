@@ -19,7 +19,16 @@ import numpy as np
 from controller.errors import ConfigError
 from controller.worker.job import Frame, JobTick
 
-_ALLOWED = {"ticks", "dt_s", "target_force_n", "frame_every", "retract_ticks", "fail_at_tick", "hang_at_tick"}
+_ALLOWED = {
+    "ticks",
+    "dt_s",
+    "target_force_n",
+    "frame_every",
+    "retract_ticks",
+    "fail_at_tick",
+    "hang_at_tick",
+    "gains_file",
+}
 
 
 @dataclass
@@ -31,6 +40,7 @@ class HoldJob:
     retract_ticks: int = 5
     fail_at_tick: int | None = None
     hang_at_tick: int | None = None
+    gains_file: str | None = None  # not used; reported back so tests can check what a scan's plan hands a job
 
     def __post_init__(self) -> None:
         if self.ticks < 1 or not 1e-4 <= self.dt_s <= 1.0:
@@ -44,7 +54,7 @@ class HoldJob:
 
     @classmethod
     def from_params(cls, params: dict[str, Any]) -> HoldJob:
-        unknown = set(params) - _ALLOWED - {"robot", "gains_file", "scan_id"}
+        unknown = set(params) - _ALLOWED - {"robot", "scan_id", "artifact_dir"}
         if unknown:
             raise ConfigError(f"hold job: unknown parameter(s) {sorted(unknown)}; allowed: {sorted(_ALLOWED)}")
         return cls(**{k: v for k, v in params.items() if k in _ALLOWED})
@@ -96,4 +106,6 @@ class HoldJob:
             "ticks": self._tick,
             "stopped": self._stop_reason is not None,
             "stop_reason": self._stop_reason,
+            "target_force_n": self.target_force_n,
+            "gains_file": self.gains_file,
         }

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+from pathlib import Path
 from typing import Any
 
 from fastapi.testclient import TestClient
@@ -77,7 +79,14 @@ def test_teach_session_upload_fit_approve_and_scan(
     assert approved.json()["approved_by_id"] == actors[Role.technician].user_id
     assert client.post(f"/api/v1/gain-models/{model_id}/approve", headers=tech).status_code == 409
     scan_id = create_scan(client, seeded, clinician, gain_model_id=model_id)
-    assert client.get(f"/api/v1/scans/{scan_id}", headers=clinician).json()["gain_model_id"] == model_id
+    assert client.post(f"/api/v1/scans/{scan_id}/start", headers=clinician).status_code == 200
+    scan = wait_for(
+        lambda: (s := client.get(f"/api/v1/scans/{scan_id}", headers=clinician).json())["state"] == "done" and s,
+        what="the scan",
+    )
+    assert scan["gain_model_id"] == model_id and scan["report"]["target_force_n"] == 10.0
+    gains_file = Path(scan["report"]["gains_file"])  # what the job was handed: the approved model's file
+    assert gains_file.is_absolute() and hashlib.sha256(gains_file.read_bytes()).hexdigest() == model["gains_sha256"]
 
 
 def test_invalid_demonstrations_are_refused(
