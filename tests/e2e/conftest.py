@@ -39,7 +39,11 @@ CHROMIUM_ARGS = [
 ]
 SETUP_TOKEN = "e2e-setup-token"
 ADMIN = ("admin", "e2e admin password")
-BOARD_DURATION_S = 20.0  # every scan's board run: long enough to watch and stop, short enough to wait for
+# Every scan's board run: long enough to watch and stop, short enough to wait for. The slide must stay on the
+# board (its face spans z 0.45–1.05 m, the slide starts at 0.6 m): 20 s at 2 cm/s ends at 1.0 m. (At the default
+# 5 cm/s a run this long slides off the top edge, and the arm then flails until it is stopped.)
+BOARD_DURATION_S = 20.0
+BOARD_SPEED_M_S = 0.02
 SERVER_START_TIMEOUT_S = 90.0
 
 pytestmark = pytest.mark.e2e
@@ -131,7 +135,7 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
     """The server every test shares; its scans run the board job for ``BOARD_DURATION_S``."""
     worker_env = {
         "SONOSPINE_WORKER__SCAN_JOB": "board",
-        "SONOSPINE_WORKER__JOB_PARAMS": json.dumps({"duration_s": BOARD_DURATION_S}),
+        "SONOSPINE_WORKER__JOB_PARAMS": json.dumps({"duration_s": BOARD_DURATION_S, "speed_m_s": BOARD_SPEED_M_S}),
     }
     running = start_server(tmp_path_factory.mktemp("e2e-server"), worker_env)
     yield running
