@@ -10,15 +10,17 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from sqlalchemy.exc import OperationalError
 from sqlalchemy.orm import Session, sessionmaker
 
 from backend.artifacts import ArtifactStore
 from backend.db.engine import session_scope
-from backend.db.tables import ScanEventKind
+from backend.db.tables import ScanEventKind, ScanState
 from backend.errors import WorkerError
 from backend.services import scans
 from backend.services.telemetry import TelemetryHub
@@ -30,6 +32,7 @@ from controller.worker.protocol import Done, Error, LiveFrame, Message, SafetyNo
 log = logging.getLogger(__name__)
 
 WORKER_LOG = "worker.log"
+FINISH_ATTEMPTS = 5
 
 
 class Supervisor:
@@ -159,21 +162,32 @@ class Supervisor:
 
     def _on_exit(self, worker: WorkerProcess, info: WorkerExit) -> None:
         scan_id = worker.scan_id
+        finished = info.done is not None and info.returncode == 0 and not info.errors
+        reason = None if finished else info.reason
         try:
-            with session_scope(self._sessions) as db:
-                self._register_artifacts(db, scan_id, info.done)
-                report = info.done.result if info.done is not None else None
-                finished = info.done is not None and info.returncode == 0 and not info.errors
-                reason = None if finished else info.reason
-                if info.done is not None:
-                    scans.record_worker_event(
-                        db, scan_id, ScanEventKind.state, "worker finished", data={"loop": info.done.loop}
-                    )
-                state = scans.finish(db, scan_id, report=report, reason=reason)
+            for attempt in range(1, FINISH_ATTEMPTS + 1):  # the record must not stay "stopping" over a hiccup
+                try:
+                    state = self._finish(scan_id, info, reason)
+                    break
+                except OperationalError:
+                    if attempt == FINISH_ATTEMPTS:
+                        raise
+                    log.warning("recording the end of scan %s failed (attempt %d); retrying", scan_id, attempt)
+                    time.sleep(0.5 * attempt)
             self._hub.end(scan_id, state.value, reason)
             log.info("scan %s ended %s (%s)", scan_id, state.value, info.reason)
         finally:
             self._forget(scan_id)
+
+    def _finish(self, scan_id: int, info: WorkerExit, reason: str | None) -> ScanState:
+        with session_scope(self._sessions) as db:
+            self._register_artifacts(db, scan_id, info.done)
+            report = info.done.result if info.done is not None else None
+            if info.done is not None:
+                scans.record_worker_event(
+                    db, scan_id, ScanEventKind.state, "worker finished", data={"loop": info.done.loop}
+                )
+            return scans.finish(db, scan_id, report=report, reason=reason)
 
     def _register_artifacts(self, db: Session, scan_id: int, done: Done | None) -> None:
         directory = self._store.scan_dir(scan_id)
