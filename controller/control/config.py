@@ -6,8 +6,7 @@ from dataclasses import dataclass
 
 from controller.errors import ConfigError, UnknownChoice
 from controller.qp.solvers import SOLVERS
-
-HARD_FORCE_CEILING_N = 30.0  # no setting may command more contact force than this
+from controller.safety.config import HARD_FORCE_CEILING_N  # no setting may command more contact force than this
 
 
 @dataclass(frozen=True)

@@ -66,7 +66,6 @@ class ArmModel:
     state: DynamicsState = field(init=False, repr=False)
     _lower_flat: np.ndarray = field(init=False, repr=False)
     _upper_flat: np.ndarray = field(init=False, repr=False)
-    _q_of_state: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         if not Path(self.urdf_path).is_file():
@@ -86,7 +85,6 @@ class ArmModel:
         rows, cols = np.tril_indices(self.model.nv, -1)
         self._lower_flat = rows * self.model.nv + cols
         self._upper_flat = cols * self.model.nv + rows
-        self._q_of_state = np.zeros(self.model.nq)
 
     def _place_base(self, T_world_base: pin.SE3) -> None:
         """Mount the base at T_world_base: everything attached to the universe moves with it."""
@@ -127,7 +125,6 @@ class ArmModel:
         np.dot(pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL), dq_rad_s, out=s.dJdq_local)
         # In pinocchio >= 3 the LOCAL_WORLD_ALIGNED time variation times q̇ is the classical acceleration bias.
         np.dot(pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL_WORLD_ALIGNED), dq_rad_s, out=s.dJdq_world)
-        self._q_of_state = q_rad
         return s
 
     def mass_matrix(self, q_rad: FloatArray) -> FloatArray:
