@@ -26,6 +26,7 @@ from backend.services import scans
 
 A4_IN = (8.27, 11.69)
 CURVE_COLORS = ("#d4a000", "#008fb3", "#c2185b")
+ANNOTATED_CORONAL = "coronal_annotated.png"
 
 
 def _fmt(value: Any, digits: int = 1, unit: str = "") -> str:
@@ -54,6 +55,7 @@ def _row_of(report: ScanReport, rows: int, y_mm: float) -> float | None:
     """Image row of patient height ``y_mm`` (cranial at the top), as the console draws it; None if unknown."""
     c = report.coronal
     display = c.get("display")
+    c = c.get("projection") or c
     if isinstance(display, dict) and display.get("mm_per_px"):
         return (float(display["top_y_mm"]) - y_mm) / float(display["mm_per_px"])
     origin, spacing = c.get("origin_mm"), c.get("pixel_spacing_mm")
@@ -62,15 +64,18 @@ def _row_of(report: ScanReport, rows: int, y_mm: float) -> float | None:
     return None
 
 
-def _coronal(fig: Figure, rect: tuple[float, float, float, float], png: bytes, report: ScanReport) -> None:
+def _coronal(
+    fig: Figure, rect: tuple[float, float, float, float], png: bytes, report: ScanReport, *, draw_curves: bool
+) -> None:
     ax = fig.add_axes(rect)
     image = np.asarray(Image.open(io.BytesIO(png)).convert("L"))
     ax.imshow(image, cmap="gray", interpolation="nearest")
     ax.set_axis_off()
     rows, cols = image.shape
-    shape = report.coronal.get("shape_yx")
+    grid = report.coronal.get("projection") or report.coronal
+    shape = grid.get("shape_yx") if isinstance(grid, dict) else None
     drawable = "display" in report.coronal or (isinstance(shape, list) and tuple(shape) == (rows, cols))
-    for k, curve in enumerate(report.curves if drawable else []):
+    for k, curve in enumerate(report.curves if drawable and draw_curves else []):
         color = CURVE_COLORS[k % len(CURVE_COLORS)]
         top, bottom = _row_of(report, rows, curve.upper_mm), _row_of(report, rows, curve.lower_mm)
         if top is None or bottom is None:
@@ -117,7 +122,8 @@ def _job_metrics(result: dict[str, Any]) -> list[str]:
     return [f"{k.replace('_', ' ')}: {v:.4g}" for k, v in numbers[:18]]
 
 
-def build_pdf(patient: Patient, scan: Scan, png: bytes | None) -> bytes:
+def build_pdf(patient: Patient, scan: Scan, png: bytes | None, *, curves_drawn: bool = False) -> bytes:
+    """The page; ``curves_drawn``: ``png`` already shows the curves (the job's annotated image), add none."""
     fig = Figure(figsize=A4_IN)
     fig.text(0.07, 0.955, "SonoSpine — scoliosis ultrasound scan report", fontsize=15, weight="bold")
     y = 0.925
@@ -129,7 +135,7 @@ def build_pdf(patient: Patient, scan: Scan, png: bytes | None) -> bytes:
     if measured:
         report = parse_report(scan.id, scan.report)
         if png is not None:
-            _coronal(fig, (0.07, 0.30, 0.45, 0.48), png, report)
+            _coronal(fig, (0.07, 0.30, 0.45, 0.48), png, report, draw_curves=not curves_drawn)
         else:
             fig.text(0.07, 0.55, "No coronal image was stored.", fontsize=9)
         fig.text(0.55, 0.76, "\n".join(_measurement_text(report)), fontsize=8.5, va="top", wrap=True)
@@ -155,6 +161,8 @@ def export_scan_pdf(db: Session, store: ArtifactStore, scan_id: int) -> bytes:
         raise Conflict(f"scan {scan_id} is {scan.state.value}; the PDF report is made once it has ended")
     patient = db.get(Patient, scan.patient_id)
     assert patient is not None  # foreign key
-    coronal = next((a for a in scan.artifacts if a.name == "coronal.png"), None)
+    by_name = {a.name: a for a in scan.artifacts}
+    annotated = by_name.get(ANNOTATED_CORONAL)  # the measurement's own drawing of the curves, when there is one
+    coronal = annotated or by_name.get("coronal.png")
     png = store.read(coronal.relpath) if coronal is not None else None
-    return build_pdf(patient, scan, png)
+    return build_pdf(patient, scan, png, curves_drawn=annotated is not None)

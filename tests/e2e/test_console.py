@@ -339,7 +339,10 @@ def test_coronal_image_and_angles_of_a_full_scan(page: Page, scan_server: Server
     expect(page.locator("#coronal-image")).to_be_visible()
     assert page.evaluate("() => document.querySelector('#coronal-image').naturalWidth") > 0
     expect(page.locator("#max-cobb")).to_contain_text(re.compile(r"\d+\.\d °"))
-    expect(page.locator("#coronal .overlay line").first).to_be_attached()
+    # The curves are drawn on the image: by the measurement itself (coronal_annotated.png), or by the page.
+    drawn = page.locator("#coronal-image[data-annotated=true], #coronal .overlay line")
+    expect(drawn.first).to_be_attached()
+    expect(page.locator("table").filter(has_text="Cobb estimate").locator("tbody tr").first).to_be_visible()
     expect(page.get_by_role("button", name="DICOM image")).to_be_enabled()
     expect(page.get_by_role("button", name="FHIR DiagnosticReport")).to_be_enabled()
     shoot("scan-result-measured")

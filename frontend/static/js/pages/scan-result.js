@@ -5,6 +5,7 @@ import { ApiError, download, get, imageUrl } from "../api.js";
 import { announce, fmt, fmtDateTime, h, pageTitle, stateBadge, table } from "../ui.js";
 
 const REPORT_SCHEMA = "sonospine.report/1";
+const ANNOTATED = "coronal_annotated.png"; // the measurement's own drawing of the curves, when the job writes it
 const SVG = "http://www.w3.org/2000/svg";
 
 function svg(tag, attrs = {}, text = null) {
@@ -18,15 +19,17 @@ function svg(tag, attrs = {}, text = null) {
 export function rowOf(coronal, rows, yMm) {
   const d = coronal.display;
   if (d && Number.isFinite(d.top_y_mm) && d.mm_per_px > 0) return (d.top_y_mm - yMm) / d.mm_per_px;
-  const [, y0] = coronal.origin_mm;
-  return rows - 1 - (yMm - y0) / coronal.pixel_spacing_mm;
+  const grid = coronal.projection || coronal;
+  const [, y0] = grid.origin_mm;
+  return rows - 1 - (yMm - y0) / grid.pixel_spacing_mm;
 }
 
 function overlayCurves(figure, img, report) {
   const c = report.coronal || {};
+  const grid = c.projection || c;
   const rows = img.naturalHeight, cols = img.naturalWidth;
-  const gridMatches = Array.isArray(c.shape_yx) && c.shape_yx[0] === rows && c.shape_yx[1] === cols;
-  if (!(c.display || (gridMatches && Array.isArray(c.origin_mm) && c.pixel_spacing_mm > 0))) {
+  const gridMatches = Array.isArray(grid.shape_yx) && grid.shape_yx[0] === rows && grid.shape_yx[1] === cols;
+  if (!(c.display || (gridMatches && Array.isArray(grid.origin_mm) && grid.pixel_spacing_mm > 0))) {
     figure.append(h("p", { class: "help" }, "The curves are listed below; this image carries no mapping to draw them on."));
     return;
   }
@@ -97,10 +100,32 @@ export async function render(main, [id]) {
 
   const figure = h("figure", { class: "coronal card", id: "coronal" });
   if (measured) {
-    const hasImage = scan.artifacts.some((a) => a.name === "coronal.png");
-    if (hasImage) {
+    const names = new Set(scan.artifacts.map((a) => a.name));
+    const orientation = (report.coronal && report.coronal.orientation) || "cranial at the top";
+    if (names.has(ANNOTATED)) {
+      // The measurement drew its own curves (end levels, SPA line, Cobb lines): show that image, and the plain one
+      // on request.
+      const img = h("img", { alt: `Coronal ultrasound image of scan ${scan.id} with the measured curves drawn on it`, id: "coronal-image", dataset: { annotated: "true" } });
+      const [annotated, plain] = await Promise.all([
+        imageUrl(`/scans/${scan.id}/artifacts/${ANNOTATED}`),
+        names.has("coronal.png") ? imageUrl(`/scans/${scan.id}/coronal.png`) : Promise.resolve(null),
+      ]);
+      urls.push(...[annotated, plain].filter(Boolean));
+      img.src = annotated;
+      const toggle = plain
+        ? h("button", { type: "button", class: "link", id: "coronal-toggle", "aria-pressed": "false" }, "Show without the curves")
+        : null;
+      toggle?.addEventListener("click", () => {
+        const showPlain = img.dataset.annotated === "true";
+        img.src = showPlain ? plain : annotated;
+        img.dataset.annotated = showPlain ? "false" : "true";
+        toggle.textContent = showPlain ? "Show with the curves" : "Show without the curves";
+        toggle.setAttribute("aria-pressed", String(showPlain));
+      });
+      figure.append(h("div", { class: "coronal-wrap" }, img), h("figcaption", {}, `Coronal projection (${orientation}), with the curves as measured. `, toggle));
+    } else if (names.has("coronal.png")) {
       const img = h("img", { alt: `Coronal ultrasound image of scan ${scan.id} with the measured curves`, id: "coronal-image" });
-      figure.append(h("div", { class: "coronal-wrap" }, img), h("figcaption", {}, "Coronal projection (cranial at the top). Dashed lines: end levels of each curve."));
+      figure.append(h("div", { class: "coronal-wrap" }, img), h("figcaption", {}, `Coronal projection (${orientation}). Dashed lines: end levels of each curve.`));
       img.addEventListener("load", () => overlayCurves(figure, img, report), { once: true });
       const url = await imageUrl(`/scans/${scan.id}/coronal.png`);
       urls.push(url);
