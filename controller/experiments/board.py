@@ -36,6 +36,7 @@ from controller.tasks import References
 R_DESIRED = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])  # columns: x_E, y_E, z_E of the paper
 Q_SEED_RAD = np.array([0.0, -0.12, -0.85, 0.0, -0.61, -3.14])  # elbow-up branch used by the IK
 CONTACT_MODELS = ("normal", "face")
+MAX_SLIDE_M = 0.41  # the paper slides 0.3 m; the board ends 0.45 m above the start, less the probe face's half length
 
 
 @dataclass(frozen=True)
@@ -67,6 +68,11 @@ class BoardConfig:
             )
         if not 0 < self.speed_m_s <= 0.1:
             raise ConfigError(f"speed_m_s={self.speed_m_s} is not allowed; use 0 < speed <= 0.1 m/s")
+        if self.speed_m_s * self.duration_s > MAX_SLIDE_M + 1e-9:
+            raise ConfigError(
+                f"a slide of {self.speed_m_s} m/s for {self.duration_s} s ({self.speed_m_s * self.duration_s:.2f} m) "
+                f"is not allowed; at most {MAX_SLIDE_M} m stays on the board and within the arm's reach"
+            )
         if self.duration_s <= self.metrics_skip_s:
             raise ConfigError(f"duration_s={self.duration_s} must exceed metrics_skip_s={self.metrics_skip_s}")
         make_force_reference(self.reference, self.force_n).validate(self.duration_s, self.force_ceiling_n)

@@ -53,6 +53,7 @@ DEFAULT_ROT_STIFFNESS_NM_RAD = 8.0
 Q_SEED_DOWN_RAD = np.array([0.48, 0.2, -0.94, 0.0, 0.74, -2.66])  # elbow up, probe down, in front of the base
 HOME_HEIGHT_M = 0.20  # home pose above the sweep's start point
 ZERO_CHECK_TICKS = 100  # free-air samples for the F/T bias check before the approach
+SAFETY_REPORT_PERIOD_S = 1.0  # a lasting warning is reported at most this often
 PHASE_FOR_SAFETY = {
     ScanPhase.HOME: Phase.IDLE,
     ScanPhase.APPROACH: Phase.APPROACH,
@@ -114,6 +115,9 @@ class ScanJob:
         self.sections: dict[str, list[float]] = defaultdict(list)
         self.record = SweepRecord()
         self.safety_events: list[dict[str, Any]] = []
+        self._event_last: dict[tuple[str, str], float] = {}
+        self._event_repeats: dict[tuple[str, str], int] = {}
+        self._reported_events: list[Any] = []
         self._started = False
         self._done = False
         self._link_alive = True
@@ -252,7 +256,7 @@ class ScanJob:
         t0 = pc()
         obs = self.robot.get_observation()
         t1 = pc()
-        decision = self._safety(obs)
+        self._safety(obs)
         if self.procedure.status.phase is ScanPhase.HOME:
             self._check_imaging_ready()
         t2 = pc()
@@ -284,7 +288,7 @@ class ScanJob:
         if status.phase.finished and not self._done:
             self._done = True
             self.close()
-        return self._tick(obs, ref, frame, decision.events if decision else ())
+        return self._tick(obs, ref, frame, self._reported_events)
 
     def close(self) -> None:
         if self._started:
@@ -306,23 +310,36 @@ class ScanJob:
             if len(self._zero_samples) == ZERO_CHECK_TICKS:
                 self.monitor.zero_check(np.mean(self._zero_samples, axis=0), obs.time_s)
         decision = self.monitor.check(obs)
-        for event in self.monitor.pop_events():
-            self.safety_events.append(
-                {
-                    "time_s": event.time_s,
-                    "rule": event.rule.value,
-                    "verdict": event.verdict.name.lower(),
-                    "value": event.value,
-                    "limit": event.limit,
-                    "unit": event.unit,
-                }
-            )
+        self._reported_events = [e for e in self.monitor.pop_events() if self._report_event(e)]
         if decision.verdict is Verdict.STOP:
             request = self.monitor.stop_request
             reason = f"safety: {request.reason.value} ({request.detail})" if request is not None else "safety stop"
             self.procedure.request_stop(reason)
         self.procedure.hold(decision.verdict is Verdict.HOLD)
         return decision
+
+    def _report_event(self, event: Any) -> bool:
+        """Whether a safety event is recorded and published: every stop, and a warning or hold the first time and
+        then at most once a second while it lasts (with how often it recurred), so that a speed hovering at its cap
+        does not become a thousand database rows a second."""
+        key = (event.rule.value, event.verdict.name.lower())
+        last = self._event_last.get(key)
+        self._event_repeats[key] = self._event_repeats.get(key, 0) + 1
+        if event.verdict is not Verdict.STOP and last is not None and event.time_s - last < SAFETY_REPORT_PERIOD_S:
+            return False
+        self._event_last[key] = event.time_s
+        self.safety_events.append(
+            {
+                "time_s": event.time_s,
+                "rule": key[0],
+                "verdict": key[1],
+                "value": event.value,
+                "limit": event.limit,
+                "unit": event.unit,
+                "occurrences": self._event_repeats.pop(key),
+            }
+        )
+        return True
 
     def _check_imaging_ready(self) -> None:
         """The arm stays at home until the imaging pipeline has started; if it cannot, the scan ends there."""

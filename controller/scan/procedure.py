@@ -51,7 +51,7 @@ class ProcedureConfig:
     clearance_m: float = 0.06  # hover height above the skin, outside the safety layer's near-patient zone
     approach_speed_m_s: float = 0.05  # far from the patient
     approach_omega_rad_s: float = 0.5
-    descent_speed_m_s: float = 0.009  # under the near-patient cap of 10 mm/s ...
+    descent_speed_m_s: float = 0.008  # well under the near-patient cap of 10 mm/s (the PD overshoots a little) ...
     touch_speed_m_s: float = 0.003  # ... and slower over the last ``touch_zone_m`` above the modelled skin
     touch_zone_m: float = 0.012
     contact_threshold_n: float = 1.0  # pressing force that counts as touching

@@ -39,3 +39,8 @@ def test_bad_input_is_refused_before_anything_moves() -> None:
         BoardConfig(reference="sine", force_n=22.0)  # 22 + 5 N peak
     with pytest.raises(ConfigError, match="friction"):
         BoardExperiment(BoardConfig(friction_mu=-1.0)).start()
+
+
+def test_a_slide_off_the_board_is_refused() -> None:
+    with pytest.raises(ConfigError, match=r"1.00 m\) is not allowed; at most 0.41 m"):
+        BoardConfig(duration_s=20.0, speed_m_s=0.05)

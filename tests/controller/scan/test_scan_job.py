@@ -96,3 +96,14 @@ def test_stop_during_the_sweep_is_controlled_lift_off_then_retract(phantom_dir: 
     assert np.abs(np.diff(forces)).max() < 0.5, "no drop: the measured force falls smoothly"
     z = np.array([t.T_world_probe[2, 3] for t in run.ticks if t.state in ("lift_off", "retract")])
     assert z[-1] > z[0] + 0.03, "the probe lifts off and retracts"
+
+
+def test_lasting_warnings_are_reported_once_a_second_with_their_count(completed: Run) -> None:
+    events = completed.result["safety_events"]
+    by_rule: dict[tuple[str, str], list[float]] = {}
+    for e in events:
+        by_rule.setdefault((e["rule"], e["verdict"]), []).append(e["time_s"])
+        assert e["occurrences"] >= 1
+    for (_, verdict), times in by_rule.items():
+        if verdict != "stop":
+            assert all(b - a >= 1.0 - 1e-9 for a, b in zip(times, times[1:], strict=False))
