@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
@@ -106,4 +107,4 @@ def test_lasting_warnings_are_reported_once_a_second_with_their_count(completed:
         assert e["occurrences"] >= 1
     for (_, verdict), times in by_rule.items():
         if verdict != "stop":
-            assert all(b - a >= 1.0 - 1e-9 for a, b in zip(times, times[1:], strict=False))
+            assert all(b - a >= 1.0 - 1e-9 for a, b in pairwise(times))
