@@ -42,6 +42,7 @@ class SpinousConfig:
     shaft_min_slope: float = 0.15  # ... and must descend at least this steeply (dz/dy) ...
     shaft_min_descent_mm: float = 8.0  # ... and this far in all
     tip_min_spacing_mm: float = 10.0  # closest two tips can be (T1–T3 of a small spine are ~14 mm apart)
+    tip_max_offset_mm: float = 5.0  # points this far off the line (laterally) are not the process's trace
 
 
 @dataclass(frozen=True)
@@ -69,6 +70,7 @@ class SpinousLine:
     slope: np.ndarray
     support: np.ndarray
     point_weight: np.ndarray
+    point_offset_mm: np.ndarray  # every point's x minus the line's at its y [mm]
 
     @property
     def tilt_deg(self) -> np.ndarray:
@@ -145,7 +147,8 @@ def fit_line(points: SpinousPoints, config: SpinousConfig) -> SpinousLine:
         u = residual / (4.685 * scale)
         w = np.where(np.abs(u) < 1.0, (1.0 - u * u) ** 2, 0.0)
     value, slope, support = _local_linear(y, x, w, grid, h)
-    return SpinousLine(grid, value, slope, support / (np.sqrt(2.0 * np.pi) * h), w)
+    offset = x - np.interp(y, grid, value)
+    return SpinousLine(grid, value, slope, support / (np.sqrt(2.0 * np.pi) * h), w, offset)
 
 
 def find_tips(points: SpinousPoints, line: SpinousLine, config: SpinousConfig) -> Tips:
@@ -154,10 +157,12 @@ def find_tips(points: SpinousPoints, line: SpinousLine, config: SpinousConfig) -
     The trace is walked in acquisition order (the probe moves cranially). A run ends at a gap in the probe's
     position (between lumbar processes) or where the depth jumps up (a thoracic process's shaft dives under the tip
     of the process above). A run's tip is its shallowest plateau (points within ``tip_plateau_mm`` of its least
-    depth). Points rejected by the line fit, and depth outliers (a false detection that happens to lie on the
-    line), are left out.
+    depth). Points more than ``tip_max_offset_mm`` off the line and depth outliers (a false detection that happens
+    to lie on the line) are left out. Not the line fit's own rejections: its weights are tuned to the shafts, which
+    make most of the trace, and where a rotated vertebra's shaft runs obliquely its tip sits 2–3 mm to the side of
+    them and would be lost with them.
     """
-    keep = line.point_weight > 0.5
+    keep = np.abs(line.point_offset_mm) <= config.tip_max_offset_mm
     order = np.argsort(points.frame[keep], kind="stable")
     p = points.points_mm[keep][order]
     depth = points.depth_mm[keep][order]

@@ -39,6 +39,7 @@ class VertebraConfig:
     max_tilt_deg: float = 45.0
     search_deg: float = 15.0  # tilts searched around the spine's local direction
     max_offset_mm: float = 8.0  # axis search across the first guess
+    inner_mm: float = 2.0  # the window's halves start this far from the axis
 
 
 REFERENCE_PITCH_MM = 24.0  # the level pitch the lengths above are set for (mid-spine of an average adult)
@@ -176,7 +177,7 @@ class SymmetryTilt:
         self._fine = self._pattern(max(bones.spacing_mm, 1.0))
 
     def _pattern(self, step: float) -> tuple[np.ndarray, np.ndarray]:
-        u = np.arange(2.0, self.config.half_width_mm + 1e-9, step)
+        u = np.arange(self.config.inner_mm, self.config.half_width_mm + 1e-9, step)
         v = np.arange(-self.config.half_height_mm, self.config.half_height_mm + 1e-9, step)
         U, V = np.meshgrid(u, v)
         return U.ravel(), V.ravel()

@@ -104,12 +104,14 @@ class Volume:
 @dataclass(frozen=True)
 class BoneEchoes:
     """Bone surface points seen in the frames: ``points_mm`` (M, 3) in P, ``level`` (M,) echo grey level,
-    ``frame`` (M,) index of the frame, ``depth_mm`` (M,) depth in the image."""
+    ``frame`` (M,) index of the frame, ``depth_mm`` (M,) depth in the image, ``weight`` (M,) the sweep's local
+    spacing at the echo over its median (:func:`echo_weights`; None: not known, 1 each)."""
 
     points_mm: np.ndarray
     level: np.ndarray
     frame: np.ndarray
     depth_mm: np.ndarray
+    weight: np.ndarray | None = None
 
     @classmethod
     def concatenate(cls, parts: list[BoneEchoes]) -> BoneEchoes:
@@ -217,6 +219,7 @@ class Compounder:
         self._window_lo = 0  # first slab held in the window
         self._done = 0  # slabs [0, _done) are final
         self._echoes: list[BoneEchoes] = []
+        self._poses: list[np.ndarray] = []  # every frame's pose, for the echoes' weights
         self._frames = 0
 
     def add(self, batch: FrameBatch) -> None:
@@ -226,6 +229,7 @@ class Compounder:
             sums = block_sums(part.images, self.layout.b)
             self._scatter(part.T_patient_probe, sums)
             self._echoes.append(bone_echoes(sums, part.T_patient_probe, self.layout, cfg, self._frames))
+            self._poses.append(np.asarray(part.T_patient_probe, dtype=np.float64))
             self._frames += len(part)
             self._finalise_ready()
 
@@ -318,7 +322,11 @@ class Compounder:
         data, known = self.data, self.known
         filled = int(known.sum())
         holes = fill_holes(data, known, round(self.config.max_gap_mm / self.grid.spacing_mm))
-        return Volume(data, known, self.grid, filled, holes), BoneEchoes.concatenate(self._echoes)
+        echoes = BoneEchoes.concatenate(self._echoes)
+        poses = np.concatenate(self._poses) if self._poses else np.zeros((0, 4, 4))
+        weights = echo_weights(echoes, poses)
+        weighted = BoneEchoes(echoes.points_mm, echoes.level, echoes.frame, echoes.depth_mm, weights)
+        return Volume(data, known, self.grid, filled, holes), weighted
 
 
 def _means_into(total: np.ndarray, data: np.ndarray, known: np.ndarray, block_pixels: int) -> None:
@@ -435,6 +443,32 @@ def bone_echoes(
     p_probe = np.stack([layout.x_mm[c], np.zeros(len(c)), depth], axis=1)
     points = np.einsum("nij,nj->ni", T[f, :3, :3], p_probe) + T[f, :3, 3] * 1000.0
     return BoneEchoes(points, level[bright], f.astype(np.int64) + first_frame, depth.astype(np.float32))
+
+
+def echo_weights(echoes: BoneEchoes, T_patient_probe: np.ndarray) -> np.ndarray:
+    """(M,) weight of every echo: the distance [mm] along y that the image plane moved at the echo's point from the
+    frame before its own to the frame after (halved; one-sided at the ends), over the median of that distance.
+
+    Why: the bone map counts echoes per area, and a robot sweep is not uniform: the probe slows down and stalls
+    for a moment where the back's slope changes, and a stall stacks dozens of frames into one row, which shows as a
+    bright band right across the bone map and pulls every vertebral tilt measured over it towards 0. Weighted, the
+    map counts echoes per mm of sweep; a uniform sweep keeps weights near 1. ``T_patient_probe`` (N, 4, 4) [m]:
+    every frame's pose in acquisition order (``echoes.frame`` indexes them). Weights are clipped to [0, 4] (a frame
+    after a jump stands for at most four)."""
+    n = len(T_patient_probe)
+    if len(echoes.frame) == 0 or n < 2:
+        return np.ones(len(echoes.frame))
+    f = echoes.frame
+    R, t = T_patient_probe[:, :3, :3], T_patient_probe[:, :3, 3] * 1000.0
+    p_probe = np.einsum("nji,nj->ni", R[f], echoes.points_mm - t[f])  # the echo in its own frame's probe frame
+    before, after = np.maximum(f - 1, 0), np.minimum(f + 1, n - 1)
+    y_before = np.einsum("nj,nj->n", R[before, 1, :], p_probe) + t[before, 1]
+    y_after = np.einsum("nj,nj->n", R[after, 1, :], p_probe) + t[after, 1]
+    step_mm = np.abs(y_after - y_before) / np.maximum(after - before, 1)
+    typical = float(np.median(step_mm))
+    if not typical > 0.0:
+        return np.ones(len(f))
+    return np.clip(step_mm / typical, 0.0, 4.0)
 
 
 def compound(

@@ -6,7 +6,8 @@ depth that changes along the spine (kyphosis, lordosis, the curve itself), so a 
 obliquely. Here the band follows the bone surface:
 
 1. the bone echoes found in every frame while compounding (bright echo above an acoustic shadow, see
-   :func:`models.reconstruction.compounding.bone_echoes`) are binned on the coronal (x, y) grid;
+   :func:`models.reconstruction.compounding.bone_echoes`) are binned on the coronal (x, y) grid, each with the
+   weight of the sweep's local spacing (:func:`models.reconstruction.compounding.echo_weights`);
 2. their depth z(x, y) is smoothed by normalised Gaussian convolution at three scales (3 mm where there is bone,
    15 mm and 60 mm to carry it over the gaps between bones, blended so the band has no seams);
 3. each (x, y) column of the volume is projected over ``[z - band_below_mm, z + band_above_mm]`` (z posterior;
@@ -55,7 +56,7 @@ class CoronalImage:
 
     pixels: np.ndarray  # (ny, nx) uint8, 0 outside the support
     support: np.ndarray  # (ny, nx) bool: the band held data
-    bone: np.ndarray  # (ny, nx) float32 bone-echo density [echoes per mm²], lightly smoothed
+    bone: np.ndarray  # (ny, nx) float32 bone-echo density [echoes per mm² at the sweep's median spacing], smoothed
     surface_z_mm: np.ndarray  # (ny, nx) float32 band centre (bone surface) z in P
     origin_mm: tuple[float, float]  # (x, y) of pixel [0, 0]
     spacing_mm: float
@@ -102,7 +103,8 @@ def _normalised(values: np.ndarray, weights: np.ndarray, sigma_px: float) -> tup
 
 
 def bone_surface(volume: Volume, echoes: BoneEchoes, smoothing_mm: float) -> tuple[np.ndarray, np.ndarray]:
-    """(surface z [mm] (ny, nx), bone-echo density [1/mm²] (ny, nx)) on the volume's (x, y) grid."""
+    """(surface z [mm] (ny, nx), bone-echo density [1/mm²] (ny, nx)) on the volume's (x, y) grid; each echo counts
+    with its ``weight`` (the sweep's local spacing, see :func:`models.reconstruction.compounding.echo_weights`)."""
     g = volume.grid
     ny, nx, _ = g.shape
     s = g.spacing_mm
@@ -112,8 +114,9 @@ def bone_surface(volume: Volume, echoes: BoneEchoes, smoothing_mm: float) -> tup
     ix = np.clip(np.rint((echoes.points_mm[:, 0] - g.origin_mm[0]) / s).astype(np.int64), 0, nx - 1)
     iy = np.clip(np.rint((echoes.points_mm[:, 1] - g.origin_mm[1]) / s).astype(np.int64), 0, ny - 1)
     cell = iy * nx + ix
-    count = np.bincount(cell, minlength=ny * nx).reshape(ny, nx).astype(np.float64)
-    zsum = np.bincount(cell, weights=echoes.points_mm[:, 2], minlength=ny * nx).reshape(ny, nx)
+    w_echo = np.ones(len(cell)) if echoes.weight is None else np.asarray(echoes.weight, dtype=np.float64)
+    count = np.bincount(cell, weights=w_echo, minlength=ny * nx).reshape(ny, nx)
+    zsum = np.bincount(cell, weights=w_echo * echoes.points_mm[:, 2], minlength=ny * nx).reshape(ny, nx)
     z_num, w = np.zeros((ny, nx)), np.zeros((ny, nx))
     for sigma_mm, blend in ((smoothing_mm, 1.0), (15.0, 1e-2), (60.0, 1e-4)):
         zs, ws = _normalised(zsum, count, sigma_mm / s)
