@@ -20,7 +20,7 @@ def bench_controller_command(
     with Progress(
         TextColumn("bench controller"), BarColumn(), TextColumn("{task.completed}/{task.total} ticks")
     ) as bar:
-        task = bar.add_task("ticks", total=2 * ticks)
+        task = bar.add_task("ticks", total=3 * ticks)
         result = bench_controller(ticks, on_tick=lambda: bar.advance(task))
     typer.echo(json.dumps(result, indent=2))
 

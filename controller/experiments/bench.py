@@ -8,13 +8,17 @@ paper's path (``qpsolvers.solve_qp(..., solver="osqp")``) so that their ratio is
 
 from __future__ import annotations
 
+import contextlib
+import copy
 import dataclasses
 import time
 from collections.abc import Callable
 
 import numpy as np
 
-from controller.control import ControllerConfig
+from controller.control import ControllerConfig, ForceMotionController
+from controller.dynamics import ArmModel
+from controller.errors import QpError
 from controller.experiments.board import BoardConfig, BoardExperiment
 
 
@@ -38,7 +42,7 @@ def _timed_ticks(solver: str, min_ticks: int, on_tick: Callable[[], None] | None
 
         experiment.controller.step = timed  # type: ignore[method-assign, assignment]
         try:
-            while not experiment.done:
+            while not experiment.done and len(samples) < min_ticks:
                 experiment.step()
         finally:
             experiment.close()
@@ -46,13 +50,56 @@ def _timed_ticks(solver: str, min_ticks: int, on_tick: Callable[[], None] | None
     return samples
 
 
+def _replayed_ticks(min_ticks: int, on_tick: Callable[[], None] | None) -> list[float]:
+    """The same controller ticks on recorded board states, back to back (no simulator step in between)."""
+    samples: list[float] = []
+    for reference in ("sine", "step"):
+        experiment = BoardExperiment(BoardConfig(reference=reference))
+        experiment.start()
+        recorded: list[tuple[object, object, float]] = []
+        step = experiment.controller.step
+
+        def record(
+            obs: object, ref: object, dt: float, step: Callable[..., object] = step, into: list = recorded
+        ) -> object:
+            into.append((obs, copy.deepcopy(ref), dt))
+            return step(obs, ref, dt)
+
+        experiment.controller.step = record  # type: ignore[method-assign, assignment]
+        wanted = min_ticks - len(samples)
+        try:
+            while not experiment.done and len(recorded) < wanted:
+                experiment.step()
+        finally:
+            experiment.close()
+        controller = ForceMotionController(
+            ArmModel(base_xyz_m=experiment.config.base_xyz_m),
+            experiment.controller.contact,
+            experiment.config.controller,
+        )
+        for obs, ref, dt in recorded:
+            t0 = time.perf_counter()
+            with contextlib.suppress(QpError):
+                controller.step(obs, ref, dt)  # type: ignore[arg-type]
+            samples.append((time.perf_counter() - t0) * 1e6)
+            if on_tick is not None:
+                on_tick()
+        if len(samples) >= min_ticks:
+            break
+    return samples
+
+
 def bench_controller(min_ticks: int = 10_000, on_tick: Callable[[], None] | None = None) -> dict[str, object]:
     fast = np.asarray(_timed_ticks("daqp", min_ticks, on_tick))
+    replay = np.asarray(_replayed_ticks(min_ticks, on_tick))
     paper = np.asarray(_timed_ticks("osqp", min_ticks, on_tick))
     return {
         "tick_median_us": float(np.median(fast)),
         "tick_p99_us": float(np.percentile(fast, 99)),
         "ticks": int(fast.size),
+        "tick_replay_median_us": float(np.median(replay)),
+        "tick_replay_p99_us": float(np.percentile(replay, 99)),
+        "replay_ticks": int(replay.size),
         "solver": "daqp",
         "paper_path_tick_median_us": float(np.median(paper)),
         "paper_path_tick_p99_us": float(np.percentile(paper, 99)),
@@ -60,6 +107,8 @@ def bench_controller(min_ticks: int = 10_000, on_tick: Callable[[], None] | None
         "paper_path_solver": "qpsolvers.solve_qp(..., solver='osqp')",
         "speedup": float(np.median(paper) / np.median(fast)),
         "tick_contents": "dynamics (pinocchio) + outer loop (7) + QP build (13) + solve",
+        "tick_measured_in": "the running board loop (a PyBullet step between ticks)",
+        "replay_measured_in": "the same recorded states, ticked back to back",
         "board": dataclasses.asdict(BoardConfig())["reference"] + "+step",
     }
 
