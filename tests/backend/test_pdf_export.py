@@ -24,7 +24,9 @@ def pdf_text(data: bytes) -> str:
     runs = []
     for stream in re.findall(rb"stream\r?\n(.*?)\r?\nendstream", data, flags=re.S):
         try:
-            content = zlib.decompress(stream)
+            # decompressobj, not decompress: when the compressed bytes end in b"\r", the pattern above takes that
+            # byte as part of the line break before "endstream"; the stream's data is complete all the same.
+            content = zlib.decompressobj().decompress(stream)
         except zlib.error:
             continue
         for op in re.findall(rb"\[((?:[^\]\\]|\\.)*)\]\s*TJ|(" + _STRING + rb")\s*Tj", content, flags=re.S):
