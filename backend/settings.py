@@ -21,7 +21,8 @@ from pydantic_settings import (
     TomlConfigSettingsSource,
 )
 
-# The safety layer's hard limit on the pressing force. Settings may lower it, never raise it.
+# The safety layer's hard limit on the pressing force (controller.safety.config; a test keeps the two equal).
+# Settings may lower it, never raise it.
 HARD_FORCE_CEILING_N = 30.0
 
 SETTINGS_FILE_ENV = "SONOSPINE_SETTINGS_FILE"

@@ -89,3 +89,12 @@ def test_a_preset_used_by_a_scan_cannot_be_deleted(
     assert scan.status_code == 201, scan.text
     response = client.delete(f"/api/v1/presets/{seeded['preset']}", headers=admin)
     assert response.status_code == 409 and "used by 1 scan" in response.json()["detail"]
+
+
+def test_the_ceiling_is_the_safety_layers() -> None:
+    """The backend keeps its own copy (importing controller.safety would compile its filter at every CLI start)."""
+    from controller.safety.config import HARD_FORCE_CEILING_N as SAFETY_CEILING_N
+
+    from backend.settings import HARD_FORCE_CEILING_N
+
+    assert HARD_FORCE_CEILING_N == SAFETY_CEILING_N == 30.0
