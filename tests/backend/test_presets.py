@@ -93,8 +93,7 @@ def test_a_preset_used_by_a_scan_cannot_be_deleted(
 
 def test_the_ceiling_is_the_safety_layers() -> None:
     """The backend keeps its own copy (importing controller.safety would compile its filter at every CLI start)."""
-    from controller.safety.config import HARD_FORCE_CEILING_N as SAFETY_CEILING_N
-
     from backend.settings import HARD_FORCE_CEILING_N
+    from controller.safety.config import HARD_FORCE_CEILING_N as SAFETY_CEILING_N
 
     assert HARD_FORCE_CEILING_N == SAFETY_CEILING_N == 30.0
