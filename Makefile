@@ -6,9 +6,14 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 CHROMIUM ?= /usr/bin/chromium
 
-.PHONY: run test lint typecheck pytest install browser postgres dicom3tools clean
+.PHONY: run demo test lint typecheck pytest install browser postgres dicom3tools clean
 
+# The console with a demo patient, presets, an approved gain model and the simulated robot on a phantom.
 run: install
+	$(BIN)/sonospine serve --demo
+
+# The same scan without a browser: scans the default phantom and prints the angles and where the images are.
+demo: install
 	$(BIN)/sonospine demo
 
 test: install browser postgres dicom3tools lint typecheck pytest

@@ -46,7 +46,9 @@ class WorkerSettings(BaseModel):
     )
     telemetry_hz: float = Field(100.0, ge=50, le=1000, description="telemetry publishing and recording rate")
     realtime: bool = Field(True, description="pace the control job at its own dt (off: as fast as it can run)")
-    scan_job: str = Field("board", description="control job a scan runs (see controller.worker.jobs)")
+    scan_job: str = Field(
+        "scan", description="control job a scan runs (see controller.worker.jobs; 'scan' needs job_params.phantom_dir)"
+    )
     job_params: dict[str, Any] = Field(
         default_factory=dict, description="extra parameters for every scan job (e.g. the test job's ticks)"
     )

@@ -4,10 +4,14 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 
 from backend.cli.app import app
+
+if TYPE_CHECKING:
+    from backend.settings import Settings
 
 
 @app.command()
@@ -32,6 +36,8 @@ def serve(
     if settings_file is not None:
         os.environ[SETTINGS_FILE_ENV] = str(settings_file)
     settings = Settings()
+    if demo:
+        _demo_patient_on_the_sim_table(settings)
     state = build_state(settings)
     if migrate_db:
         migrate.upgrade(state.engine)
@@ -51,3 +57,19 @@ def serve(
             "  or in a shell:   sonospine users create-admin\n"
         )
     uvicorn.run(create_app(state=state), host=host, port=port, log_level=log_level)
+
+
+def _demo_patient_on_the_sim_table(settings: Settings) -> None:
+    """The simulated robot scans a phantom: build the default one once, and let scans run the full scan job on it.
+
+    Settings given explicitly (``SONOSPINE_WORKER__JOB_PARAMS`` with a ``phantom_dir``) win."""
+    from backend.cli.scan import DEFAULT_PHANTOM_SPEC, prepare_phantom
+
+    worker = settings.worker
+    if worker.scan_job != "scan" or "phantom_dir" in worker.job_params:
+        return
+    folder = settings.data_dir / "demo"
+    if not (folder / "phantom" / "truth.json").is_file():
+        typer.echo(f"building the demo phantom (right-thoracic 30°) in {folder / 'phantom'}")
+        prepare_phantom(DEFAULT_PHANTOM_SPEC, folder)
+    worker.job_params = {**worker.job_params, "phantom_dir": str(folder / "phantom")}

@@ -64,3 +64,23 @@ def test_demo_seed_is_idempotent_and_leaves_the_admin_to_create(state: AppState)
         seed_user = db.scalar(select(User))
         assert seed_user is not None and not seed_user.is_active
         assert users.count(db, people_only=True) == 0  # the first-admin flow is still open
+
+
+@pytest.mark.sqlite_only
+def test_serve_demo_puts_the_default_phantom_on_the_sim_table_unless_told_otherwise(tmp_path: Path) -> None:
+    from backend.cli.serve import _demo_patient_on_the_sim_table
+    from backend.settings import Settings, WorkerSettings
+    from controller.scan.recording import RecordedScan
+
+    settings = Settings(data_dir=tmp_path / "data")
+    _demo_patient_on_the_sim_table(settings)
+    phantom_dir = Path(settings.worker.job_params["phantom_dir"])
+    assert settings.worker.scan_job == "scan"
+    assert json.loads((phantom_dir / "truth.json").read_text())["curves"]
+    # What the backend hands the job at start, plus the demo's job parameters, is a valid scan plan.
+    job = RecordedScan.from_params({**settings.worker.job_params, "scan_id": 1, "target_force_n": 10.0})
+    assert job.plan.phantom_dir == phantom_dir
+
+    board = Settings(data_dir=tmp_path / "other", worker=WorkerSettings(scan_job="board"))
+    _demo_patient_on_the_sim_table(board)
+    assert board.worker.job_params == {} and not (tmp_path / "other" / "demo").exists()
