@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numba
 import numpy as np
 import pinocchio as pin
 
@@ -66,6 +67,7 @@ class ArmModel:
     state: DynamicsState = field(init=False, repr=False)
     _lower_flat: np.ndarray = field(init=False, repr=False)
     _upper_flat: np.ndarray = field(init=False, repr=False)
+    _R_world_tip: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         if not Path(self.urdf_path).is_file():
@@ -82,6 +84,9 @@ class ArmModel:
         self.data = self.model.createData()
         self.tip_frame_id = self.model.getFrameId(self.tip_frame)
         self.state = DynamicsState.empty(self.model.nv)
+        # Views of pinocchio's own storage (fixed-size members of ``data``), refreshed by every ``update``.
+        self.state.M_inv = self.data.Minv
+        self._R_world_tip = self.data.oMf[self.tip_frame_id].rotation
         rows, cols = np.tril_indices(self.model.nv, -1)
         self._lower_flat = rows * self.model.nv + cols
         self._upper_flat = cols * self.model.nv + rows
@@ -112,19 +117,16 @@ class ArmModel:
     def update(self, q_rad: FloatArray, dq_rad_s: FloatArray) -> DynamicsState:
         """Evaluate what the control tick needs at (q, q̇): kinematics, J and J̇ in one pass, then h and M⁻¹.
 
-        M itself is not needed by the QP (only M⁻¹ is); it is filled on demand by ``mass_matrix``.
+        Pinocchio gives the tip terms in frame E; their world-aligned versions are rotated here (``tip_terms``)
+        rather than asked for again. M itself is not needed by the QP (only M⁻¹ is); ``mass_matrix`` fills it.
         """
         model, data, fid, s = self.model, self.data, self.tip_frame_id, self.state
         pin.computeJointJacobiansTimeVariation(model, data, q_rad, dq_rad_s)  # forward kinematics, J and J̇
         s.h = pin.nonLinearEffects(model, data, q_rad, dq_rad_s)
-        pin.computeMinverse(model, data, q_rad)  # fills the upper triangle
-        s.M_inv = data.Minv
-        s.M_inv.reshape(-1)[self._lower_flat] = s.M_inv.reshape(-1)[self._upper_flat]
-        s.J_local = pin.getFrameJacobian(model, data, fid, pin.LOCAL)
-        s.J_world = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
-        np.dot(pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL), dq_rad_s, out=s.dJdq_local)
-        # In pinocchio >= 3 the LOCAL_WORLD_ALIGNED time variation times q̇ is the classical acceleration bias.
-        np.dot(pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL_WORLD_ALIGNED), dq_rad_s, out=s.dJdq_world)
+        pin.computeMinverse(model, data, q_rad)  # fills the upper triangle of data.Minv (= s.M_inv)
+        s.J_local = pin.getFrameJacobian(model, data, fid, pin.LOCAL)  # also places the tip: R_world_tip
+        dJ_local = pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL)
+        tip_terms(s.M_inv, self._R_world_tip, s.J_local, dJ_local, dq_rad_s, s.J_world, s.dJdq_local, s.dJdq_world)
         return s
 
     def mass_matrix(self, q_rad: FloatArray) -> FloatArray:
@@ -184,3 +186,53 @@ class ArmModel:
             position_error_m=float(np.linalg.norm(err[:3])),
             orientation_error_rad=float(np.linalg.norm(err[3:])),
         )
+
+
+@numba.njit(cache=True)
+def tip_terms(
+    M_inv: FloatArray,
+    R: FloatArray,
+    J_local: FloatArray,
+    dJ_local: FloatArray,
+    dq: FloatArray,
+    J_world: FloatArray,
+    dJdq_local: FloatArray,
+    dJdq_world: FloatArray,
+) -> None:
+    """Complete one ``update`` from pinocchio's frame-E terms (R = R_world_tip), in place:
+
+        M⁻¹ ← its upper triangle mirrored          (``computeMinverse`` fills only that)
+        J_world = diag(R, R) J_E                    (pinocchio's LOCAL_WORLD_ALIGNED Jacobian)
+        J̇q̇_E = J̇_E q̇
+        J̇q̇_world = [R (a + ω × v); R α]         with [v; ω] = J_E q̇, [a; α] = J̇q̇_E: the classical acceleration
+                                                    bias of the tip (LOCAL_WORLD_ALIGNED J̇ times q̇ in pinocchio 4)
+
+    As pinocchio calls these are three allocations and ~2 µs of binding overhead per tick; the module's tests
+    hold them to pinocchio's own world-aligned evaluations at 1e-12.
+    """
+    n = M_inv.shape[0]
+    for i in range(n):
+        for j in range(i):
+            M_inv[i, j] = M_inv[j, i]
+    v0 = v1 = v2 = w0 = w1 = w2 = 0.0  # the tip twist J_E q̇
+    for j in range(n):
+        v0 += J_local[0, j] * dq[j]
+        v1 += J_local[1, j] * dq[j]
+        v2 += J_local[2, j] * dq[j]
+        w0 += J_local[3, j] * dq[j]
+        w1 += J_local[4, j] * dq[j]
+        w2 += J_local[5, j] * dq[j]
+    for r in range(6):
+        a = 0.0
+        for j in range(n):
+            a += dJ_local[r, j] * dq[j]
+        dJdq_local[r] = a
+    c0 = dJdq_local[0] + w1 * v2 - w2 * v1  # a + ω × v, frame E
+    c1 = dJdq_local[1] + w2 * v0 - w0 * v2
+    c2 = dJdq_local[2] + w0 * v1 - w1 * v0
+    for i in range(3):
+        for j in range(n):
+            J_world[i, j] = R[i, 0] * J_local[0, j] + R[i, 1] * J_local[1, j] + R[i, 2] * J_local[2, j]
+            J_world[3 + i, j] = R[i, 0] * J_local[3, j] + R[i, 1] * J_local[4, j] + R[i, 2] * J_local[5, j]
+        dJdq_world[i] = R[i, 0] * c0 + R[i, 1] * c1 + R[i, 2] * c2
+        dJdq_world[3 + i] = R[i, 0] * dJdq_local[3] + R[i, 1] * dJdq_local[4] + R[i, 2] * dJdq_local[5]

@@ -44,6 +44,23 @@ def test_update_matches_the_convenience_evaluations(arm_model: ArmModel, rng: np
     assert np.allclose(dyn.M_inv, dyn.M_inv.T)
 
 
+def test_world_terms_equal_pinocchios_world_aligned_evaluation(arm_model: ArmModel, rng: np.random.Generator) -> None:
+    """``update`` rotates the frame-E terms itself (``tip_terms``); pinocchio's LOCAL_WORLD_ALIGNED evaluation is the
+    specification. Each update follows an evaluation at another q, so stale frame placements would show."""
+    model, data, fid = arm_model.model, arm_model.data, arm_model.tip_frame_id
+    for _ in range(5):
+        arm_model.tip_pose(random_configuration(arm_model, rng))
+        q, dq = random_configuration(arm_model, rng), rng.uniform(-1.5, 1.5, 6)
+        dyn = arm_model.update(q, dq)
+        J_world = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        dJdq_world = pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL_WORLD_ALIGNED) @ dq
+        dJdq_local = pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL) @ dq
+        np.testing.assert_allclose(dyn.J_world, J_world, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(dyn.dJdq_world, dJdq_world, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(dyn.dJdq_local, dJdq_local, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(dyn.M_inv, dyn.M_inv.T)
+
+
 def test_base_placement_moves_the_tip(rng: np.random.Generator) -> None:
     q = np.array([0.1, -0.3, -0.9, 0.2, -0.4, 0.3])
     shifted = ArmModel(base_xyz_m=(0.0, 0.0, 0.4))
