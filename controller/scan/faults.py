@@ -710,10 +710,8 @@ class _Recorder:
             self.columns[name].append(value)
 
     def _verdict(self, tick: Any) -> Verdict:
-        if self.job.monitor.latched:
-            return Verdict.STOP
-        verdicts = [Verdict[e.data.get("verdict", "warn").upper()] for e in tick.safety_events]
-        return max(verdicts, default=Verdict.CONTINUE)
+        # The job's own verdict: a lasting hold or warning is reported once a second, but it holds every tick.
+        return Verdict.STOP if self.job.monitor.latched else self.job.verdict
 
     def trace(self) -> FaultTrace:
         c = self.columns

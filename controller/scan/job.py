@@ -118,6 +118,7 @@ class ScanJob:
         self._event_last: dict[tuple[str, str], float] = {}
         self._event_repeats: dict[tuple[str, str], int] = {}
         self._reported_events: list[Any] = []
+        self.verdict = Verdict.CONTINUE  # this tick's safety verdict, whether or not its events were reported
         self._started = False
         self._done = False
         self._link_alive = True
@@ -310,6 +311,7 @@ class ScanJob:
             if len(self._zero_samples) == ZERO_CHECK_TICKS:
                 self.monitor.zero_check(np.mean(self._zero_samples, axis=0), obs.time_s)
         decision = self.monitor.check(obs)
+        self.verdict = decision.verdict
         self._reported_events = [e for e in self.monitor.pop_events() if self._report_event(e)]
         if decision.verdict is Verdict.STOP:
             request = self.monitor.stop_request

@@ -30,6 +30,7 @@ def _context(
     ctx = TickContext(obs, dyn, ref, contact, 1e-3)
     ctx.U_world = obs.T_world_probe[:3, :3] @ contact.B_u_linear
     ctx.twist_world = dyn.J_world @ obs.dq_rad_s
+    ctx.B_c = contact.B_c.copy()  # the controller's builder owns it (and turns its normal column to the skin)
     return ctx
 
 
