@@ -2,7 +2,6 @@
 detections = the simulator's truth with realistic errors, at the reduced sampling of conftest.REDUCED."""
 
 import numpy as np
-import pytest
 
 from models.curvature.evaluation import summarise
 from tests.models.curvature.conftest import Evaluated
@@ -35,12 +34,6 @@ def test_cobb_estimate_error_is_at_most_4_deg_on_average(evaluated: list[Evaluat
     assert summary.cobb_mean_abs_deg <= 4.0, _table(evaluated)
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="known limit: the end vertebra of a curve is the most tilted one, and its neighbour's tilt can be within "
-    "0.5° of it (flat curve ends), while the spinous-process tilt changes by ~5° per level there; choosing the "
-    "neighbour costs the SPA 3–6°. Deep tissue (≥ 28 mm) hides the laminae below the 6 cm image, with the same effect.",
-)
 def test_spa_error_is_at_most_5_deg_on_every_curve(evaluated: list[Evaluated]) -> None:
     summary = summarise([e for item in evaluated for e in item.errors])
     assert summary.spa_max_abs_deg <= 5.0, _table(evaluated)
