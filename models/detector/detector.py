@@ -74,7 +74,8 @@ class SpinousProcessDetector:
                 f"detector input must be uint8 frames of shape (B, 480, 640); got {images.dtype} {images.shape}"
             )
         with torch.inference_mode():
-            out = self.net(preprocess(torch.from_numpy(np.ascontiguousarray(images))))
+            # Frames that arrive read-only (a shared-memory view) are copied: torch will not wrap them.
+            out = self.net(preprocess(torch.from_numpy(np.require(images, requirements=("C", "W")))))
         return [self._detection(p.confidence, p.x_px, p.y_px) for p in decode(out)]
 
     def detect_small(self, x_small: torch.Tensor) -> list[Detection]:
