@@ -29,14 +29,12 @@ class ContactForceTask(Task):
         return contact.n_c
 
     def reset(self) -> None:
-        self._integral = np.zeros(0)  # [N·s] per contact direction
-        self.measured = np.zeros(0)  # the last measured f_c, in the contact basis
-        self._error = np.zeros(0)
+        self.resize(0)
 
-    def _resize(self, n_c: int) -> None:
-        self._integral = np.zeros(n_c)
-        self.measured = np.zeros(n_c)
-        self._error = np.zeros(n_c)
+    def resize(self, n_c: int) -> None:
+        """Size the integrator and the measurement for ``n_c`` contact directions, zeroed."""
+        self._integral = np.zeros(n_c)  # [N·s] per contact direction
+        self.measured = np.zeros(n_c)  # the last measured f_c, in the contact basis
 
     @property
     def integral_ns(self) -> FloatArray:
@@ -50,7 +48,7 @@ class ContactForceTask(Task):
     def virtual_input(self, ctx: TickContext, out: FloatArray) -> None:
         n_c = ctx.contact.n_c
         if self._integral.shape[0] != n_c:
-            self._resize(n_c)
+            self.resize(n_c)
         measured, reference, integral = self.measure(ctx), ctx.ref.force_n, self._integral
         kp, ki, dt = self.kp, self.ki_per_s, ctx.dt_s
         limit = self.integral_limit_n / ki if ki > 0 else math.inf
@@ -60,5 +58,4 @@ class ContactForceTask(Task):
             error = float(measured[i]) - f_d
             accumulated = min(limit, max(-limit, float(integral[i]) + error * dt))
             integral[i] = accumulated
-            self._error[i] = error
             out[i] = f_d - kp * error - ki * accumulated

@@ -92,3 +92,52 @@ def wrench_in_basis(R: FloatArray, wrench_world: FloatArray, B_c: FloatArray, ou
         for i in range(6):
             s += B_c[i, k] * local[i]
         out[k] = s
+
+
+@numba.njit(cache=True)
+def joint_pd(
+    kp: float,
+    kd: float,
+    q: FloatArray,
+    q_d: FloatArray,
+    dq: FloatArray,
+    dq_d: FloatArray,
+    ddq_d: FloatArray,
+    out: FloatArray,
+) -> None:
+    """out = q̈_d + K_D (q̇_d − q̇) − K_P (q − q_d), scalar gains (the posture task; K_P = 0 leaves q free)."""
+    for i in range(out.shape[0]):
+        acc = (dq_d[i] - dq[i]) * kd + ddq_d[i]
+        if kp:
+            acc -= kp * (q[i] - q_d[i])
+        out[i] = acc
+
+
+@numba.njit(cache=True)
+def clamped_pi(
+    kp: float,
+    ki: float,
+    integral_limit: float,
+    measured: FloatArray,
+    reference: FloatArray,
+    dt: float,
+    integral: FloatArray,
+    out: FloatArray,
+) -> None:
+    """out = f_d − K_P e − K_I ∫e with e = f − f_d; the integral is clamped to ±``integral_limit`` (anti-windup).
+
+    The clamp is Python's ``min(limit, max(-limit, x))`` written out, NaN included: a NaN reading leaves the
+    integral at −limit, as in ``ContactForceTask.virtual_input``.
+    """
+    if reference.shape[0] < out.shape[0]:
+        raise IndexError("the force reference has fewer entries than the contact has directions")
+    for i in range(out.shape[0]):
+        f_d = reference[i]
+        error = measured[i] - f_d
+        accumulated = integral[i] + error * dt
+        if not accumulated > -integral_limit:
+            accumulated = -integral_limit
+        if not accumulated < integral_limit:
+            accumulated = integral_limit
+        integral[i] = accumulated
+        out[i] = f_d - kp * error - ki * accumulated
