@@ -24,6 +24,7 @@ from controller.tasks import (
     References,
     TickContext,
 )
+from controller.tasks.outer_loop import outer_loop
 
 
 @dataclass(frozen=True, slots=True)
@@ -41,8 +42,12 @@ class ForceMotionController:
         contact: ContactModel,
         config: ControllerConfig | None = None,
         solver: QpSolver | None = None,
+        compiled: bool = True,
     ) -> None:
+        """``compiled`` runs the outer loop (7) in one compiled call (``controller.tasks.outer_loop``); False runs
+        it task by task through the task classes. Both read the tasks' gains and update their state each tick."""
         self.model = model
+        self.compiled = compiled
         self.config = c = config or ControllerConfig()
         self.solver = solver or make_solver(c.solver)
         self.posture = PostureTask(c.posture_kp_per_s2, c.posture_kd_per_s, c.posture_weight)
@@ -73,6 +78,9 @@ class ForceMotionController:
         self._ctx = self._ctx_placeholder(contact)
         self._ctx.U_world = np.zeros((3, contact.n_u_linear))
         self._ctx.B_c = self.builder.B_c
+        # Contiguous copies for the compiled outer loop (one specialisation for every contact model).
+        self._B_u_linear = np.ascontiguousarray(contact.B_u_linear, dtype=float)
+        self._B_c_probe_normal = contact.B_c[:3, 0].copy() if contact.n_c else np.zeros(3)
         # Views of the stacked buffers, one (task, v*, S, d, S-changes-per-tick) per motion task.
         self._bound: list[tuple[MotionTask, FloatArray, FloatArray, FloatArray, bool]] = []
         start = 0
@@ -97,17 +105,10 @@ class ForceMotionController:
         dyn = self.model.update(obs.q_rad, obs.dq_rad_s)
         ctx = self._ctx
         ctx.obs, ctx.dyn, ctx.ref, ctx.dt_s = obs, dyn, ref, dt_s
-        np.dot(obs.T_world_probe[:3, :3], self.contact.B_u_linear, out=ctx.U_world)
-        if self.contact.n_c:
-            self.builder.set_normal(obs.T_world_probe[:3, :3], ref.contact_normal_world)
-        np.dot(dyn.J_world, obs.dq_rad_s, out=ctx.twist_world)
-        for task, v, S, d, per_tick in self._bound:
-            task.virtual_input(ctx, v)
-            if per_tick:
-                task.jacobian(ctx, S, d)
-        if self.contact.n_c:
-            self.force.virtual_input(ctx, self._v_force)
-            self._friction_model(ctx)
+        if self.compiled:
+            self._outer_loop_compiled(ctx)
+        else:
+            self._outer_loop_tasks(ctx)
         problem = self.builder.build(dyn, self._v_motion, self._v_force, self._friction_per_n)
         solution = self.solver.solve(problem)
         if not solution.status.ok:
@@ -117,6 +118,74 @@ class ForceMotionController:
         u, n = solution.u, self.model.n
         action = Action(tau_nm=u[:n], ddq_rad_s2=self.builder.joint_acceleration(u))
         return ControlOutput(action, solution, u[n:], self.force.measured.copy())
+
+    def _outer_loop_tasks(self, ctx: TickContext) -> None:
+        """(7) task by task: the context, each motion task's v* and rows, the force task and the friction model."""
+        obs, ref = ctx.obs, ctx.ref
+        np.dot(obs.T_world_probe[:3, :3], self.contact.B_u_linear, out=ctx.U_world)
+        if self.contact.n_c:
+            self.builder.set_normal(obs.T_world_probe[:3, :3], ref.contact_normal_world)
+        np.dot(ctx.dyn.J_world, obs.dq_rad_s, out=ctx.twist_world)
+        for task, v, S, d, per_tick in self._bound:
+            task.virtual_input(ctx, v)
+            if per_tick:
+                task.jacobian(ctx, S, d)
+        if self.contact.n_c:
+            self.force.virtual_input(ctx, self._v_force)
+            self._friction_model(ctx)
+
+    def _outer_loop_compiled(self, ctx: TickContext) -> None:
+        """(7) in one compiled call, with the tasks' current gains; writes the same buffers and task state.
+
+        Scalars are passed as floats so that an integer gain set at runtime cannot trigger a new compilation.
+        """
+        obs, ref, dyn, b = ctx.obs, ctx.ref, ctx.dyn, self.builder
+        posture, position, orientation, force = self.posture, self.position, self.orientation, self.force
+        if force.integral_ns.shape[0] != self.contact.n_c:
+            force.resize(self.contact.n_c)
+        outer_loop(
+            obs.q_rad,
+            obs.dq_rad_s,
+            obs.T_world_probe,
+            obs.wrench_world,
+            float(ctx.dt_s),
+            ref.q_rad,
+            ref.dq_rad_s,
+            ref.ddq_rad_s2,
+            ref.p_m,
+            ref.dp_m_s,
+            ref.ddp_m_s2,
+            ref.R,
+            ref.omega_rad_s,
+            ref.domega_rad_s2,
+            ref.force_n,
+            ref.sliding_dir_world,
+            ref.contact_normal_world,
+            dyn.J_world,
+            dyn.dJdq_world,
+            float(posture.kp_per_s2),
+            float(posture.kd_per_s),
+            position.K_P,
+            position.K_D,
+            orientation.K_P,
+            orientation.K_D,
+            float(force.kp),
+            float(force.ki_per_s),
+            float(force.integral_limit_n),
+            self._B_u_linear,
+            self._B_c_probe_normal,
+            float(self.contact.friction_mu),
+            ctx.U_world,
+            ctx.twist_world,
+            b.B_c,
+            self._v_motion,
+            b.S,
+            b.d,
+            self._v_force,
+            force.measured,
+            force.integral_ns,
+            self._friction_per_n,
+        )
 
     def _friction_model(self, ctx: TickContext) -> None:
         """f_u of (4a) per newton of normal force: −μ ŝ, ŝ the known sliding direction in the face plane (frame E)."""
