@@ -5,9 +5,10 @@ from __future__ import annotations
 import json
 
 import typer
-from rich.progress import BarColumn, Progress, TextColumn
+from rich.progress import BarColumn, TextColumn
 
 from backend.cli.app import bench_app
+from backend.cli.progress import progress_bar
 
 
 @bench_app.command("controller")
@@ -17,10 +18,10 @@ def bench_controller_command(
     """Median/p99 µs of one controller tick on the board run, and the paper's qpsolvers+OSQP path for comparison."""
     from controller.experiments.bench import bench_controller
 
-    with Progress(
+    with progress_bar(
         TextColumn("bench controller"), BarColumn(), TextColumn("{task.completed}/{task.total} ticks")
     ) as bar:
-        task = bar.add_task("ticks", total=3 * ticks)
+        task = bar.add_task("ticks", total=4 * ticks)
         result = bench_controller(ticks, on_tick=lambda: bar.advance(task))
     typer.echo(json.dumps(result, indent=2))
 

@@ -21,7 +21,7 @@ from pathlib import Path
 import typer
 
 from backend.cli.app import bench_app
-from backend.cli.reconstruct import progress_bar
+from backend.cli.progress import progress_bar
 
 _CHILD = """
 import json, sys, time

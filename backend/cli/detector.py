@@ -11,27 +11,19 @@ from typing import Any
 
 import numpy as np
 import typer
-from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from backend.cli.app import app, bench_app
+from backend.cli.progress import progress_bar
 from models.errors import ModelsError
 
 detector_app = typer.Typer(help="Spinous-process detector: train on simulated frames, evaluate.", no_args_is_help=True)
 app.add_typer(detector_app, name="detector")
-_err = Console(stderr=True)
-
-
-def _progress() -> Progress:
-    return Progress(
-        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=_err
-    )
 
 
 def _frames(split: str, seed: int, phantoms: int, per: int, scan_like: bool, label: str) -> Any:
     from models.detector.data import make_frames
 
-    with _progress() as bar:
+    with progress_bar() as bar:
         task = bar.add_task(label, total=phantoms * per)
         return make_frames(split, seed, phantoms, per, scan_like=scan_like, progress=lambda k: bar.advance(task, k))
 
@@ -62,7 +54,7 @@ def train(
     render_s = time.perf_counter() - started
     config = TrainConfig(seed=seed, epochs=epochs, batch_size=batch_size, lr=lr, threads=threads)
     steps = epochs * (len(train_frames) // batch_size) * batch_size
-    with _progress() as bar:
+    with progress_bar() as bar:
         task = bar.add_task("training", total=steps)
         result = run_training(config, train_frames, val_frames, progress=lambda k, _loss: bar.advance(task, k))
     summary: dict[str, Any] = {

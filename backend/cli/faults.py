@@ -13,9 +13,10 @@ import time
 from pathlib import Path
 
 import typer
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 
 from backend.cli.app import bench_app
+from backend.cli.progress import progress_bar
 
 DEFAULT_PHANTOM_SPEC = (
     Path(__file__).resolve().parents[2] / "controller" / "scan" / "phantoms" / "right-thoracic-30.json"
@@ -58,7 +59,7 @@ def bench_faults(
             Path(tmp), target_force_n=force, start_y_mm=start_y_mm, end_y_mm=start_y_mm + sweep_mm, imaging="inline"
         )
         checkpoint = ScanCheckpoint(plan)
-        with Progress(
+        with progress_bar(
             TextColumn("{task.description:>22}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn()
         ) as bar:
             task = bar.add_task("scan to its sweep", total=len(names))

@@ -10,19 +10,10 @@ import json
 from pathlib import Path
 
 import typer
-from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from backend.cli.app import app
+from backend.cli.progress import progress_bar
 from models.errors import ModelsError
-
-_err = Console(stderr=True)
-
-
-def progress_bar() -> Progress:
-    return Progress(
-        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=_err
-    )
 
 
 def simulate_frames(spec_path: Path, frames_dir: Path, step_mm: float, render_scale: float, force_n: float) -> int:

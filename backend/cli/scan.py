@@ -6,9 +6,10 @@ import json
 from pathlib import Path
 
 import typer
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
 
 from backend.cli.app import app, bench_app
+from backend.cli.progress import progress_bar
 from controller.errors import ControllerError
 
 DEFAULT_PHANTOM_SPEC = (
@@ -47,7 +48,7 @@ def scan_plan(
 def run_with_progress(plan: object, out: Path) -> object:
     from controller.scan.run import run_scan
 
-    with Progress(
+    with progress_bar(
         TextColumn("{task.fields[state]:>9}"),
         BarColumn(),
         TextColumn("{task.percentage:>3.0f}% of the spine"),

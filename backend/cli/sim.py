@@ -6,9 +6,10 @@ import json
 from pathlib import Path
 
 import typer
-from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.progress import BarColumn, TextColumn, TimeRemainingColumn
 
 from backend.cli.app import app
+from backend.cli.progress import progress_bar
 from controller.errors import ControllerError
 
 sim_app = typer.Typer(help="Simulations of the paper's experiments.", no_args_is_help=True)
@@ -31,7 +32,7 @@ def run_board(
     )
     experiment = BoardExperiment(config)
     experiment.start()
-    with Progress(
+    with progress_bar(
         TextColumn(f"board · {reference} · μ={friction:g}"),
         BarColumn(),
         TextColumn("{task.percentage:>3.0f}%"),

@@ -2,8 +2,9 @@
 
 A tick is what the real-time loop pays for control: dynamics (one pinocchio pass), the outer loop, building
 the QP and solving it. It is timed inside the running board experiment (the simulator step in between keeps the
-caches as cold as in the real loop), over both references, in the same process for the fast path and the
-paper's path (``qpsolvers.solve_qp(..., solver="osqp")``) so that their ratio is meaningful on a noisy machine.
+caches as cold as in the real loop), over both references, in the same process for the fast path, the outer loop
+task by task (``compiled=False``) and the paper's path (``qpsolvers.solve_qp(..., solver="osqp")``) so that their
+ratios are meaningful on a noisy machine.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from controller.errors import QpError
 from controller.experiments.board import BoardConfig, BoardExperiment
 
 
-def _timed_ticks(solver: str, min_ticks: int, on_tick: Callable[[], None] | None) -> list[float]:
+def _timed_ticks(solver: str, min_ticks: int, on_tick: Callable[[], None] | None, compiled: bool = True) -> list[float]:
     samples: list[float] = []
     references = ("sine", "step")
     run = 0
@@ -30,6 +31,7 @@ def _timed_ticks(solver: str, min_ticks: int, on_tick: Callable[[], None] | None
         config = BoardConfig(reference=references[run % 2], controller=ControllerConfig(solver=solver))
         experiment = BoardExperiment(config)
         experiment.start()
+        experiment.controller.compiled = compiled
         step = experiment.controller.step
 
         def timed(*args: object, step: Callable[..., object] = step) -> object:
@@ -89,8 +91,18 @@ def _replayed_ticks(min_ticks: int, on_tick: Callable[[], None] | None) -> list[
     return samples
 
 
+CHUNK_TICKS = 2_000  # the compiled and the task-by-task outer loop take turns in chunks of this many ticks
+
+
 def bench_controller(min_ticks: int = 10_000, on_tick: Callable[[], None] | None = None) -> dict[str, object]:
-    fast = np.asarray(_timed_ticks("daqp", min_ticks, on_tick))
+    # Taking turns keeps a change of the machine's load from landing on one path only.
+    fast_samples: list[float] = []
+    task_samples: list[float] = []
+    while len(fast_samples) < min_ticks:
+        chunk = min(CHUNK_TICKS, min_ticks - len(fast_samples))
+        fast_samples += _timed_ticks("daqp", chunk, on_tick, compiled=True)
+        task_samples += _timed_ticks("daqp", chunk, on_tick, compiled=False)
+    fast, by_task = np.asarray(fast_samples), np.asarray(task_samples)
     replay = np.asarray(_replayed_ticks(min_ticks, on_tick))
     paper = np.asarray(_timed_ticks("osqp", min_ticks, on_tick))
     return {
@@ -100,6 +112,10 @@ def bench_controller(min_ticks: int = 10_000, on_tick: Callable[[], None] | None
         "tick_replay_median_us": float(np.median(replay)),
         "tick_replay_p99_us": float(np.percentile(replay, 99)),
         "replay_ticks": int(replay.size),
+        "task_path_tick_median_us": float(np.median(by_task)),
+        "task_path_ticks": int(by_task.size),
+        "task_path": "ForceMotionController(compiled=False): the outer loop task by task, in the running loop",
+        "compiled_outer_loop_speedup": float(np.median(by_task) / np.median(fast)),
         "solver": "daqp",
         "paper_path_tick_median_us": float(np.median(paper)),
         "paper_path_tick_p99_us": float(np.percentile(paper, 99)),

@@ -84,3 +84,17 @@ def test_serve_demo_puts_the_default_phantom_on_the_sim_table_unless_told_otherw
     board = Settings(data_dir=tmp_path / "other", worker=WorkerSettings(scan_job="board"))
     _demo_patient_on_the_sim_table(board)
     assert board.worker.job_params == {} and not (tmp_path / "other" / "demo").exists()
+
+
+def test_a_benchmark_prints_parseable_json_on_stdout_and_its_bar_on_stderr() -> None:
+    import subprocess
+    import sys
+
+    sonospine = Path(sys.executable).parent / "sonospine"
+    done = subprocess.run(
+        [str(sonospine), "bench", "controller", "--ticks", "1000"], capture_output=True, text=True, timeout=600
+    )
+    assert done.returncode == 0, done.stderr
+    result = json.loads(done.stdout)  # the whole of stdout: no progress bar mixed in
+    assert result["ticks"] == result["task_path_ticks"] == 1000
+    assert "bench controller" in done.stderr
