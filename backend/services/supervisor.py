@@ -163,7 +163,12 @@ class Supervisor:
     def _on_exit(self, worker: WorkerProcess, info: WorkerExit) -> None:
         scan_id = worker.scan_id
         finished = info.done is not None and info.returncode == 0 and not info.errors
-        reason = None if finished else info.reason
+        if not finished:
+            reason: str | None = info.reason
+        elif info.done is not None and info.done.aborted:  # it exited cleanly, after a stop that is an abort
+            reason = info.done.stop_reason or "stopped by the control job"
+        else:
+            reason = None
         try:
             for attempt in range(1, FINISH_ATTEMPTS + 1):  # the record must not stay "stopping" over a hiccup
                 try:

@@ -165,12 +165,17 @@ class ArtifactInfo:
 
 @dataclass(frozen=True)
 class Done(Message):
-    """The job ended (finished, or stopped with ``stop_reason``); ``result`` is its report, as the job gave it."""
+    """The job ended (finished, or stopped with ``stop_reason``); ``result`` is its report, as the job gave it.
+
+    ``aborted``: the end was an abort (a robot stop, the backend falling silent) or the job's own stop (a safety
+    rule, a QP that kept failing), so the scan did not do what it was asked; a person's controlled stop is not.
+    """
 
     TYPE: ClassVar[str] = "done"
     result: dict[str, Any]
     artifacts: list[ArtifactInfo]
     stop_reason: str | None = None
+    aborted: bool = False
     loop: dict[str, float] = field(default_factory=dict)  # ticks, overruns, step time percentiles [µs], drops
 
 

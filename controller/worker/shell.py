@@ -166,8 +166,13 @@ class WorkerShell:
         stats["frames"] = writer.frames_written
         stats["samples"] = writer.samples_written
         stop = self._stop
+        reason: str | None
+        if stop is not None:
+            reason, aborted = stop.reason, stop.abort
+        else:  # nobody asked: the job may have stopped itself (its report says so)
+            reason, aborted = result.get("stop_reason"), result.get("state") == "aborted"
         self._outbox.put_event(
-            Done(result=result, artifacts=artifacts, stop_reason=stop.reason if stop else None, loop=stats)
+            Done(result=result, artifacts=artifacts, stop_reason=reason, aborted=aborted, loop=stats)
         )
         return EXIT_OK
 

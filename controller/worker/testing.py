@@ -5,7 +5,8 @@ quickly and deterministically. It is not a fake of any real job: it reports its 
 as the force, says so in its result, and never runs for a real scan unless a setting names it.
 
 Fault knobs for tests: ``fail_at_tick`` raises inside ``step``; ``hang_at_tick`` blocks ``step`` for an hour
-(the backend must notice the silent worker and kill it).
+(the backend must notice the silent worker and kill it); ``self_stop_at_tick`` stops the job by itself, as a
+safety rule of a real job would, and its result says ``aborted`` with the reason.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ _ALLOWED = {
     "retract_ticks",
     "fail_at_tick",
     "hang_at_tick",
+    "self_stop_at_tick",
     "gains_file",
 }
 
@@ -40,6 +42,7 @@ class HoldJob:
     retract_ticks: int = 5
     fail_at_tick: int | None = None
     hang_at_tick: int | None = None
+    self_stop_at_tick: int | None = None
     gains_file: str | None = None  # not used; reported back so tests can check what a scan's plan hands a job
 
     def __post_init__(self) -> None:
@@ -48,6 +51,7 @@ class HoldJob:
         self._tick = 0
         self._retract_left = self.retract_ticks
         self._stop_reason: str | None = None
+        self._self_stopped = False
         self._state = "idle"
         self._T = np.eye(4)
         self._T[:3, 3] = (0.6, 0.0, 0.45)
@@ -72,6 +76,8 @@ class HoldJob:
             raise RuntimeError(f"hold job: injected failure at tick {self._tick}")
         if self.hang_at_tick is not None and self._tick >= self.hang_at_tick:
             time.sleep(3600.0)
+        if self.self_stop_at_tick is not None and self._tick == self.self_stop_at_tick and self._stop_reason is None:
+            self._stop_reason, self._self_stopped = f"safety: injected stop at tick {self._tick}", True
         if self._state == "hold" and (self._stop_reason is not None or self._tick >= self.ticks):
             self._state = "retract"
         elif self._state == "retract":
@@ -104,6 +110,7 @@ class HoldJob:
             "schema": "sonospine.holdjob/1",
             "test_job": True,
             "ticks": self._tick,
+            "state": "aborted" if self._self_stopped else self._state,
             "stopped": self._stop_reason is not None,
             "stop_reason": self._stop_reason,
             "target_force_n": self.target_force_n,

@@ -99,6 +99,23 @@ class TestFailingJob:
 
 
 @pytest.mark.sqlite_only
+class TestJobThatStopsItself:
+    @pytest.fixture
+    def worker_options(self) -> dict[str, Any]:
+        return {"job_params": {"ticks": 100_000, "self_stop_at_tick": 15}}
+
+    def test_a_job_that_stops_itself_aborts_the_scan_with_its_reason(
+        self, client: TestClient, seeded: dict[str, int], clinician: dict[str, str]
+    ) -> None:
+        """A safety stop inside the job ends with a clean exit and a report; the scan is still not 'done'."""
+        scan_id = _start(client, seeded, clinician)
+        scan = wait_for_state(client, scan_id, clinician, ("aborted", "done"))
+        assert scan["state"] == "aborted", scan["abort_reason"]
+        assert scan["abort_reason"] == "safety: injected stop at tick 15"
+        assert scan["report"]["state"] == "aborted"  # the job's own report is kept
+
+
+@pytest.mark.sqlite_only
 class TestBadJobName:
     @pytest.fixture
     def worker_options(self) -> dict[str, Any]:
