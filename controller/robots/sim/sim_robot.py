@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+import numba
 import numpy as np
 import numpy.typing as npt
 import pybullet as pb
@@ -50,6 +51,7 @@ class SimRobot(Robot):
         self._seq = 0
         self._gravity = np.array([0.0, 0.0, -self.config.gravity_m_s2])
         self._tip_pose = np.eye(4)
+        self._tip_state: tuple[object, ...] | None = None  # getLinkState of the tip for the current state, or None
         self._sensor_valid = False
 
     # --- lifecycle -------------------------------------------------------------------------------------------
@@ -90,6 +92,7 @@ class SimRobot(Robot):
             mass_kg=float(dynamics[0]), com_in_probe_m=com_in_probe, tip_in_probe_m=com_in_probe + tip_from_com
         )
         self._tau_limit = np.array([pb.getJointInfo(self.robot_id, j, physicsClientId=c)[10] for j in self.arm_joints])
+        _clip_torques(np.zeros(self.dof), self._tau_limit, np.empty(self.dof))  # compiled now, not in the first tick
         for body in self.config.bodies:
             self.add_body(body)
         self.reset_joint_state(np.asarray(self.config.q_initial_rad, dtype=float))
@@ -110,15 +113,20 @@ class SimRobot(Robot):
 
     def get_observation(self) -> Observation:
         c = self._require_client()
-        states = pb.getJointStates(self.robot_id, self.arm_joints, physicsClientId=c)
-        q = np.array([s[0] for s in states])
-        dq = np.array([s[1] for s in states])
-        tip = pb.getLinkState(self.robot_id, self.tip_link, computeForwardKinematics=True, physicsClientId=c)
+        # The arm's joints and, last, the sensor joint (its reaction is the F/T reading) in one call.
+        states = pb.getJointStates(self.robot_id, self._read_joints, physicsClientId=c)
+        q = np.array([s[0] for s in states[: self.dof]])
+        dq = np.array([s[1] for s in states[: self.dof]])
+        # With its velocity: the soft contacts of the coming step need it for this same state (_apply_soft_contacts).
+        tip = pb.getLinkState(
+            self.robot_id, self.tip_link, computeLinkVelocity=1, computeForwardKinematics=True, physicsClientId=c
+        )
+        self._tip_state = tip
         T = np.empty((4, 4))
         pose_from_position_quaternion(np.asarray(tip[4]), np.asarray(tip[5]), T)
         wrench = np.zeros(6)
         if self._sensor_valid:
-            reaction = np.asarray(pb.getJointState(self.robot_id, self.sensor_joint, physicsClientId=c)[2])
+            reaction = np.asarray(states[self.dof][2])
             contact_wrench_world(reaction, T, self.probe_inertial, self._gravity, wrench)
         return Observation(
             time_s=self._time_s, q_rad=q, dq_rad_s=dq, T_world_probe=T, wrench_world=wrench, wrench_seq=self._seq
@@ -127,13 +135,16 @@ class SimRobot(Robot):
     def send_action(self, action: Action) -> Action:
         """Apply the joint torques (clipped to the URDF's effort limits) and advance the physics one step."""
         c = self._require_client()
-        tau = np.clip(action.tau_nm, -self._tau_limit, self._tau_limit)
-        if not np.all(np.isfinite(tau)):
+        tau = np.empty(self.dof)
+        if not _clip_torques(np.asarray(action.tau_nm, dtype=float), self._tau_limit, tau):
             raise RobotError(f"refusing a non-finite torque command {action.tau_nm}")
-        pb.setJointMotorControlArray(self.robot_id, self.arm_joints, pb.TORQUE_CONTROL, forces=tau, physicsClientId=c)
+        pb.setJointMotorControlArray(
+            self.robot_id, self.arm_joints, pb.TORQUE_CONTROL, forces=tau.tolist(), physicsClientId=c
+        )
         if self._soft_skins:
             self._apply_soft_contacts(c)
         pb.stepSimulation(physicsClientId=c)
+        self._tip_state = None
         self._sensor_valid = True
         self._time_s += self.config.dt_s
         self._seq += 1
@@ -155,6 +166,7 @@ class SimRobot(Robot):
         # The joint reaction PyBullet reports belongs to the last step; after a teleport there is none yet, so the
         # F/T sensor reads zero (and its sample counter does not advance) until the next step.
         self._sensor_valid = False
+        self._tip_state = None
         dq = np.zeros(self.dof) if dq_rad_s is None else dq_rad_s
         for joint, qi, dqi in zip(self.arm_joints, q_rad, dq, strict=True):
             pb.resetJointState(self.robot_id, joint, float(qi), float(dqi), physicsClientId=c)
@@ -258,9 +270,12 @@ class SimRobot(Robot):
             skin.wrench(np.eye(3), np.zeros(3), np.zeros(3), np.zeros(3))
 
     def _apply_soft_contacts(self, c: int) -> None:
-        tip = pb.getLinkState(
-            self.robot_id, self.tip_link, computeLinkVelocity=1, computeForwardKinematics=True, physicsClientId=c
-        )
+        # The state has not changed since get_observation (if it was called since the last step): reuse its reading.
+        tip = self._tip_state
+        if tip is None:
+            tip = pb.getLinkState(
+                self.robot_id, self.tip_link, computeLinkVelocity=1, computeForwardKinematics=True, physicsClientId=c
+            )
         T = self._tip_pose
         pose_from_position_quaternion(np.asarray(tip[4]), np.asarray(tip[5]), T)
         p, R = T[:3, 3], T[:3, :3]
@@ -270,11 +285,21 @@ class SimRobot(Robot):
             wrench = skin.wrench(R, p, v, w)
             self.soft_readings[name] = wrench
             if wrench.points_in_contact:
+                # Lists: PyBullet reads them faster than arrays (a few µs a call at 1 kHz).
                 pb.applyExternalForce(
-                    self.robot_id, self.probe_link, wrench.force_world_n, p, pb.WORLD_FRAME, physicsClientId=c
+                    self.robot_id,
+                    self.probe_link,
+                    wrench.force_world_n.tolist(),
+                    tip[4],
+                    pb.WORLD_FRAME,
+                    physicsClientId=c,
                 )
                 pb.applyExternalTorque(
-                    self.robot_id, self.probe_link, wrench.moment_tip_world_nm, pb.WORLD_FRAME, physicsClientId=c
+                    self.robot_id,
+                    self.probe_link,
+                    wrench.moment_tip_world_nm.tolist(),
+                    pb.WORLD_FRAME,
+                    physicsClientId=c,
                 )
 
     def _require_client(self) -> int:
@@ -299,6 +324,7 @@ class SimRobot(Robot):
             )
         self.arm_joints = [joints[name] for name in ARM_JOINTS]
         self.sensor_joint = joints[SENSOR_JOINT]
+        self._read_joints = [*self.arm_joints, self.sensor_joint]
         self.probe_link = links[PROBE_LINK]
         self.tip_link = links[TIP_LINK]
 
@@ -311,6 +337,22 @@ class SimRobot(Robot):
             contactDamping=contact.damping_n_s_m,
             physicsClientId=self._require_client(),
         )
+
+
+@numba.njit(cache=True)
+def _clip_torques(tau: FloatArray, limit: FloatArray, out: FloatArray) -> bool:
+    """out = tau clipped to ±limit (as np.clip: a NaN stays NaN); False if any result is not finite."""
+    finite = True
+    for i in range(tau.shape[0]):
+        v = tau[i]
+        if v > limit[i]:
+            v = limit[i]
+        elif v < -limit[i]:
+            v = -limit[i]
+        out[i] = v
+        if not np.isfinite(v):
+            finite = False
+    return finite
 
 
 def _quaternion_xyzw(R: FloatArray) -> tuple[float, float, float, float]:
