@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections import defaultdict
+from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -54,6 +54,7 @@ Q_SEED_DOWN_RAD = np.array([0.48, 0.2, -0.94, 0.0, 0.74, -2.66])  # elbow up, pr
 HOME_HEIGHT_M = 0.20  # home pose above the sweep's start point
 ZERO_CHECK_TICKS = 100  # free-air samples for the F/T bias check before the approach
 SAFETY_REPORT_PERIOD_S = 1.0  # a lasting warning is reported at most this often
+TICK_SECTIONS = ("read", "safety", "references", "control", "send", "imaging")  # timed in this order
 PHASE_FOR_SAFETY = {
     ScanPhase.HOME: Phase.IDLE,
     ScanPhase.APPROACH: Phase.APPROACH,
@@ -112,7 +113,7 @@ class ScanJob:
         )
         self.safety_config = self._safety_config()
         self.safety_config.validate_for_scan()  # refuses to run with any protection disabled
-        self.sections: dict[str, list[float]] = defaultdict(list)
+        self._stamps = array("d")  # per tick, the len(TICK_SECTIONS) + 1 perf_counter readings around the sections
         self.record = SweepRecord()
         self.safety_events: list[dict[str, Any]] = []
         self._event_last: dict[tuple[str, str], float] = {}
@@ -253,7 +254,6 @@ class ScanJob:
 
     def step(self) -> JobTick:
         pc = time.perf_counter
-        s = self.sections
         t0 = pc()
         obs = self.robot.get_observation()
         t1 = pc()
@@ -269,27 +269,30 @@ class ScanJob:
         t4 = pc()
         self.robot.send_action(action)
         t5 = pc()
-        frame = self._imaging(obs)
+        pressing_n = obs.pressing_force_n
+        frame = self._imaging(obs, pressing_n)
         t6 = pc()
-        for name, a, b in (
-            ("read", t0, t1),
-            ("safety", t1, t2),
-            ("references", t2, t3),
-            ("control", t3, t4),
-            ("send", t4, t5),
-            ("imaging", t5, t6),
-        ):
-            s[name].append((b - a) * 1e6)
+        self._stamps.extend((t0, t1, t2, t3, t4, t5, t6))
         status = self.procedure.status
         if status.phase is ScanPhase.SWEEP:
             if math.isnan(self.record.started_s):
                 self.record.started_s = obs.time_s
             self.record.ended_s = obs.time_s
-            self.record.force_error_n.append(obs.pressing_force_n - float(ref.force_n[0]))
+            self.record.force_error_n.append(pressing_n - float(ref.force_n[0]))
         if status.phase.finished and not self._done:
             self._done = True
             self.close()
-        return self._tick(obs, ref, frame, self._reported_events)
+        return self._tick(obs, pressing_n, ref, frame, self._reported_events)
+
+    @property
+    def sections(self) -> dict[str, FloatArray]:
+        """Each tick section's durations [µs], one per tick so far (the readings are stored, the differences made
+        here: a tick spends a few µs less on its own timing)."""
+        if not self._stamps:
+            return {}
+        stamps = np.frombuffer(self._stamps, dtype=float).reshape(-1, len(TICK_SECTIONS) + 1)
+        durations_us = np.diff(stamps, axis=1) * 1e6
+        return {name: durations_us[:, i] for i, name in enumerate(TICK_SECTIONS)}
 
     def close(self) -> None:
         if self._started:
@@ -401,7 +404,7 @@ class ScanJob:
             action = Action(tau_nm=tau, ddq_rad_s2=filtered.ddq_rad_s2)
         return action
 
-    def _imaging(self, obs: Observation) -> Frame | None:
+    def _imaging(self, obs: Observation, pressing_n: float) -> Frame | None:
         """Submit a frame request every period while pressing; apply the detection due now (one period later).
 
         A pipeline that fails (``ImagingError``: its detector process died or stopped answering) is not asked again
@@ -419,7 +422,7 @@ class ScanJob:
                 frame = self._use_result(result, T_world_probe, wrench)
         if self.procedure.status.imaging and self.imaging_error is None and t + 1e-9 >= self._next_capture_s:
             T_patient_probe = self.surface.to_patient(obs.T_world_probe)
-            self.imaging.submit(FrameRequest(self._seq, t, T_patient_probe, max(obs.pressing_force_n, 0.0)))
+            self.imaging.submit(FrameRequest(self._seq, t, T_patient_probe, max(pressing_n, 0.0)))
             self._pending.append(
                 (self._seq, t + self._frame_period_s, obs.T_world_probe.copy(), obs.wrench_world.copy())
             )
@@ -463,7 +466,7 @@ class ScanJob:
             },
         )
 
-    def _tick(self, obs: Observation, ref: Any, frame: Frame | None, events: Any) -> JobTick:
+    def _tick(self, obs: Observation, pressing_n: float, ref: Any, frame: Frame | None, events: Any) -> JobTick:
         status = self.procedure.status
         last = self._last_detection
         values = {
@@ -477,7 +480,7 @@ class ScanJob:
             time_s=obs.time_s,
             state=status.phase.value,
             done=self._done,
-            force_n=obs.pressing_force_n,
+            force_n=pressing_n,
             target_force_n=float(ref.force_n[0]) if status.contact_mode == "normal" else 0.0,
             T_world_probe=obs.T_world_probe,
             values=values,
@@ -490,7 +493,9 @@ class ScanJob:
                 )
                 for e in events
                 if e.verdict >= Verdict.WARN
-            ),
+            )
+            if events
+            else (),
         )
 
     # --- result ---------------------------------------------------------------------------------------------
