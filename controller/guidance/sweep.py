@@ -44,18 +44,24 @@ class SweepProfile:
             return self.length_mm - self._distance(T - t_s)
         return v * (t_s - ramp / 2)
 
-    def at(self, t_s: float) -> tuple[float, float]:
-        """(y [mm], dy/dt [mm/s]) at sweep time t."""
+    def _speed(self, t_s: float) -> float:
         v, T, ramp = self.speed_mm_s, self.duration_s, self.ramp_s
         if t_s <= 0 or t_s >= T:
-            speed = 0.0
-        elif t_s < ramp:
-            speed = v * 0.5 * (1 - math.cos(math.pi * t_s / ramp))
-        elif t_s > T - ramp:
-            speed = v * 0.5 * (1 - math.cos(math.pi * (T - t_s) / ramp))
-        else:
-            speed = v
-        return self.start_y_mm + self._distance(t_s), speed
+            return 0.0
+        if t_s < ramp:
+            return v * 0.5 * (1 - math.cos(math.pi * t_s / ramp))
+        if t_s > T - ramp:
+            return v * 0.5 * (1 - math.cos(math.pi * (T - t_s) / ramp))
+        return v
+
+    def at(self, t_s: float) -> tuple[float, float]:
+        """(y [mm], dy/dt [mm/s]) at sweep time t."""
+        return self.start_y_mm + self._distance(t_s), self._speed(t_s)
 
     def progress(self, t_s: float) -> float:
         return self._distance(t_s) / self.length_mm
+
+    def sample(self, t_s: float) -> tuple[float, float, float]:
+        """(y [mm], dy/dt [mm/s], progress 0..1) at sweep time t: ``at`` and ``progress`` in one evaluation."""
+        distance = self._distance(t_s)
+        return self.start_y_mm + distance, self._speed(t_s), distance / self.length_mm

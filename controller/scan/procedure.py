@@ -166,10 +166,10 @@ class ScanProcedure:
         r = self.ref
         r.p_m[:] = sample_p
         r.R = sample_R
-        r.dp_m_s[:] = 0.0
-        r.ddp_m_s2[:] = 0.0
-        r.omega_rad_s[:] = 0.0
-        r.domega_rad_s2[:] = 0.0
+        r.dp_m_s.fill(0.0)
+        r.ddp_m_s2.fill(0.0)
+        r.omega_rad_s.fill(0.0)
+        r.domega_rad_s2.fill(0.0)
 
     def _follow(self, t: float) -> bool:
         assert self._trajectory is not None
@@ -232,20 +232,25 @@ class ScanProcedure:
     def _sweep(self, obs: Observation, dt_s: float) -> None:
         if not self._held:
             self._sweep_clock_s += dt_s
-        y_mm, dy_mm_s = self.sweep.at(self._sweep_clock_s)
+        y_mm, dy_mm_s, progress = self.sweep.sample(self._sweep_clock_s)
         if self._held:
             dy_mm_s = 0.0
         x_mm = self.guidance.reference_mm(y_mm, dt_s)
         frame = self.surface.frame_at(x_mm / 1e3, y_mm / 1e3)
         r = self.ref
+        # In place, without temporaries: this runs every tick of the sweep.
+        cranial = frame.cranial_world
         self._set_pose_reference(frame.p_world_m, frame.R_world_probe)
-        r.dp_m_s[:] = 1e-3 * dy_mm_s * frame.cranial_world
-        r.sliding_dir_world[:] = frame.cranial_world if dy_mm_s > 0 else 0.0
-        r.contact_normal_world[:] = frame.normal_world
+        np.multiply(cranial, 1e-3 * dy_mm_s, out=r.dp_m_s)
+        if dy_mm_s > 0:
+            r.sliding_dir_world[:] = cranial
+        else:
+            r.sliding_dir_world.fill(0.0)
+        np.negative(frame.R_world_probe[:, 2], out=r.contact_normal_world)  # the outward skin normal
         r.force_n[0] = self.target_force_n
-        self.status.progress = self.sweep.progress(self._sweep_clock_s)
+        self.status.progress = progress
         self.status.sweep_y_mm, self.status.lateral_reference_mm = y_mm, x_mm
-        lag_mm = 1e3 * float((frame.p_world_m - obs.p_world_probe_m) @ frame.cranial_world)
+        lag_mm = 1e3 * float((frame.p_world_m - obs.p_world_probe_m) @ cranial)
         if lag_mm > self.config.max_sweep_lag_mm:
             # Something holds the probe back (a step in the skin, a hand on the probe): do not drag it on.
             self.request_stop(f"the probe lags the sweep by {lag_mm:.1f} mm (limit {self.config.max_sweep_lag_mm} mm)")
