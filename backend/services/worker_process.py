@@ -223,6 +223,7 @@ class WorkerProcess:
     def _pulse(self) -> None:
         seq = 0
         period = self._settings.heartbeat_s
+        last_sent = time.monotonic()
         while not self._finished.wait(period):
             seq += 1
             try:
@@ -231,6 +232,12 @@ class WorkerProcess:
             except LinkClosed:
                 return
             now = time.monotonic()
+            if now - last_sent > 0.5 * self._settings.backend_silence_s:
+                # Half the worker's patience gone between two beats: this process was starved (CPU, GIL).
+                log.warning(
+                    "heartbeat to worker %s came %.0f ms after the last one", self.scan_id, 1e3 * (now - last_sent)
+                )
+            last_sent = now
             silent_s = now - self._status.last_heard
             starting_s = now - self._status.launched_at
             if not self._status.running and starting_s > self._settings.startup_timeout_s:
