@@ -62,6 +62,12 @@ def test_sweep_profile_runs_at_constant_speed_with_smooth_ends() -> None:
         SweepProfile(10.0, 5.0)
 
 
+def test_sweep_sample_is_at_and_progress_in_one_call() -> None:
+    sweep = SweepProfile(-20.0, 380.0, 3.0, ramp_s=1.0)
+    for t in (-1.0, 0.0, 0.3, 1.0, 50.0, sweep.duration_s - 0.4, sweep.duration_s, sweep.duration_s + 2.0):
+        assert sweep.sample(t) == (*sweep.at(t), sweep.progress(t))  # exactly: the procedure's references use it
+
+
 class _Bowl:
     """A skin z = 0.02 + 0.5 κ (x² + y²) with its analytic normal."""
 
