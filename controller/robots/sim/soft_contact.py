@@ -141,18 +141,21 @@ def _soft_contact(
     v_slip: float,
     out: FloatArray,
 ) -> None:
+    # Scalars after the offset: the temporary arrays of np.cross and the sums cost more than the arithmetic.
     ny, nx = Z.shape
     for j in range(8):
         out[j] = 0.0
     for s in range(samples.shape[0]):
-        r = R @ samples[s]  # offset from the tip, world axes
-        pw = p + r
-        vw = v + np.cross(w, r)
-        # Into the patient frame (R_wpᵀ (pw − p_wp)).
-        d = pw - p_wp
-        xp = R_wp[0, 0] * d[0] + R_wp[1, 0] * d[1] + R_wp[2, 0] * d[2]
-        yp = R_wp[0, 1] * d[0] + R_wp[1, 1] * d[1] + R_wp[2, 1] * d[2]
-        zp = R_wp[0, 2] * d[0] + R_wp[1, 2] * d[1] + R_wp[2, 2] * d[2]
+        r = R @ samples[s]  # offset from the tip, world axes: a matrix product, as before (scalars round differently)
+        r0, r1, r2 = r[0], r[1], r[2]
+        vw0 = v[0] + (w[1] * r2 - w[2] * r1)
+        vw1 = v[1] + (w[2] * r0 - w[0] * r2)
+        vw2 = v[2] + (w[0] * r1 - w[1] * r0)
+        # Into the patient frame (R_wpᵀ (p + r − p_wp)).
+        d0, d1, d2 = (p[0] + r0) - p_wp[0], (p[1] + r1) - p_wp[1], (p[2] + r2) - p_wp[2]
+        xp = R_wp[0, 0] * d0 + R_wp[1, 0] * d1 + R_wp[2, 0] * d2
+        yp = R_wp[0, 1] * d0 + R_wp[1, 1] * d1 + R_wp[2, 1] * d2
+        zp = R_wp[0, 2] * d0 + R_wp[1, 2] * d1 + R_wp[2, 2] * d2
         fx = (xp - x0) / dx
         fy = (yp - y0) / dy
         if fx < 0.0 or fy < 0.0 or fx > nx - 1.000001 or fy > ny - 1.000001:
@@ -173,11 +176,11 @@ def _soft_contact(
         nw0 = R_wp[0, 0] * n0 + R_wp[0, 1] * n1 + R_wp[0, 2] * n2
         nw1 = R_wp[1, 0] * n0 + R_wp[1, 1] * n1 + R_wp[1, 2] * n2
         nw2 = R_wp[2, 0] * n0 + R_wp[2, 1] * n1 + R_wp[2, 2] * n2
-        v_n = vw[0] * nw0 + vw[1] * nw1 + vw[2] * nw2  # > 0: moving out of the skin
+        v_n = vw0 * nw0 + vw1 * nw1 + vw2 * nw2  # > 0: moving out of the skin
         f_n = k * depth - c * v_n
         if f_n <= 0.0:
             continue
-        vt0, vt1, vt2 = vw[0] - v_n * nw0, vw[1] - v_n * nw1, vw[2] - v_n * nw2
+        vt0, vt1, vt2 = vw0 - v_n * nw0, vw1 - v_n * nw1, vw2 - v_n * nw2
         speed = (vt0 * vt0 + vt1 * vt1 + vt2 * vt2 + v_slip * v_slip) ** 0.5
         g = -mu * f_n / speed
         F0 = f_n * nw0 + g * vt0
@@ -186,8 +189,8 @@ def _soft_contact(
         out[0] += F0
         out[1] += F1
         out[2] += F2
-        out[3] += r[1] * F2 - r[2] * F1
-        out[4] += r[2] * F0 - r[0] * F2
-        out[5] += r[0] * F1 - r[1] * F0
+        out[3] += r1 * F2 - r2 * F1
+        out[4] += r2 * F0 - r0 * F2
+        out[5] += r0 * F1 - r1 * F0
         out[6] += f_n
         out[7] += 1.0
