@@ -75,6 +75,12 @@ class RobotBusy(Conflict):
     code = "robot_busy"
 
 
+class RobotStopped(Conflict):
+    """The robot's stop is latched: nothing starts on it until a person acknowledges the stop."""
+
+    code = "robot_stopped"
+
+
 class InvalidTransition(Conflict):
     """The record's state does not allow this action (e.g. starting a scan that is already done)."""
 

@@ -114,6 +114,7 @@ PresetEditor = Annotated[User, Depends(allow(A, T))]
 RobotReader = Annotated[User, Depends(allow(A, C, T))]
 RobotEditor = Annotated[User, Depends(allow(A, T))]
 RobotStopper = Annotated[TokenClaims, Depends(allow_claims(A, C, T))]
+RobotAcknowledger = Annotated[User, Depends(allow(A, C, T))]  # whoever may stop a robot may release its stop
 Teacher = Annotated[User, Depends(allow(A, T))]
 GainReader = Annotated[User, Depends(allow(A, C, T))]
 GainEditor = Annotated[User, Depends(allow(A, T))]

@@ -56,7 +56,21 @@ class RobotUpdate(Schema):
     calibration: Calibration | None = None
 
 
-RobotActivity = Literal["idle", "scanning", "teaching"]
+RobotActivity = Literal["idle", "scanning", "teaching", "stopped"]
+
+
+class StopLatch(PublicSchema):
+    """Why the robot is stopped: the scan that ended aborted on it. Cleared only by a person's acknowledgement."""
+
+    reason: str
+    at: dt.datetime
+    scan_id: int | None
+
+
+class RobotAcknowledge(Schema):
+    """A person confirms the robot and the patient were checked after a stop; nothing starts moving."""
+
+    note: Text500 = ""
 
 
 class RobotPublic(PublicSchema):
@@ -69,6 +83,9 @@ class RobotPublic(PublicSchema):
     activity: RobotActivity = "idle"
     active_scan_id: int | None = None
     recording_session_id: int | None = None
+    stop_latched: StopLatch | None = Field(
+        None, description="set after a started scan ended aborted; nothing starts on the robot until acknowledged"
+    )
 
 
 class RobotStopResult(PublicSchema):

@@ -20,10 +20,10 @@ from backend.db.tables import (
     SessionState,
     User,
 )
-from backend.errors import InvalidInput, InvalidTransition, NotFound, RobotBusy
+from backend.errors import InvalidInput, InvalidTransition, NotFound, RobotBusy, RobotStopped
 from backend.schemas.common import Page
 from backend.schemas.demonstrations import DemonstrationPublic, SessionCreate, SessionPublic
-from backend.services import audit, patients, robots
+from backend.services import audit, patients, robots, stop_latch
 from controller.impedance.demonstration import DEMO_SCHEMA, Demonstration, from_document, to_document
 from controller.impedance.errors import DemonstrationError
 
@@ -65,9 +65,13 @@ def start_session(db: Session, body: SessionCreate, by: User) -> SessionPublic:
     db.add(session)
     try:
         db.flush()
+        stop_latch.ensure_clear(db, robot.id)  # after a stop, teach mode waits for the acknowledgement too
     except IntegrityError as e:
         db.rollback()
         raise RobotBusy(f"robot {robot.name!r} is already recording a teach session; stop that one first") from e
+    except RobotStopped:
+        db.rollback()
+        raise
     audit.record(db, by, "start", "teach_session", session.id, {"robot_id": robot.id})
     db.commit()
     return session_public(db, session)

@@ -16,7 +16,7 @@ from backend.db.tables import (
 )
 from backend.errors import Conflict, InUse, InvalidInput, NotFound, RobotBusy
 from backend.schemas.common import Page
-from backend.schemas.robots import RobotCreate, RobotPublic, RobotUpdate
+from backend.schemas.robots import RobotCreate, RobotPublic, RobotUpdate, StopLatch
 from backend.services import audit
 
 
@@ -39,15 +39,24 @@ def recording_session_id(db: Session, robot_id: int) -> int | None:
     )
 
 
+def stop_latch_of(robot: Robot) -> StopLatch | None:
+    """The robot's latched stop (see ``backend.services.stop_latch``), or None when it may start."""
+    if robot.stop_latched_at is None:
+        return None
+    return StopLatch(reason=robot.stop_reason or "stopped", at=robot.stop_latched_at, scan_id=robot.stop_scan_id)
+
+
 def public(db: Session, robot: Robot) -> RobotPublic:
     scan_id, session_id = active_scan_id(db, robot.id), recording_session_id(db, robot.id)
-    activity = "scanning" if scan_id else "teaching" if session_id else "idle"
+    latched = stop_latch_of(robot)
+    activity = "scanning" if scan_id else "teaching" if session_id else "stopped" if latched else "idle"
     return RobotPublic.model_validate(
         {
             **{c: getattr(robot, c) for c in ("id", "name", "kind", "address", "calibration", "created_at")},
             "activity": activity,
             "active_scan_id": scan_id,
             "recording_session_id": session_id,
+            "stop_latched": latched,
         }
     )
 

@@ -1,5 +1,8 @@
 """Scans: validated before anything moves, run by a supervised worker, recorded as they go.
 
+A scan that had started and ends ``aborted`` latches its robot's stop in the same transaction (see
+``backend.services.stop_latch``): the next scan on that robot waits for a person's acknowledgement.
+
 States: ``queued`` → (start) ``running`` → (stop/abort, or the job ends) ``stopping`` → ``done`` | ``aborted``.
 A scan stays ``stopping`` until its worker has exited, so the robot stays locked (one active scan per robot,
 enforced by a unique partial index) while the probe is still retracting.
@@ -34,10 +37,10 @@ from backend.db.tables import (
     SessionState,
     User,
 )
-from backend.errors import InvalidInput, InvalidTransition, NotFound, RobotBusy
+from backend.errors import InvalidInput, InvalidTransition, NotFound, RobotBusy, RobotStopped
 from backend.schemas.common import Page
 from backend.schemas.scans import ScanCreate, ScanPublic, ScanSummary
-from backend.services import audit, patients, presets
+from backend.services import audit, patients, presets, stop_latch
 
 
 @dataclass(frozen=True)
@@ -156,10 +159,15 @@ def begin(db: Session, scan_id: int, by: User, *, ceiling_n: float) -> RunPlan:
     _event(db, scan.id, ScanEventKind.command, ScanState.running, f"started by {by.username}")
     audit.record(db, by, "start", "scan", scan.id)
     try:
+        db.flush()  # the active-scan index first, then the latch: a scan ending aborted meanwhile is seen
+        stop_latch.ensure_clear(db, robot.id)
         db.commit()
     except IntegrityError as e:
         db.rollback()
         raise RobotBusy(_busy_message(db, robot.id)) from e
+    except RobotStopped:
+        db.rollback()
+        raise
     params = {
         "scan_id": scan.id,
         "target_force_n": scan.target_force_n,
@@ -267,20 +275,24 @@ def finish(db: Session, scan_id: int, *, report: dict[str, Any] | None, reason: 
             scan.abort_reason if scan.state == ScanState.aborted else "stopped and retracted" if stopped else "finished"
         )
         _event(db, scan_id, ScanEventKind.state, scan.state, message or "aborted")
+        if scan.state == ScanState.aborted and scan.started_at is not None:  # it may have moved: latch the stop
+            stop_latch.latch(db, scan.robot_id, scan_id, scan.abort_reason or "aborted")
     db.commit()
     return scan.state
 
 
 def recover_after_restart(db: Session) -> list[int]:
     """Scans left active by a backend that stopped: their workers stopped themselves when it went silent."""
-    ids = list(db.scalars(select(Scan.id).where(Scan.state.in_(ACTIVE_SCAN_STATES))))
+    left = db.execute(select(Scan.id, Scan.robot_id).where(Scan.state.in_(ACTIVE_SCAN_STATES))).all()
+    ids = [scan_id for scan_id, _ in left]
     if ids:
         reason = "the backend stopped while the scan was running; its worker stopped and retracted by itself"
         db.execute(
             update(Scan).where(Scan.id.in_(ids)).values(state=ScanState.aborted, abort_reason=reason, ended_at=utcnow())
         )
-        for scan_id in ids:
+        for scan_id, robot_id in left:
             _event(db, scan_id, ScanEventKind.state, ScanState.aborted, reason)
+            stop_latch.latch(db, robot_id, scan_id, reason)
         db.commit()
     return ids
 

@@ -44,6 +44,7 @@ EXPECTED: dict[tuple[str, str], tuple[str, ...]] = {
     ("PATCH", "/api/v1/robots/{robot_id}"): (A, T),
     ("DELETE", "/api/v1/robots/{robot_id}"): (A, T),
     ("POST", "/api/v1/robots/{robot_id}/stop"): (A, C, T),
+    ("POST", "/api/v1/robots/{robot_id}/acknowledge"): (A, C, T),
     ("GET", "/api/v1/demonstrations/sessions"): (A, T),
     ("POST", "/api/v1/demonstrations/sessions"): (A, T),
     ("GET", "/api/v1/demonstrations/sessions/{session_id}"): (A, T),
@@ -130,6 +131,7 @@ def test_integration_clients_never_start_or_stop_a_robot(
 ) -> None:
     headers = actors[role].headers
     assert client.post(f"/api/v1/robots/{seeded['robot']}/stop", headers=headers).status_code == 403
+    assert client.post(f"/api/v1/robots/{seeded['robot']}/acknowledge", headers=headers).status_code == 403
     clinician = actors[Role.clinician].headers
     scan = client.post(
         "/api/v1/scans",

@@ -106,6 +106,7 @@ def test_one_active_scan_per_robot(client: TestClient, seeded: dict[str, int], c
     assert scan_state(client, second, clinician)["state"] == "queued"
     client.post(f"/api/v1/scans/{first}/abort", headers=clinician)
     wait_for_state(client, first, clinician, ("aborted",))
+    assert client.post(f"/api/v1/robots/{seeded['robot']}/acknowledge", headers=clinician).status_code == 200
     assert client.post(f"/api/v1/scans/{second}/start", headers=clinician).status_code == 200
     wait_for_state(client, second, clinician, ("done", "aborted"))
 
@@ -157,6 +158,12 @@ class TestLongScans:
         assert scan["state"] == "done" and scan["report"]["stopped"] is True
         states = [e["state"] for e in scan["events"]]
         assert states.index("stopping") < states.index("retract")
+        robot = client.get(f"/api/v1/robots/{seeded['robot']}", headers=clinician).json()
+        assert robot["activity"] == "idle" and robot["stop_latched"] is None  # a person's stop does not latch
+        following = create_scan(client, seeded, clinician)
+        assert client.post(f"/api/v1/scans/{following}/start", headers=clinician).status_code == 200
+        client.post(f"/api/v1/scans/{following}/stop", headers=clinician)
+        wait_for_state(client, following, clinician, ("done", "aborted"))
 
     @pytest.mark.sqlite_only
     def test_abort_retracts_and_ends_aborted_with_the_reason(
@@ -178,4 +185,5 @@ class TestLongScans:
         scan = wait_for_state(client, scan_id, clinician, ("done", "aborted"))
         assert scan["state"] == "aborted" and "robot stop" in scan["abort_reason"]
         robot = client.get(f"/api/v1/robots/{seeded['robot']}", headers=clinician).json()
-        assert robot["activity"] == "idle"
+        assert robot["activity"] == "stopped" and robot["stop_latched"]["scan_id"] == scan_id
+        assert "robot stop" in robot["stop_latched"]["reason"]

@@ -65,7 +65,16 @@ def test_killed_worker_aborts_the_scan_and_keeps_its_frames(
     telemetry = client.get(f"/api/v1/scans/{scan_id}/artifacts/telemetry.csv", headers=clinician)
     assert telemetry.status_code == 200 and telemetry.text.startswith("time_s,state,force_n")
     robot = client.get(f"/api/v1/robots/{seeded['robot']}", headers=clinician).json()
-    assert robot["activity"] == "idle"  # the robot is free for the next scan
+    assert robot["activity"] == "stopped"  # latched: no automatic restart after a stop
+    assert robot["stop_latched"]["scan_id"] == scan_id and "killed by SIGKILL" in robot["stop_latched"]["reason"]
+    next_scan = create_scan(client, seeded, clinician)
+    refused = client.post(f"/api/v1/scans/{next_scan}/start", headers=clinician)
+    assert refused.status_code == 409 and refused.json()["code"] == "robot_stopped"
+    acknowledged = client.post(f"/api/v1/robots/{seeded['robot']}/acknowledge", headers=clinician)
+    assert acknowledged.status_code == 200 and acknowledged.json()["activity"] == "idle"
+    assert client.post(f"/api/v1/scans/{next_scan}/start", headers=clinician).status_code == 200
+    client.post(f"/api/v1/scans/{next_scan}/stop", headers=clinician)
+    assert wait_for_state(client, next_scan, clinician, ("aborted", "done"))["state"] == "done"
 
 
 @pytest.mark.sqlite_only
@@ -113,6 +122,9 @@ class TestJobThatStopsItself:
         assert scan["state"] == "aborted", scan["abort_reason"]
         assert scan["abort_reason"] == "safety: injected stop at tick 15"
         assert scan["report"]["state"] == "aborted"  # the job's own report is kept
+        robot = client.get(f"/api/v1/robots/{seeded['robot']}", headers=clinician).json()
+        assert robot["activity"] == "stopped" and robot["stop_latched"]["scan_id"] == scan_id
+        assert robot["stop_latched"]["reason"] == "safety: injected stop at tick 15"
 
 
 @pytest.mark.sqlite_only
@@ -196,9 +208,12 @@ def test_restart_closes_scans_left_running(
     fresh = build_state(make_settings(database_url, tmp_path))
     with TestClient(create_app(state=fresh)) as restarted:
         scan = scan_state(restarted, orphan_id, actors[Role.clinician].headers)
+        robot = restarted.get(f"/api/v1/robots/{seeded['robot']}", headers=actors[Role.clinician].headers).json()
     fresh.engine.dispose()
     assert scan["state"] == "aborted"
     assert "backend stopped while the scan was running" in scan["abort_reason"]
+    assert robot["activity"] == "stopped" and robot["stop_latched"]["scan_id"] == orphan_id
+    assert "backend stopped" in robot["stop_latched"]["reason"]
 
 
 @pytest.mark.sqlite_only

@@ -3,10 +3,20 @@ from __future__ import annotations
 from fastapi import APIRouter, Response
 from starlette.concurrency import run_in_threadpool
 
-from backend.api.deps import IdPath, Limit, Offset, RobotEditor, RobotReader, RobotStopper, SessionDep, StateDep
+from backend.api.deps import (
+    IdPath,
+    Limit,
+    Offset,
+    RobotAcknowledger,
+    RobotEditor,
+    RobotReader,
+    RobotStopper,
+    SessionDep,
+    StateDep,
+)
 from backend.schemas.common import Page
-from backend.schemas.robots import RobotCreate, RobotPublic, RobotStopResult, RobotUpdate
-from backend.services import robot_stop, robots
+from backend.schemas.robots import RobotAcknowledge, RobotCreate, RobotPublic, RobotStopResult, RobotUpdate
+from backend.services import robot_stop, robots, stop_latch
 
 router = APIRouter(prefix="/robots", tags=["robots"])
 
@@ -46,3 +56,12 @@ async def stop_robot(robot_id: IdPath, claims: RobotStopper, state: StateDep) ->
     """
     reached_scan = state.supervisor.stop_robot(robot_id, f"robot stop requested (user {claims.user_id})")
     return await run_in_threadpool(robot_stop.record, state, robot_id, claims, reached_scan)
+
+
+@router.post("/{robot_id}/acknowledge", response_model=RobotPublic)
+def acknowledge_stop(
+    robot_id: IdPath, db: SessionDep, by: RobotAcknowledger, body: RobotAcknowledge | None = None
+) -> RobotPublic:
+    """Release a latched stop once a person has checked the robot and the patient. Nothing starts moving;
+    409 if the robot is not stopped."""
+    return stop_latch.acknowledge(db, robot_id, body or RobotAcknowledge(), by)

@@ -3,7 +3,7 @@ from __future__ import annotations
 import datetime as dt
 from typing import Any
 
-from sqlalchemy import String
+from sqlalchemy import String, Text
 from sqlalchemy.orm import Mapped, mapped_column
 
 from backend.db.base import Base, JsonDoc, utcnow
@@ -11,7 +11,12 @@ from backend.db.tables.enums import RobotKind, db_enum
 
 
 class Robot(Base):
-    """An arm the console can drive: the PyBullet simulation or a real xArm 6 at ``address``."""
+    """An arm the console can drive: the PyBullet simulation or a real xArm 6 at ``address``.
+
+    ``stop_*`` is the latched stop: set when a started scan ends aborted (in the same transaction as the scan's
+    end), cleared only by a person's acknowledgement. While it is set no scan or teach session starts on the
+    robot. ``stop_scan_id`` names the scan that ended so (no foreign key: scans already reference robots).
+    """
 
     __tablename__ = "robots"
 
@@ -21,3 +26,6 @@ class Robot(Base):
     address: Mapped[str | None] = mapped_column(String(255))
     calibration: Mapped[dict[str, Any]] = mapped_column(JsonDoc, default=dict)
     created_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
+    stop_latched_at: Mapped[dt.datetime | None]
+    stop_reason: Mapped[str | None] = mapped_column(Text)
+    stop_scan_id: Mapped[int | None]
