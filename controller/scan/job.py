@@ -269,10 +269,10 @@ class ScanJob:
         t4 = pc()
         self.robot.send_action(action)
         t5 = pc()
-        pressing_n = obs.pressing_force_n
-        frame = self._imaging(obs, pressing_n)
+        frame = self._imaging(obs)
         t6 = pc()
         self._stamps.extend((t0, t1, t2, t3, t4, t5, t6))
+        pressing_n = obs.pressing_force_n
         status = self.procedure.status
         if status.phase is ScanPhase.SWEEP:
             if math.isnan(self.record.started_s):
@@ -404,7 +404,7 @@ class ScanJob:
             action = Action(tau_nm=tau, ddq_rad_s2=filtered.ddq_rad_s2)
         return action
 
-    def _imaging(self, obs: Observation, pressing_n: float) -> Frame | None:
+    def _imaging(self, obs: Observation) -> Frame | None:
         """Submit a frame request every period while pressing; apply the detection due now (one period later).
 
         A pipeline that fails (``ImagingError``: its detector process died or stopped answering) is not asked again
@@ -422,7 +422,7 @@ class ScanJob:
                 frame = self._use_result(result, T_world_probe, wrench)
         if self.procedure.status.imaging and self.imaging_error is None and t + 1e-9 >= self._next_capture_s:
             T_patient_probe = self.surface.to_patient(obs.T_world_probe)
-            self.imaging.submit(FrameRequest(self._seq, t, T_patient_probe, max(pressing_n, 0.0)))
+            self.imaging.submit(FrameRequest(self._seq, t, T_patient_probe, max(obs.pressing_force_n, 0.0)))
             self._pending.append(
                 (self._seq, t + self._frame_period_s, obs.T_world_probe.copy(), obs.wrench_world.copy())
             )
