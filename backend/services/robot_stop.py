@@ -30,7 +30,12 @@ def record(state: AppState, robot_id: int, claims: TokenClaims, reached_scan: in
         if session_id is not None:
             demonstrations.stop_session(db, session_id, by, reason=reason)
         audit.record(db, by, "stop", "robot", robot_id, {"scan_id": scan_id, "session_id": session_id})
-    parts = [f"scan {scan_id} is stopping (controlled stop, then retract)" if scan_id else None]
+    parts = [
+        f"scan {scan_id} is stopping (controlled stop, then retract); the robot then stays stopped until a person "
+        "acknowledges the stop"
+        if scan_id
+        else None
+    ]
     parts.append(f"teach session {session_id} stopped" if session_id else None)
     message = "; ".join(p for p in parts if p) or "robot was idle; nothing to stop"
     return RobotStopResult(robot_id=robot_id, stopped_scan_id=scan_id, stopped_session_id=session_id, message=message)
