@@ -450,6 +450,61 @@ def test_robots_page_lists_the_simulated_arm(page: Page, server: Server, shoot: 
     shoot("users")
 
 
+def test_an_aborted_scan_keeps_the_robot_stopped_until_a_person_acknowledges(
+    page: Page, server: Server, shoot: Shoot
+) -> None:
+    """Robot stop during a scan → the scan ends aborted and the robot's stop is latched: the result page and the
+    new-scan form say so, Start stays disabled, and only "Acknowledge stop" (confirmed) makes the robot ready."""
+    patient_id = _ensure_patient(page, server)
+    sign_in(page, server, path=f"/patients/{patient_id}")
+    scan_id = _start_scan(page, server, patient_id)
+    _wait_live(page, "window.sonospineLive.received > 10")
+    page.goto(server.url + "/robots")
+    page.get_by_role("button", name="Stop robot sim-1").click()
+    notice = page.get_by_role("region", name="Robot sim-1 is stopped")
+    expect(notice).to_be_visible(timeout=60_000)  # the page follows the scan until it has retracted and ended
+    expect(notice.locator(".stop-reason")).to_contain_text("robot stop by")
+    expect(notice.get_by_role("link", name=f"scan #{scan_id}")).to_be_visible()
+    expect(page.get_by_role("cell", name="stopped", exact=True)).to_be_visible()
+    assert page.evaluate(A11Y_AUDIT) == []
+    shoot("robots-stopped")
+
+    notice.get_by_role("link", name=f"scan #{scan_id}").click()
+    page.wait_for_url(f"**/scans/{scan_id}")
+    expect(page.locator("#result-state")).to_contain_text("aborted")
+    expect(page.locator("#robot-stop")).to_contain_text("stays stopped until a person acknowledges the stop")
+
+    page.goto(f"{server.url}/scans/new?patient={patient_id}")
+    _fill_checklist(page)
+    expect(page.locator("#robot-stopped")).to_contain_text("Robot sim-1 is stopped")
+    expect(page.get_by_role("button", name="Start scan")).to_be_disabled()
+    expect(page.locator("#start-why")).to_contain_text("robot sim-1 is stopped (robot stop by")
+
+    page.locator("#robot-stopped").get_by_role("link", name="Robots page").click()
+    page.wait_for_url("**/robots")
+    acknowledge = page.get_by_role("button", name="Acknowledge stop of robot sim-1")
+    acknowledge.click()
+    dialog = page.get_by_role("dialog", name="Acknowledge the stop of sim-1?")
+    expect(dialog).to_be_visible()
+    page.keyboard.press("Escape")  # cancelled: still stopped
+    expect(dialog).to_be_hidden()
+    expect(notice).to_be_visible()
+    acknowledge.focus()
+    page.keyboard.press("Enter")
+    dialog.get_by_label("Note (optional)").fill("probe retracted, phantom checked")
+    dialog.get_by_role("button", name="Acknowledge stop").click()
+    expect(notice).to_be_hidden()
+    expect(page.get_by_role("cell", name="idle", exact=True)).to_be_visible()
+    with server.api() as api:
+        robot = api.get("/robots/1", headers={"Authorization": f"Bearer {server.admin_token()}"}).json()
+    assert robot["stop_latched"] is None and robot["activity"] == "idle"
+
+    page.goto(f"{server.url}/scans/new?patient={patient_id}")
+    _fill_checklist(page)
+    expect(page.locator("#robot-stopped")).to_be_hidden()
+    expect(page.get_by_role("button", name="Start scan")).to_be_enabled()
+
+
 # -- accessibility ---------------------------------------------------------------------------------------------------
 
 A11Y_AUDIT = """() => {

@@ -115,3 +115,39 @@ export function table(caption, columns, rows, empty = "Nothing yet.") {
     h("tbody", {}, rows.map((row) => h("tr", {}, columns.map((c) => h("td", {}, c.cell(row)))))),
   );
 }
+
+/**
+ * A modal confirmation (<dialog>: focus stays inside, Esc cancels). Resolves to {ok, note}; `note` is the text of
+ * the optional note field when `noteLabel` is given.
+ */
+export function confirmDialog({ title, text, confirmLabel, noteLabel = null, danger = false }) {
+  const titleId = `dlg-title-${++fieldSeq}`;
+  const note = noteLabel ? field({ label: noteLabel, name: "note", maxlength: "500" }) : null;
+  const confirm = h("button", { type: "submit", class: danger ? "danger" : "primary", value: "ok" }, confirmLabel);
+  const cancel = h("button", { type: "submit", value: "cancel", formnovalidate: true }, "Cancel");
+  const dialog = h(
+    "dialog",
+    { class: "confirm", "aria-labelledby": titleId },
+    h("form", { method: "dialog" },
+      h("h2", { id: titleId }, title),
+      (Array.isArray(text) ? text : [text]).map((t) => h("p", {}, t)),
+      note,
+      h("div", { class: "actions" }, confirm, cancel)),
+  );
+  document.body.append(dialog);
+  return new Promise((resolve) => {
+    dialog.addEventListener("close", () => {
+      const ok = dialog.returnValue === "ok";
+      resolve({ ok, note: ok && note ? note.input.value.trim() : "" });
+      dialog.remove();
+    }, { once: true });
+    dialog.showModal();
+    (note ? note.input : cancel).focus();
+  });
+}
+
+/** One line for a robot's latched stop (RobotPublic.stop_latched): when, which scan, why. */
+export function stopSummary(latch) {
+  const scan = latch.scan_id ? ` (scan #${latch.scan_id})` : "";
+  return `Stopped since ${fmtDateTime(latch.at)}${scan}: ${latch.reason}`;
+}

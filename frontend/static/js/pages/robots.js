@@ -1,7 +1,48 @@
-// Robots: simulated or xArm, what each is doing, a stop that is always accepted, and (technicians) adding one.
+// Robots: simulated or xArm, what each is doing, a stop that is always accepted, a latched stop to acknowledge
+// (after an aborted scan nothing starts on the robot until a person does), and (technicians) adding one.
 
-import { get, post, session } from "../api.js";
-import { clearErrors, field, h, pageTitle, showApiError, table, announce } from "../ui.js";
+import { ApiError, get, post, session } from "../api.js";
+import { announce, clearErrors, confirmDialog, field, fmtDateTime, h, pageTitle, showApiError, stopSummary, table } from "../ui.js";
+
+const BADGE = { idle: "ready", stopped: "stopped" };
+
+/** A latched robot, plainly: why and when it stopped, the scan, and the button that releases it. */
+function stopNotice(robot, onAcknowledged) {
+  const latch = robot.stop_latched;
+  const headingId = `stopped-${robot.id}-h`;
+  const acknowledge = h("button", {
+    type: "button",
+    class: "primary",
+    "aria-label": `Acknowledge stop of robot ${robot.name}`,
+    onclick: async () => {
+      const { ok, note } = await confirmDialog({
+        title: `Acknowledge the stop of ${robot.name}?`,
+        text: [
+          `${stopSummary(latch)}.`,
+          "Check that the probe is retracted, the arm is clear and the patient is fine. Acknowledging makes the robot available again; it does not move it.",
+        ],
+        confirmLabel: "Acknowledge stop",
+        noteLabel: "Note (optional)",
+      });
+      if (!ok) return;
+      try {
+        await post(`/robots/${robot.id}/acknowledge`, note ? { note } : {});
+        announce(`Stop of robot ${robot.name} acknowledged; it is ready for the next scan`);
+      } catch (error) {
+        announce(error instanceof ApiError ? error.message : String(error), "error");
+      }
+      onAcknowledged();
+    },
+  }, "Acknowledge stop");
+  return h("section", { class: "card stop-notice", "aria-labelledby": headingId, dataset: { robot: robot.name } },
+    h("h2", { id: headingId }, `Robot ${robot.name} is stopped`),
+    h("dl", { class: "facts" },
+      h("dt", {}, "Reason"), h("dd", { class: "stop-reason" }, latch.reason),
+      h("dt", {}, "Stopped at"), h("dd", {}, fmtDateTime(latch.at)),
+      h("dt", {}, "Scan"), h("dd", {}, latch.scan_id ? h("a", { href: `/scans/${latch.scan_id}` }, `scan #${latch.scan_id}`) : "—")),
+    h("p", {}, "No scan or teach session starts on this robot until a person acknowledges the stop."),
+    h("div", { class: "actions" }, acknowledge));
+}
 
 function connection(robot) {
   if (robot.kind === "sim") return "simulated — started with each scan or teach session";
@@ -17,12 +58,13 @@ export async function render(main) {
   async function load() {
     const robots = await get("/robots?limit=100");
     list.replaceChildren(
+      ...robots.items.filter((r) => r.stop_latched).map((r) => stopNotice(r, load)),
       table("Robots", [
         { label: "Name", cell: (r) => r.name },
         { label: "Kind", cell: (r) => (r.kind === "sim" ? "simulation" : "xArm 6") },
         { label: "Connection", cell: connection },
-        { label: "Activity", cell: (r) => h("span", { class: `badge state-${r.activity === "idle" ? "ready" : "running"}` }, r.activity) },
-        { label: "Now", cell: (r) => (r.active_scan_id ? h("a", { href: `/scans/${r.active_scan_id}/live` }, `scan #${r.active_scan_id}`) : r.recording_session_id ? h("a", { href: `/demonstrations/${r.recording_session_id}` }, `teach session #${r.recording_session_id}`) : "—") },
+        { label: "Activity", cell: (r) => h("span", { class: `badge state-${BADGE[r.activity] || "running"}` }, r.activity) },
+        { label: "Now", cell: (r) => (r.active_scan_id ? h("a", { href: `/scans/${r.active_scan_id}/live` }, `scan #${r.active_scan_id}`) : r.recording_session_id ? h("a", { href: `/demonstrations/${r.recording_session_id}` }, `teach session #${r.recording_session_id}`) : r.stop_latched ? stopSummary(r.stop_latched) : "—") },
         {
           label: "Stop",
           cell: (r) => h("button", {
@@ -32,13 +74,25 @@ export async function render(main) {
             onclick: async () => {
               const result = await post(`/robots/${r.id}/stop`);
               announce(result.message);
-              load();
+              await load();
+              if (result.stopped_scan_id) followStop(r.id);
             },
           }, "Stop"),
         },
       ], robots.items, "No robots yet."),
       h("p", { class: "help" }, "Stop is a controlled software stop (lift off, retract); it is not the hardware emergency stop."),
     );
+  }
+  // After a stop the scan retracts for a few seconds, then ends (and latches the robot's stop): show that end.
+  let following = null;
+  function followStop(robotId, deadline = Date.now() + 60_000) {
+    clearTimeout(following);
+    following = setTimeout(async () => {
+      if (!list.isConnected) return;
+      const robot = await get(`/robots/${robotId}`).catch(() => null);
+      if (robot && robot.active_scan_id && Date.now() < deadline) return followStop(robotId, deadline);
+      await load();
+    }, 1000);
   }
   await load();
 

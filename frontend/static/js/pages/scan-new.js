@@ -3,7 +3,7 @@
 
 import { get, post } from "../api.js";
 import { navigate } from "../main.js";
-import { clearErrors, field, fmt, h, pageTitle, setFieldError, showApiError } from "../ui.js";
+import { clearErrors, field, fmt, h, pageTitle, setFieldError, showApiError, stopSummary } from "../ui.js";
 
 const CHECKS = [
   ["gel", "Ultrasound gel applied along the spine"],
@@ -63,9 +63,23 @@ export async function render(main, _match, params) {
     options: robots.items.map((r) => [String(r.id), `${r.name} (${r.kind === "sim" ? "simulated" : "xArm " + (r.address || "")}) — ${r.activity}`]),
     value: idle.length ? String(idle[0].id) : robots.items.length ? String(robots.items[0].id) : "",
   });
+  // A busy robot can't be chosen; a stopped one can, so the form says why it can't start on it.
   for (const option of robotField.input.options) {
     const robot = robots.items.find((r) => String(r.id) === option.value);
-    if (robot && robot.activity !== "idle") option.disabled = true;
+    if (robot && robot.activity !== "idle" && robot.activity !== "stopped") option.disabled = true;
+  }
+  const robotStop = h("div", { class: "card stop-notice", id: "robot-stopped", role: "status", hidden: true });
+  robotField.input.setAttribute("aria-describedby", `${robotField.input.getAttribute("aria-describedby")} robot-stopped`);
+  const chosenRobot = () => robots.items.find((r) => String(r.id) === robotField.input.value);
+  function showRobotStop() {
+    const latch = chosenRobot()?.stop_latched;
+    robotStop.hidden = !latch;
+    robotStop.replaceChildren(...(latch
+      ? [h("h3", {}, `Robot ${chosenRobot().name} is stopped`),
+        h("p", {}, `${stopSummary(latch)}.`),
+        h("p", {}, "It stays stopped until a person acknowledges the stop on the ", h("a", { href: "/robots" }, "Robots page"), ".")]
+      : []));
+    return latch;
   }
   const start = h("button", { type: "submit", class: "primary big", disabled: true, id: "start-scan" }, "Start scan");
   const checklist = h(
@@ -85,6 +99,7 @@ export async function render(main, _match, params) {
     force,
     modelField,
     robotField,
+    robotStop,
     checklist,
     h("p", { class: "form-error", role: "alert" }),
     h("div", { class: "actions" }, start, h("a", { class: "button", href: `/patients/${patientId}` }, "Cancel")),
@@ -99,14 +114,17 @@ export async function render(main, _match, params) {
     setFieldError(form, "target_force_n", problem);
     const missing = CHECKS.filter(([name]) => !form.querySelector(`#check-${name}`).checked);
     const noRobot = !robotField.input.value || robotField.input.selectedOptions[0]?.disabled;
-    start.disabled = Boolean(problem || missing.length || noRobot);
+    const stopped = showRobotStop();
+    start.disabled = Boolean(problem || missing.length || noRobot || stopped);
     why.textContent = problem
       ? "Start is disabled: fix the force."
       : noRobot
         ? "Start is disabled: no idle robot."
-        : missing.length
-          ? `Start is disabled until the checklist is complete (${missing.length} of ${CHECKS.length} left).`
-          : "Ready to start.";
+        : stopped
+          ? `Start is disabled: robot ${chosenRobot().name} is stopped (${stopped.reason}); acknowledge the stop on the Robots page first.`
+          : missing.length
+            ? `Start is disabled until the checklist is complete (${missing.length} of ${CHECKS.length} left).`
+            : "Ready to start.";
     return !start.disabled;
   }
   form.addEventListener("input", check);

@@ -2,7 +2,7 @@
 // safety events, and the downloads for the report (PDF), DICOM and FHIR.
 
 import { ApiError, download, get, imageUrl } from "../api.js";
-import { announce, fmt, fmtDateTime, h, pageTitle, stateBadge, table } from "../ui.js";
+import { announce, fmt, fmtDateTime, h, pageTitle, stateBadge, stopSummary, table } from "../ui.js";
 
 const REPORT_SCHEMA = "sonospine.report/1";
 const ANNOTATED = "coronal_annotated.png"; // the measurement's own drawing of the curves, when the job writes it
@@ -94,6 +94,24 @@ export async function render(main, [id]) {
       h("dt", {}, "Force"), h("dd", {}, `${fmt(scan.target_force_n, 1, "N")} (${scan.force_source})`),
       h("dt", {}, "Job"), h("dd", {}, scan.job)),
   );
+  if (scan.state === "aborted" && scan.started_at) {
+    // An aborted scan latched its robot's stop; say so while the stop is still this scan's and unacknowledged.
+    const robot = await get(`/robots/${scan.robot_id}`).catch(() => null);
+    const latch = robot && robot.stop_latched;
+    const robotsLink = h("a", { href: "/robots" }, "Robots page");
+    const text = !robot
+      ? ["After an aborted scan the robot stays stopped until a person acknowledges the stop on the ", robotsLink, "."]
+      : !latch
+        ? ["The robot was stopped after this scan; the stop has since been acknowledged (", robotsLink, ")."]
+        : latch.scan_id === scan.id
+          ? ["After this aborted scan the robot stays stopped until a person acknowledges the stop. Check the robot and the patient, then acknowledge it on the ", robotsLink, "."]
+          : [`${stopSummary(latch)}. It stays stopped until a person acknowledges the stop on the `, robotsLink, "."];
+    main.append(
+      h("section", { class: `card${latch ? " stop-notice" : ""}`, id: "robot-stop", "aria-labelledby": "robot-stop-h" },
+        h("h2", { id: "robot-stop-h" }, latch ? `Robot ${robot.name} stays stopped` : "Robot stop"),
+        h("p", {}, text)),
+    );
+  }
   if (scan.state === "running" || scan.state === "stopping" || scan.state === "queued") {
     main.append(h("p", {}, "This scan has not ended yet. ", h("a", { href: `/scans/${scan.id}/live` }, "Open the live view")));
   }
