@@ -101,10 +101,18 @@ def bench_scan(
 ) -> None:
     """Wall-clock speed of a full T1–L5 scan at 3 mm/s against real time (target ≥ 3×)."""
     import os
+    import shutil
+    import tempfile
 
-    phantom_dir = prepare_phantom(phantom, out)
-    plan = scan_plan(phantom_dir, None, None, None, 3.0, "process")
-    outcome = run_with_progress(plan, out)
+    out.mkdir(parents=True, exist_ok=True)
+    run = Path(tempfile.mkdtemp(prefix="run-", dir=out))  # a scan's folder is written once; each run gets its own
+    load_before = os.getloadavg()[0]
+    try:
+        phantom_dir = prepare_phantom(phantom, run)
+        plan = scan_plan(phantom_dir, None, None, None, 3.0, "process")
+        outcome = run_with_progress(plan, run)
+    finally:
+        shutil.rmtree(run, ignore_errors=True)
     report = outcome.report  # type: ignore[attr-defined]
     typer.echo(
         json.dumps(
@@ -117,6 +125,7 @@ def bench_scan(
                 "tick_sections_median_us": report["tick_sections_median_us"],
                 "imaging_seconds": report.get("imaging", {}).get("seconds"),
                 "cpus": os.cpu_count(),
+                "load_average_before_after": [round(load_before, 2), round(os.getloadavg()[0], 2)],
             },
             indent=2,
         )
