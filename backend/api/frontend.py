@@ -83,6 +83,9 @@ class SceneProcess:
     WATCH_PERIOD_S = 0.25
     TEACH_CHECK_EVERY = 4  # look for recording teach sessions once a second
     START_TIMEOUT_S = 60.0
+    # A demonstration comes back as one JSON line of ~11 kB per second of recording: asyncio's default 64 KiB
+    # cap on a line was a 6 s recording, and a longer one ended the reader without a word.
+    LINE_LIMIT_BYTES = 64 << 20
 
     def __init__(self, state: AppState) -> None:
         self._state = state
@@ -96,17 +99,7 @@ class SceneProcess:
         log_path = self._state.settings.data_dir / "scene.log"
         log_path.parent.mkdir(parents=True, exist_ok=True)
         with log_path.open("ab") as log_file:
-            self._proc = await asyncio.create_subprocess_exec(
-                sys.executable,
-                "-m",
-                SCENE_MODULE,
-                "--port",
-                str(self.port),
-                stdin=asyncio.subprocess.PIPE,
-                stdout=asyncio.subprocess.PIPE,  # JSON lines back: demonstrations recorded in the 3D view
-                stderr=log_file,
-                start_new_session=True,  # a Ctrl-C for the backend reaches it through the closed stdin instead
-            )
+            self._proc = await self._spawn([sys.executable, "-m", SCENE_MODULE, "--port", str(self.port)], log_file)
         deadline = asyncio.get_running_loop().time() + self.START_TIMEOUT_S
         while True:
             try:  # ready when its HTTP side answers (a bare connect would leave viser a broken handshake to log)
@@ -125,6 +118,16 @@ class SceneProcess:
         self._tasks.append(asyncio.create_task(self._watch()))
         self._tasks.append(asyncio.create_task(self._read_back(log_path)))
         log.info("3D scene process %s on 127.0.0.1:%s", self._proc.pid, self.port)
+
+    async def _spawn(self, argv: list[str], log_file: Any) -> asyncio.subprocess.Process:
+        return await asyncio.create_subprocess_exec(
+            *argv,
+            stdin=asyncio.subprocess.PIPE,
+            stdout=asyncio.subprocess.PIPE,  # JSON lines back: demonstrations recorded in the 3D view
+            stderr=log_file,
+            start_new_session=True,  # a Ctrl-C for the backend reaches it through the closed stdin instead
+            limit=self.LINE_LIMIT_BYTES,
+        )
 
     @property
     def alive(self) -> bool:
@@ -160,7 +163,14 @@ class SceneProcess:
     async def _read_back(self, log_path: Path) -> None:
         """Demonstrations the technician recorded in the 3D view, stored in their session like any recording."""
         assert self._proc is not None and self._proc.stdout is not None
-        while line := await self._proc.stdout.readline():
+        while True:
+            try:
+                line = await self._proc.stdout.readline()
+            except ValueError:  # over LINE_LIMIT_BYTES: that line is dropped, the next ones are still read
+                log.error("a message from the 3D scene over %d bytes was dropped", self.LINE_LIMIT_BYTES)
+                continue
+            if not line:
+                return
             try:
                 message = json.loads(line)
             except json.JSONDecodeError:
