@@ -675,7 +675,7 @@ class _Recorder:
         truth = robot.true_observation
         assert truth is not None
         status = job.procedure.status
-        verdict = self._verdict(tick)
+        verdict = self._verdict()
         if verdict is Verdict.HOLD and self.hold_s is None:
             self.hold_s = obs_time_s
         if verdict is Verdict.STOP and self.stop_s is None:
@@ -709,7 +709,7 @@ class _Recorder:
         for name, value in row.items():
             self.columns[name].append(value)
 
-    def _verdict(self, tick: Any) -> Verdict:
+    def _verdict(self) -> Verdict:
         # The job's own verdict: a lasting hold or warning is reported once a second, but it holds every tick.
         return Verdict.STOP if self.job.monitor.latched else self.job.verdict
 

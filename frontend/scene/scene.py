@@ -124,11 +124,7 @@ class ConsoleScene:
         with self._lock:
             self._arm.q_rad = np.asarray(q_rad, dtype=float).copy()
             self._draw_arm()
-            p = T_world_probe[:3, 3]
-            if not self._trace_points or np.linalg.norm(p - self._trace_points[-1]) >= TRACE_STEP_M:
-                self._trace_points.append(p.copy())
-                del self._trace_points[:-TRACE_MAX_POINTS]
-                self._draw_trace()
+            self._extend_trace(T_world_probe[:3, 3])
 
     def _draw_arm(self) -> None:
         placements = self._arm.placements()
@@ -142,13 +138,16 @@ class ConsoleScene:
         with self._lock:
             self._arm.solve(T_world_probe)
             self._draw_arm()
-            p = T_world_probe[:3, 3]
-            if not self._trace_points or np.linalg.norm(p - self._trace_points[-1]) >= TRACE_STEP_M:
-                self._trace_points.append(p.copy())
-                del self._trace_points[:-TRACE_MAX_POINTS]
-                self._draw_trace()
+            self._extend_trace(T_world_probe[:3, 3])
             force = "—" if force_n is None else f"{force_n:.2f} N"
             self._label.content = f"{self._label.content.split(' · state')[0]} · state `{state}` · force {force}"
+
+    def _extend_trace(self, p: FloatArray) -> None:
+        """Add the probe tip to the trace once it has moved TRACE_STEP_M (caller holds the lock)."""
+        if not self._trace_points or np.linalg.norm(p - self._trace_points[-1]) >= TRACE_STEP_M:
+            self._trace_points.append(p.copy())
+            del self._trace_points[:-TRACE_MAX_POINTS]
+            self._draw_trace()
 
     def _draw_trace(self) -> None:
         now = time.monotonic()

@@ -7,6 +7,10 @@ from collections.abc import Callable
 from typing import Any, TypeVar
 
 from fastapi.testclient import TestClient
+from sqlalchemy.orm import Session
+
+from backend.db.base import utcnow
+from backend.db.tables import ForceSource, Scan, ScanState
 
 T = TypeVar("T")
 
@@ -44,3 +48,20 @@ def create_scan(client: TestClient, seeded: dict[str, int], headers: dict[str, s
     response = client.post("/api/v1/scans", json=body, headers=headers)
     assert response.status_code == 201, response.text
     return int(response.json()["id"])
+
+
+def add_running_scan(db: Session, seeded: dict[str, int], created_by_id: int) -> int:
+    """A hold-job scan recorded as running (as if its worker had started), committed; returns its id."""
+    scan = Scan(
+        patient_id=seeded["patient"],
+        robot_id=seeded["robot"],
+        target_force_n=10.0,
+        force_source=ForceSource.explicit,
+        job="hold",
+        state=ScanState.running,
+        created_by_id=created_by_id,
+        started_at=utcnow(),
+    )
+    db.add(scan)
+    db.commit()
+    return scan.id

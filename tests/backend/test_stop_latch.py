@@ -12,11 +12,10 @@ from typing import Any
 from fastapi.testclient import TestClient
 
 from backend.api.state import AppState
-from backend.db.base import utcnow
-from backend.db.tables import AuditEvent, ForceSource, Role, Scan, ScanState
+from backend.db.tables import AuditEvent, Role, ScanState
 from backend.services import scans
 from tests.backend.conftest import Actor
-from tests.backend.helpers import create_scan, scan_state
+from tests.backend.helpers import add_running_scan, create_scan, scan_state
 
 REASON = "safety: force 31.0 N above the limit"
 
@@ -24,20 +23,9 @@ REASON = "safety: force 31.0 N above the limit"
 def _aborted_while_running(state: AppState, seeded: dict[str, int], actors: dict[Role, Actor]) -> int:
     """A scan that started and ended aborted, recorded the way the supervisor records a worker's end."""
     with state.sessions() as db:
-        scan = Scan(
-            patient_id=seeded["patient"],
-            robot_id=seeded["robot"],
-            target_force_n=10.0,
-            force_source=ForceSource.explicit,
-            job="hold",
-            state=ScanState.running,
-            created_by_id=actors[Role.clinician].user_id,
-            started_at=utcnow(),
-        )
-        db.add(scan)
-        db.commit()
-        assert scans.finish(db, scan.id, report=None, reason=REASON) == ScanState.aborted
-        return scan.id
+        scan_id = add_running_scan(db, seeded, actors[Role.clinician].user_id)
+        assert scans.finish(db, scan_id, report=None, reason=REASON) == ScanState.aborted
+        return scan_id
 
 
 def _robot(client: TestClient, robot_id: int, headers: dict[str, str]) -> dict[str, Any]:

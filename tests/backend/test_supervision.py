@@ -14,12 +14,11 @@ from fastapi.testclient import TestClient
 
 from backend.api.app import build_state, create_app
 from backend.api.state import AppState
-from backend.db.base import utcnow
-from backend.db.tables import ForceSource, Role, Scan, ScanState
+from backend.db.tables import Role
 from controller.worker.artifacts import FRAMES_FILE, PARTIAL_SUFFIX
 from controller.worker.frames import read_frames
 from tests.backend.conftest import Actor, make_settings
-from tests.backend.helpers import create_scan, scan_state, wait_for, wait_for_state
+from tests.backend.helpers import add_running_scan, create_scan, scan_state, wait_for, wait_for_state
 
 
 @pytest.fixture
@@ -192,19 +191,7 @@ def test_restart_closes_scans_left_running(
     database_url: str, tmp_path: Path, state: AppState, seeded: dict[str, int], actors: dict[Role, Actor]
 ) -> None:
     with state.sessions() as db:
-        orphan = Scan(
-            patient_id=seeded["patient"],
-            robot_id=seeded["robot"],
-            target_force_n=10.0,
-            force_source=ForceSource.explicit,
-            job="hold",
-            state=ScanState.running,
-            created_by_id=actors[Role.clinician].user_id,
-            started_at=utcnow(),
-        )
-        db.add(orphan)
-        db.commit()
-        orphan_id = orphan.id
+        orphan_id = add_running_scan(db, seeded, actors[Role.clinician].user_id)
     fresh = build_state(make_settings(database_url, tmp_path))
     with TestClient(create_app(state=fresh)) as restarted:
         scan = scan_state(restarted, orphan_id, actors[Role.clinician].headers)
