@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from backend.cli.scan import DEFAULT_PHANTOM_SPEC
+from cli.scan import DEFAULT_PHANTOM_SPEC
 
 
 @pytest.fixture(scope="session")

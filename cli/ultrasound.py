@@ -12,11 +12,11 @@ from typing import Any
 import numpy as np
 import typer
 
-from backend.cli.app import app, bench_app
 from models.errors import ModelsError
 
-us_app = typer.Typer(help="Simulated B-mode ultrasound frames from a phantom.", no_args_is_help=True)
-app.add_typer(us_app, name="us")
+bench = typer.Typer()
+
+app = typer.Typer(help="Simulated B-mode ultrasound frames from a phantom.", no_args_is_help=True)
 
 
 def _fail(exc: Exception) -> typer.Exit:
@@ -82,7 +82,7 @@ def _frame_json(frame: Any) -> dict[str, Any]:
     }
 
 
-@us_app.command("render")
+@app.command("render")
 def render(
     phantom_dir: Path = typer.Option(..., "--phantom", help="Phantom folder (from `sonospine phantom make`)."),
     pose: str = typer.Option(
@@ -109,7 +109,7 @@ def render(
     typer.echo(json.dumps({"out": str(out), **_frame_json(frame)}, indent=2))
 
 
-@us_app.command("gallery")
+@app.command("gallery")
 def gallery(
     out: Path = typer.Option(Path("docs/models/gallery"), help="Folder for the frames and gallery.png."),
     detect: bool = typer.Option(True, "--detect/--no-detect", help="Overlay the shipped detector's output."),
@@ -118,7 +118,7 @@ def gallery(
     force, tilted off the skin; with the true tip (green cross) and the detection (red dot)."""
     from PIL import Image, ImageDraw
 
-    from backend.cli.phantom import EXAMPLE_SPEC
+    from cli.phantom import EXAMPLE_SPEC
     from models.phantom import build_phantom, parse_spec
     from models.ultrasound import UltrasoundSimulator, probe_pose_on_skin
 
@@ -180,13 +180,13 @@ def gallery(
     typer.echo(json.dumps({"out": str(out), "frames": [r["name"] for r in records]}, indent=2))
 
 
-@bench_app.command("ultrasound")
+@bench.command("ultrasound")
 def bench_ultrasound(
     frames: int = typer.Option(150, help="Frames timed (a sweep up the example phantom's spine)."),
     render_scale: float = typer.Option(1.0, help="1.0 = form the image at 640 × 480; 0.5 = at 320 × 240, upsampled."),
 ) -> None:
     """Render rate of the simulator on this machine: JSON with frames_per_s, resolution and settings."""
-    from backend.cli.phantom import EXAMPLE_SPEC
+    from cli.phantom import EXAMPLE_SPEC
     from models.phantom import build_phantom, parse_spec
     from models.ultrasound import UltrasoundConfig, UltrasoundSimulator, probe_pose_on_skin
 

@@ -8,11 +8,9 @@ from typing import Any
 
 import typer
 
-from backend.cli.app import app
 from controller.impedance.errors import ImpedanceError
 
-demos_app = typer.Typer(help="Kinesthetic demonstrations (sonospine.demo/1 files).", no_args_is_help=True)
-app.add_typer(demos_app, name="demos")
+app = typer.Typer(help="Kinesthetic demonstrations (sonospine.demo/1 files).", no_args_is_help=True)
 
 
 def _back(back: str, phantom_dir: Path | None) -> tuple[Any, str]:
@@ -32,7 +30,7 @@ def _back(back: str, phantom_dir: Path | None) -> tuple[Any, str]:
     return surface, str(surface.phantom.spec.name)
 
 
-@demos_app.command("record")
+@app.command("record")
 def record(
     out: Path = typer.Option(..., "--out", help="Folder for the *.demo.json files."),
     sim: bool = typer.Option(

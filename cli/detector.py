@@ -12,12 +12,12 @@ from typing import Any
 import numpy as np
 import typer
 
-from backend.cli.app import app, bench_app
-from backend.cli.progress import progress_bar
+from cli.progress import progress_bar
 from models.errors import ModelsError
 
-detector_app = typer.Typer(help="Spinous-process detector: train on simulated frames, evaluate.", no_args_is_help=True)
-app.add_typer(detector_app, name="detector")
+bench = typer.Typer()
+
+app = typer.Typer(help="Spinous-process detector: train on simulated frames, evaluate.", no_args_is_help=True)
 
 
 def _frames(split: str, seed: int, phantoms: int, per: int, scan_like: bool, label: str) -> Any:
@@ -28,7 +28,7 @@ def _frames(split: str, seed: int, phantoms: int, per: int, scan_like: bool, lab
         return make_frames(split, seed, phantoms, per, scan_like=scan_like, progress=lambda k: bar.advance(task, k))
 
 
-@detector_app.command("train")
+@app.command("train")
 def train(
     out: Path = typer.Option(Path("out/detector/spinous_v1.pt"), help="Where to write the weights."),
     seed: int = typer.Option(0, help="Seed of the phantoms, poses, initialisation and batches."),
@@ -82,7 +82,7 @@ def train(
     typer.echo(json.dumps(summary, indent=2))
 
 
-@detector_app.command("eval")
+@app.command("eval")
 def evaluate(
     weights: Path = typer.Option(
         None, help="Weights file (default: the shipped models/detector/weights/spinous_v1.pt)."
@@ -115,7 +115,7 @@ def evaluate(
     typer.echo(json.dumps(result, indent=2))
 
 
-@bench_app.command("detector")
+@bench.command("detector")
 def bench_detector(
     repeats: int = typer.Option(200, help="Timed single-frame inferences per thread setting."),
     weights: Path = typer.Option(None, help="Weights file (default: the shipped one)."),

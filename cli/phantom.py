@@ -7,13 +7,9 @@ from pathlib import Path
 
 import typer
 
-from backend.cli.app import app
 from models.errors import ModelsError
 
-phantom_app = typer.Typer(
-    help="Patient phantoms: scoliotic spine, soft tissue, skin, ground truth.", no_args_is_help=True
-)
-app.add_typer(phantom_app, name="phantom")
+app = typer.Typer(help="Patient phantoms: scoliotic spine, soft tissue, skin, ground truth.", no_args_is_help=True)
 
 EXAMPLE_SPEC = {
     "schema": "sonospine.phantom/1",
@@ -26,7 +22,7 @@ EXAMPLE_SPEC = {
 }
 
 
-@phantom_app.command("make")
+@app.command("make")
 def make(
     spec_path: Path = typer.Argument(..., help="Phantom spec (JSON, schema sonospine.phantom/1)."),
     out: Path = typer.Option(..., "--out", help="Folder to write spec.json, truth.json, skin.obj, bones.obj, ..."),
@@ -56,7 +52,7 @@ def make(
     )
 
 
-@phantom_app.command("example")
+@app.command("example")
 def example() -> None:
     """Print an example spec (pipe it to a file and edit it)."""
     typer.echo(json.dumps(EXAMPLE_SPEC, indent=2))

@@ -8,12 +8,15 @@ from pathlib import Path
 import typer
 from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
 
-from backend.cli.app import app, bench_app
-from backend.cli.progress import progress_bar
+from cli.progress import progress_bar
 from controller.errors import ControllerError
 
+bench = typer.Typer()
+
+app = typer.Typer()
+
 DEFAULT_PHANTOM_SPEC = (
-    Path(__file__).resolve().parents[2] / "controller" / "scan" / "phantoms" / "right-thoracic-30.json"
+    Path(__file__).resolve().parents[1] / "controller" / "scan" / "phantoms" / "right-thoracic-30.json"
 )
 
 
@@ -94,7 +97,7 @@ def scan(
     typer.echo(f"report: {out / 'report.json'}\ncoronal image: {out / 'coronal_annotated.png'}")
 
 
-@bench_app.command("scan")
+@bench.command("scan")
 def bench_scan(
     phantom: Path = typer.Option(DEFAULT_PHANTOM_SPEC, help="Phantom spec."),
     out: Path = typer.Option(Path("out/bench-scan"), help="Scratch folder."),
@@ -130,20 +133,3 @@ def bench_scan(
             indent=2,
         )
     )
-
-
-eval_app = typer.Typer(help="Evaluations against ground truth.", no_args_is_help=True)
-app.add_typer(eval_app, name="eval")
-
-
-@eval_app.command("scans")
-def eval_scans(
-    out: Path = typer.Option(Path("out/eval-scans"), help="Folder for each phantom's scan and evaluation.json."),
-    speed: float = typer.Option(3.0, "--speed", help="Sweep speed [mm/s]."),
-) -> None:
-    """Full scans of the held-out phantom set; measured SPA/Cobb against truth, force and tracking, as JSON."""
-    from controller.scan.evaluate import evaluate_set
-
-    document = evaluate_set(out, speed_mm_s=speed, on_phantom=lambda name: typer.echo(f"scanning {name} ...", err=True))
-    typer.echo(json.dumps(document["summary"], indent=2))
-    typer.echo(f"details: {out / 'evaluation.json'}", err=True)

@@ -7,10 +7,7 @@ import sys
 
 import typer
 
-from backend.cli.app import app
-
-users_app = typer.Typer(help="User accounts.", no_args_is_help=True)
-app.add_typer(users_app, name="users")
+app = typer.Typer(help="User accounts.", no_args_is_help=True)
 
 
 def _password(password_stdin: bool) -> str:
@@ -48,7 +45,7 @@ def _create(username: str, role: str, full_name: str, password: str, *, first_ad
     typer.echo(json.dumps({"id": user.id, "username": user.username, "role": user.role.value}))
 
 
-@users_app.command("create-admin")
+@app.command("create-admin")
 def create_admin(
     username: str = typer.Option("admin", prompt=True),
     full_name: str = typer.Option("Administrator"),
@@ -58,7 +55,7 @@ def create_admin(
     _create(username, "admin", full_name, _password(password_stdin), first_admin=True)
 
 
-@users_app.command("create")
+@app.command("create")
 def create(
     username: str = typer.Argument(...),
     role: str = typer.Option(..., help="admin | clinician | technician | integration"),

@@ -24,7 +24,8 @@ from typing import Any
 
 import typer
 
-from backend.cli.app import bench_app
+bench = typer.Typer()
+
 
 TARGET_P99_MS = 50.0
 PG_ADMIN_DSN = "host=127.0.0.1 port=5432 user=postgres dbname=postgres"
@@ -172,7 +173,7 @@ async def _load(host: str, port: int, path: str, token: str, rate: float, total:
     return samples
 
 
-@bench_app.command("api")
+@bench.command("api")
 def bench_api(
     scans: int = typer.Option(10_000, min=1, help="Scans in the database."),
     rate: float = typer.Option(100.0, min=1, help="Requests per second (open loop)."),
@@ -213,7 +214,7 @@ def bench_api(
             [
                 sys.executable,
                 "-c",
-                "from backend.cli.app import main; main()",
+                "from cli.app import main; main()",
                 "serve",
                 "--no-migrate",
                 "--port",

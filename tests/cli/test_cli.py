@@ -1,4 +1,4 @@
-"""The backend's commands: db upgrade/current, users create-admin (once, no default password), demo seeding."""
+"""The command line: db upgrade/current, users create-admin (once, no default password), serve --demo, bench output."""
 
 from __future__ import annotations
 
@@ -6,15 +6,9 @@ import json
 from pathlib import Path
 
 import pytest
-from sqlalchemy import select
 from typer.testing import CliRunner
 
-from backend.api.state import AppState
-from backend.cli.app import app
-from backend.db.engine import session_scope
-from backend.db.tables import ForcePreset, GainModel, Patient, Robot, User
-from backend.services import users
-from backend.services.seed import seed_demo
+from cli.app import app
 
 
 @pytest.fixture
@@ -43,33 +37,9 @@ def test_db_upgrade_then_create_the_first_admin_once(env: str) -> None:
     assert short.exit_code != 0
 
 
-def test_demo_seed_is_idempotent_and_leaves_the_admin_to_create(state: AppState) -> None:
-    with session_scope(state.sessions) as db:
-        first = seed_demo(db, state.store, ceiling_n=30.0)
-    with session_scope(state.sessions) as db:
-        second = seed_demo(db, state.store, ceiling_n=30.0)
-    assert first == second
-    with state.sessions() as db:
-        assert db.scalar(select(Patient.mrn)) == "DEMO-0001"
-        assert [p.name for p in db.scalars(select(ForcePreset).order_by(ForcePreset.bmi_min))] == [
-            "underweight",
-            "normal",
-            "overweight",
-            "obese",
-        ]
-        assert db.scalar(select(Robot.kind)).value == "sim"
-        model = db.get(GainModel, first.gain_model_id)
-        assert model is not None and model.approved_at is not None and model.gains_path
-        assert state.store.path(model.gains_path).is_file()
-        seed_user = db.scalar(select(User))
-        assert seed_user is not None and not seed_user.is_active
-        assert users.count(db, people_only=True) == 0  # the first-admin flow is still open
-
-
-@pytest.mark.sqlite_only
 def test_serve_demo_puts_the_default_phantom_on_the_sim_table_unless_told_otherwise(tmp_path: Path) -> None:
-    from backend.cli.serve import _demo_patient_on_the_sim_table
     from backend.settings import Settings, WorkerSettings
+    from cli.serve import _demo_patient_on_the_sim_table
     from controller.scan.recording import RecordedScan
 
     settings = Settings(data_dir=tmp_path / "data")

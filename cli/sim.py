@@ -8,12 +8,10 @@ from pathlib import Path
 import typer
 from rich.progress import BarColumn, TextColumn, TimeRemainingColumn
 
-from backend.cli.app import app
-from backend.cli.progress import progress_bar
+from cli.progress import progress_bar
 from controller.errors import ControllerError
 
-sim_app = typer.Typer(help="Simulations of the paper's experiments.", no_args_is_help=True)
-app.add_typer(sim_app, name="sim")
+app = typer.Typer(help="Simulations of the paper's experiments.", no_args_is_help=True)
 
 
 def run_board(
@@ -73,7 +71,7 @@ def _write_trace(experiment: object, path: Path) -> None:
     np.savetxt(path, columns, delimiter=",", header=header, comments="", fmt="%.9g")
 
 
-@sim_app.command("board")
+@app.command("board")
 def board(
     reference: str = typer.Option("sine", help="Force reference: sine (5 sin(πt/3) + 10 N) or step (15 N)."),
     friction: float = typer.Option(0.1, "--friction", help="Probe–board friction coefficient μ."),

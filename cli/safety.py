@@ -9,9 +9,10 @@ import time
 import numpy as np
 import typer
 
-from backend.cli.app import bench_app
 from controller.robots.base import Observation
 from controller.safety import CommandFilter, FilterLimits, SafetyConfig, SafetyMonitor
+
+bench = typer.Typer()
 
 # The Section IV-A start pose: probe axis along world +x, tip at [0.6, 0, 0.6] m.
 _R = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
@@ -34,7 +35,7 @@ def _median_us(samples_ns: list[int]) -> float:
     return statistics.median(samples_ns) / 1e3
 
 
-@bench_app.command("safety")
+@bench.command("safety")
 def bench_safety(
     ticks: int = typer.Option(20_000, min=1000, help="Control ticks to time."),
     dt_s: float = typer.Option(1e-3, help="Control period [s]."),

@@ -6,13 +6,13 @@ from pathlib import Path
 
 import typer
 
-from backend.cli.app import app
+app = typer.Typer()
 
 
 @app.command()
 def demo(out: Path = typer.Option(Path("out/demo"), help="Folder for the scan's report, images and frames.")) -> None:
     """Scan the default right-thoracic 30° phantom from the waist to the neck (simulation) and measure its curves."""
-    from backend.cli.scan import DEFAULT_PHANTOM_SPEC, prepare_phantom, run_with_progress, scan_plan
+    from cli.scan import DEFAULT_PHANTOM_SPEC, prepare_phantom, run_with_progress, scan_plan
 
     phantom_dir = prepare_phantom(DEFAULT_PHANTOM_SPEC, out)
     outcome = run_with_progress(scan_plan(phantom_dir, None, None, None, 3.0, "process"), out)

@@ -7,11 +7,12 @@ import json
 import typer
 from rich.progress import BarColumn, TextColumn
 
-from backend.cli.app import bench_app
-from backend.cli.progress import progress_bar
+from cli.progress import progress_bar
+
+bench = typer.Typer()
 
 
-@bench_app.command("controller")
+@bench.command("controller")
 def bench_controller_command(
     ticks: int = typer.Option(10_000, min=1000, help="Minimum number of timed ticks per solver path."),
 ) -> None:
@@ -26,7 +27,7 @@ def bench_controller_command(
     typer.echo(json.dumps(result, indent=2))
 
 
-@bench_app.command("qp")
+@bench.command("qp")
 def bench_qp_command(repeats: int = typer.Option(2000, min=100, help="Solves per solver.")) -> None:
     """Solve the same board QP with every registered solver: median µs and agreement with quadprog."""
     from controller.experiments.bench import bench_solvers

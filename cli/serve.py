@@ -8,7 +8,8 @@ from typing import TYPE_CHECKING
 
 import typer
 
-from backend.cli.app import app
+app = typer.Typer()
+
 
 if TYPE_CHECKING:
     from backend.settings import Settings
@@ -63,7 +64,7 @@ def _demo_patient_on_the_sim_table(settings: Settings) -> None:
     """The simulated robot scans a phantom: build the default one once, and let scans run the full scan job on it.
 
     Settings given explicitly (``SONOSPINE_WORKER__JOB_PARAMS`` with a ``phantom_dir``) win."""
-    from backend.cli.scan import DEFAULT_PHANTOM_SPEC, prepare_phantom
+    from cli.scan import DEFAULT_PHANTOM_SPEC, prepare_phantom
 
     worker = settings.worker
     if worker.scan_job != "scan" or "phantom_dir" in worker.job_params:

@@ -11,13 +11,11 @@ from typing import Any
 import numpy as np
 import typer
 
-from backend.cli.app import app, bench_app
 from controller.impedance.errors import ImpedanceError
 
-gains_app = typer.Typer(
-    help="Learn variable impedance gains from demonstrations (paper Section III).", no_args_is_help=True
-)
-app.add_typer(gains_app, name="gains")
+bench = typer.Typer()
+
+app = typer.Typer(help="Learn variable impedance gains from demonstrations (paper Section III).", no_args_is_help=True)
 
 
 def _fail(exc: Exception) -> typer.Exit:
@@ -50,7 +48,7 @@ def _summary(model: Any, out: Path) -> dict[str, Any]:
     }
 
 
-@gains_app.command("fit")
+@app.command("fit")
 def fit(
     demos_dir: Path = typer.Argument(..., help="Folder of sonospine.demo/1 files (*.demo.json)."),
     components: int = typer.Option(4, "--components", "-k", help="GMM components K (paper: 4)."),
@@ -85,7 +83,7 @@ def fit(
     typer.echo(json.dumps(_summary(model, out), indent=2))
 
 
-@gains_app.command("plot")
+@app.command("plot")
 def plot(
     gains_file: Path = typer.Argument(..., help="A sonospine.gains/1 file."),
     out: Path = typer.Option(Path("gains.png"), "--out", help="Figure to write (PNG)."),
@@ -105,7 +103,7 @@ def _median_us(samples_s: list[float], per: int) -> float:
     return statistics.median(samples_s) / per * 1e6
 
 
-@bench_app.command("gains")
+@bench.command("gains")
 def bench_gains(
     repeats: int = typer.Option(15, help="Fits to time (the median is reported)."),
     ticks: int = typer.Option(20000, help="Lookups per timing round."),

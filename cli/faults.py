@@ -15,15 +15,16 @@ from pathlib import Path
 import typer
 from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 
-from backend.cli.app import bench_app
-from backend.cli.progress import progress_bar
+from cli.progress import progress_bar
+
+bench = typer.Typer()
 
 DEFAULT_PHANTOM_SPEC = (
-    Path(__file__).resolve().parents[2] / "controller" / "scan" / "phantoms" / "right-thoracic-30.json"
+    Path(__file__).resolve().parents[1] / "controller" / "scan" / "phantoms" / "right-thoracic-30.json"
 )
 
 
-@bench_app.command("faults")
+@bench.command("faults")
 def bench_faults(
     fault: list[str] = typer.Option(
         [], "--fault", help="Only these faults (repeatable); default: every fault of the docs' table."

@@ -20,8 +20,9 @@ from pathlib import Path
 
 import typer
 
-from backend.cli.app import bench_app
-from backend.cli.progress import progress_bar
+from cli.progress import progress_bar
+
+bench = typer.Typer()
 
 _CHILD = """
 import json, sys, time
@@ -42,7 +43,7 @@ print(json.dumps({"import_s": t1 - t0, "seconds": t2 - t1, "stages": outcome.sec
 
 
 def _make_frames(frames_dir: Path, frames: int, render_scale: float) -> None:
-    from backend.cli.phantom import EXAMPLE_SPEC
+    from cli.phantom import EXAMPLE_SPEC
     from models.phantom import build_phantom, parse_spec
     from models.reconstruction.simulate import SweepConfig, iter_sweep
     from models.reconstruction.store import FramesWriter
@@ -60,7 +61,7 @@ def _make_frames(frames_dir: Path, frames: int, render_scale: float) -> None:
             bar.advance(task, 1)
 
 
-@bench_app.command("reconstruction")
+@bench.command("reconstruction")
 def bench_reconstruction(
     frames: int = typer.Option(1700, help="Frames in the scan (1,700 ≈ 510 mm at 3 mm/s and 10 frames/s)."),
     spacing_mm: float = typer.Option(0.5, help="Voxel spacing in mm."),
@@ -106,7 +107,7 @@ def bench_reconstruction(
     typer.echo(json.dumps(result, indent=2))
 
 
-@bench_app.command("curvature")
+@bench.command("curvature")
 def bench_curvature(
     step_mm: float = typer.Option(0.3, help="Frame spacing in mm (0.3 = 3 mm/s at 10 frames/s, the paper's scan)."),
     render_scale: float = typer.Option(1.0, help="Simulator resolution (1.0 = 640 × 480; 0.5 renders faster)."),

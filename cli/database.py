@@ -6,10 +6,7 @@ import json
 
 import typer
 
-from backend.cli.app import app
-
-db_app = typer.Typer(help="Database schema: upgrade, downgrade, current revision.", no_args_is_help=True)
-app.add_typer(db_app, name="db")
+app = typer.Typer(help="Database schema: upgrade, downgrade, current revision.", no_args_is_help=True)
 
 
 def _engine():  # type: ignore[no-untyped-def]
@@ -19,7 +16,7 @@ def _engine():  # type: ignore[no-untyped-def]
     return make_engine(Settings().resolved_database_url)
 
 
-@db_app.command()
+@app.command()
 def upgrade(revision: str = typer.Argument("head")) -> None:
     """Migrate the database (SONOSPINE_DATABASE_URL, else the SQLite default) up to REVISION."""
     from backend.db import migrate
@@ -33,7 +30,7 @@ def upgrade(revision: str = typer.Argument("head")) -> None:
     )
 
 
-@db_app.command()
+@app.command()
 def downgrade(revision: str = typer.Argument(..., help="target revision, e.g. base")) -> None:
     """Migrate down to REVISION (``base`` removes every table: all data is lost)."""
     from backend.db import migrate
@@ -43,7 +40,7 @@ def downgrade(revision: str = typer.Argument(..., help="target revision, e.g. ba
     typer.echo(json.dumps({"revision": migrate.current_revision(engine)}))
 
 
-@db_app.command()
+@app.command()
 def current() -> None:
     """Print the database's revision and the code's head revision."""
     from backend.db import migrate

@@ -11,9 +11,10 @@ from pathlib import Path
 
 import typer
 
-from backend.cli.app import app
-from backend.cli.progress import progress_bar
+from cli.progress import progress_bar
 from models.errors import ModelsError
+
+app = typer.Typer()
 
 
 def simulate_frames(spec_path: Path, frames_dir: Path, step_mm: float, render_scale: float, force_n: float) -> int:
