@@ -14,6 +14,7 @@ COPY backend backend
 COPY controller controller
 COPY models models
 COPY frontend frontend
+COPY cli cli
 COPY migrations migrations
 # torch from the CPU index: the default index would pull the CUDA build (gigabytes, unused here).
 RUN pip install --extra-index-url https://download.pytorch.org/whl/cpu .
