@@ -12,12 +12,12 @@ app = typer.Typer()
 @app.command()
 def demo(out: Path = typer.Option(Path("out/demo"), help="Folder for the scan's report, images and frames.")) -> None:
     """Scan the default right-thoracic 30° phantom from the waist to the neck (simulation) and measure its curves."""
-    from cli.scan import DEFAULT_PHANTOM_SPEC, prepare_phantom, run_with_progress, scan_plan
+    from cli.scan import prepare_phantom, run_with_progress, scan_plan
+    from controller.world.config import DEFAULT_PHANTOM_SPEC
 
     phantom_dir = prepare_phantom(DEFAULT_PHANTOM_SPEC, out)
-    outcome = run_with_progress(scan_plan(phantom_dir, None, None, None, 3.0, "process"), out)
-    report = outcome.report  # type: ignore[attr-defined]
-    typer.echo(summary(report, out))
+    outcome = run_with_progress(scan_plan(phantom_dir, None, None, None, 3.0, "process"), phantom_dir, out)
+    typer.echo(summary(outcome.report.to_json(), out))
 
 
 def _levels(curve: dict[str, object]) -> str:

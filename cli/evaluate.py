@@ -16,7 +16,7 @@ def eval_scans(
     speed: float = typer.Option(3.0, "--speed", help="Sweep speed [mm/s]."),
 ) -> None:
     """Full scans of the held-out phantom set; measured SPA/Cobb against truth, force and tracking, as JSON."""
-    from controller.scan.evaluate import evaluate_set
+    from controller.evaluation.scans import evaluate_set
 
     document = evaluate_set(out, speed_mm_s=speed, on_phantom=lambda name: typer.echo(f"scanning {name} ...", err=True))
     typer.echo(json.dumps(document["summary"], indent=2))

@@ -1,7 +1,7 @@
 """``sonospine bench faults``: inject each fault into a running simulated scan and print the stop latencies (JSON).
 
 The numbers of docs/safety.md's "Stop latency by fault" table. One scan runs to half a second into its sweep; each
-fault then plays in a forked copy of it (``controller.scan.faults.ScanCheckpoint``). Latencies are on the simulated
+fault then plays in a forked copy of it (``controller.faults.ScanCheckpoint``). Latencies are on the simulated
 clock, so they do not depend on this machine's load; only the wall time does.
 """
 
@@ -16,12 +16,9 @@ import typer
 from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 
 from cli.progress import progress_bar
+from controller.world.config import DEFAULT_PHANTOM_SPEC
 
 bench = typer.Typer()
-
-DEFAULT_PHANTOM_SPEC = (
-    Path(__file__).resolve().parents[1] / "controller" / "scan" / "phantoms" / "right-thoracic-30.json"
-)
 
 
 @bench.command("faults")
@@ -39,8 +36,11 @@ def bench_faults(
     out: Path | None = typer.Option(None, help="Also write the JSON here."),
 ) -> None:
     """Stop latency (ticks, ms) and reaction of each injected fault, as JSON rows."""
-    from controller.scan.faults import FAULTS, OBSERVATIONS, ScanCheckpoint
+    from controller.faults import FAULTS, OBSERVATIONS, ScanCheckpoint
     from controller.scan.plan import ScanPlan
+    from controller.world import WorldConfig
+    from controller.world.parts import sim_scan_parts
+    from controller.world.sim_world import SimWorld
     from models.phantom import build_phantom, load_spec
 
     known = {**FAULTS, **OBSERVATIONS}
@@ -53,13 +53,11 @@ def bench_faults(
     t0 = time.perf_counter()
     rows = []
     with tempfile.TemporaryDirectory(prefix="sonospine-faults-") as tmp:
-        model = build_phantom(load_spec(phantom))
-        model.save(Path(tmp))
-        start_y_mm = min(level.sp_tip_mm[1] for level in model.truth.levels) - 15.0
-        plan = ScanPlan(
-            Path(tmp), target_force_n=force, start_y_mm=start_y_mm, end_y_mm=start_y_mm + sweep_mm, imaging="inline"
+        build_phantom(load_spec(phantom)).save(Path(tmp))
+        plan = ScanPlan(target_force_n=force, sweep_limit_mm=sweep_mm, imaging="inline")
+        checkpoint = ScanCheckpoint(
+            plan, lambda: sim_scan_parts(SimWorld(WorldConfig(phantom_dir=Path(tmp), rendering="inline")))
         )
-        checkpoint = ScanCheckpoint(plan)
         with progress_bar(
             TextColumn("{task.description:>22}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn()
         ) as bar:

@@ -4,24 +4,27 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
 
 from cli.progress import progress_bar
 from controller.errors import ControllerError
+from controller.world.config import DEFAULT_PHANTOM_SPEC
+
+if TYPE_CHECKING:
+    from controller.scan.plan import ScanPlan
+    from controller.scan.run import ScanOutcome
+    from controller.worker.job import JobTick
 
 bench = typer.Typer()
 
 app = typer.Typer()
 
-DEFAULT_PHANTOM_SPEC = (
-    Path(__file__).resolve().parents[1] / "controller" / "scan" / "phantoms" / "right-thoracic-30.json"
-)
-
 
 def prepare_phantom(spec_path: Path, out: Path) -> Path:
-    """Validate the spec and build the phantom into ``out/phantom`` (the scan needs its skin and bones)."""
+    """Validate the spec and build the phantom into ``out/phantom``: the patient on the simulated table."""
     from models.phantom import build_phantom, load_spec
 
     phantom_dir = out / "phantom"
@@ -31,7 +34,9 @@ def prepare_phantom(spec_path: Path, out: Path) -> Path:
 
 def scan_plan(
     phantom_dir: Path, force: float | None, bmi: float | None, gains: Path | None, speed: float, imaging: str
-) -> object:
+) -> ScanPlan:
+    """The plan of a headless scan; without ``--force`` the force comes from the BMI presets, and without ``--bmi``
+    the BMI is the simulated patient's (what the patient record would say)."""
     from controller.scan.plan import ScanPlan, ScanPlanError, force_for_bmi
     from models.phantom import load_phantom
 
@@ -39,18 +44,17 @@ def scan_plan(
         raise ScanPlanError("give either --force or --bmi, not both")
     if force is None:
         force = force_for_bmi(bmi if bmi is not None else load_phantom(phantom_dir).spec.bmi)
-    return ScanPlan(
-        phantom_dir=phantom_dir,
-        target_force_n=force,
-        gains_file=gains,
-        speed_mm_s=speed,
-        imaging=imaging,  # type: ignore[arg-type]
-    )
+    return ScanPlan(target_force_n=force, gains_file=gains, speed_mm_s=speed, imaging=imaging)  # type: ignore[arg-type]
 
 
-def run_with_progress(plan: object, out: Path) -> object:
+def run_with_progress(plan: ScanPlan, phantom_dir: Path, out: Path) -> ScanOutcome:
+    """The scan on the simulated table (depth camera, simulated technician and scanner), with a progress bar."""
     from controller.scan.run import run_scan
+    from controller.world import WorldConfig
+    from controller.world.parts import sim_scan_parts
+    from controller.world.sim_world import SimWorld
 
+    world = SimWorld(WorldConfig(phantom_dir=phantom_dir, rendering=plan.imaging))
     with progress_bar(
         TextColumn("{task.fields[state]:>9}"),
         BarColumn(),
@@ -60,10 +64,10 @@ def run_with_progress(plan: object, out: Path) -> object:
     ) as bar:
         task = bar.add_task("scan", total=1.0, state="start", force=0.0)
 
-        def on_tick(tick: object) -> None:
-            bar.update(task, completed=tick.values["progress"], state=tick.state, force=tick.force_n or 0.0)  # type: ignore[attr-defined]
+        def on_tick(tick: JobTick) -> None:
+            bar.update(task, completed=tick.values["progress"], state=tick.state, force=tick.force_n or 0.0)
 
-        return run_scan(plan, out, on_progress=on_tick)  # type: ignore[arg-type]
+        return run_scan(plan, lambda: sim_scan_parts(world), out, on_progress=on_tick)
 
 
 @app.command()
@@ -84,15 +88,13 @@ def scan(
     try:
         phantom_dir = prepare_phantom(phantom, out)
         plan = scan_plan(phantom_dir, force, bmi, gains, speed, imaging)
-        outcome = run_with_progress(plan, out)
+        outcome = run_with_progress(plan, phantom_dir, out)
     except (ControllerError, ModelsError) as error:
         typer.echo(f"error: {error}", err=True)
         raise typer.Exit(2) from error
-    report = outcome.report  # type: ignore[attr-defined]
+    shown = outcome.report.to_json()
     typer.echo(
-        json.dumps(
-            {k: report.get(k) for k in ("state", "curves", "max_cobb_estimate_deg", "force", "tracking")}, indent=2
-        )
+        json.dumps({k: shown[k] for k in ("state", "curves", "max_cobb_estimate_deg", "force", "tracking")}, indent=2)
     )
     typer.echo(f"report: {out / 'report.json'}\ncoronal image: {out / 'coronal_annotated.png'}")
 
@@ -113,20 +115,20 @@ def bench_scan(
     try:
         phantom_dir = prepare_phantom(phantom, run)
         plan = scan_plan(phantom_dir, None, None, None, 3.0, "process")
-        outcome = run_with_progress(plan, run)
+        outcome = run_with_progress(plan, phantom_dir, run)
     finally:
         shutil.rmtree(run, ignore_errors=True)
-    report = outcome.report  # type: ignore[attr-defined]
+    report = outcome.report
     typer.echo(
         json.dumps(
             {
-                "simulated_s": round(outcome.simulated_s, 2),  # type: ignore[attr-defined]
-                "wall_s": round(outcome.wall_s, 2),  # type: ignore[attr-defined]
-                "real_time_factor": round(outcome.real_time_factor, 2),  # type: ignore[attr-defined]
-                "sweep_mm": report["sweep"]["end_y_mm"] - report["sweep"]["start_y_mm"],
-                "frames": report["frames"],
-                "tick_sections_median_us": report["tick_sections_median_us"],
-                "imaging_seconds": report.get("imaging", {}).get("seconds"),
+                "simulated_s": round(outcome.simulated_s, 2),
+                "wall_s": round(outcome.wall_s, 2),
+                "real_time_factor": round(outcome.real_time_factor, 2),
+                "sweep_mm": report.sweep.end_y_mm - report.sweep.start_y_mm,
+                "frames": report.frames,
+                "tick_sections_median_us": report.tick_sections_median_us,
+                "imaging_seconds": report.imaging.seconds if report.imaging is not None else None,
                 "cpus": os.cpu_count(),
                 "load_average_before_after": [round(load_before, 2), round(os.getloadavg()[0], 2)],
             },

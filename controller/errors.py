@@ -90,3 +90,26 @@ class QpError(ControllerError):
     def __init__(self, message: str, status: object = None) -> None:
         self.status = status
         super().__init__(message)
+
+
+# --- the sensing boundary (controller/sensing) ---
+
+
+class SensingError(ControllerError):
+    """What the system measures of the patient (images, surface, region, calibrations) is missing or unusable."""
+
+
+class UltrasoundSourceError(SensingError):
+    """The ultrasound source could not start, sent something unusable, or stopped sending."""
+
+
+class SurfaceError(SensingError):
+    """The depth camera did not see the back well enough to plan the scan on it."""
+
+
+class RegionError(SensingError):
+    """The scan region marked by a person is not usable (wrong order, off the back, too short)."""
+
+
+class CalibrationError(SensingError):
+    """A calibration is missing, belongs to another robot or probe, or is outside what is physically possible."""

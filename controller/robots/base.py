@@ -91,6 +91,11 @@ class Robot(abc.ABC):
     def is_connected(self) -> bool:
         """Whether ``connect`` succeeded and ``disconnect`` has not been called."""
 
+    @property
+    @abc.abstractmethod
+    def control_period_s(self) -> float:
+        """[s] the period at which the robot takes commands: the control loop ticks at it."""
+
     def __enter__(self) -> Robot:
         self.connect()
         return self

@@ -1,9 +1,13 @@
 """``ScanJob``: the autonomous scoliosis scan as a worker job (start / step / request_stop / result).
 
+A job is given its parts (``ScanParts``: robot, ultrasound source, surface source, region, calibration) and the
+geometry planned from what they measured (``ScanJob.prepared`` measures and plans, with nothing moving); it never
+builds the world it runs in, so the same job drives the simulation and a real arm.
+
 One tick has one shape (the worker's loop): read → safety → references → outer loop → QP → filter → send →
-imaging bookkeeping → telemetry. Each section is timed. Ultrasound frames are rendered and detected off the tick
-(``controller.scan.imaging``); the tick only submits a request every frame period and applies the detection one
-period later.
+imaging bookkeeping → telemetry. Each section is timed. Images are detected off the tick
+(``controller.scan.detection``); the tick hands over what its source delivered and applies each detection when
+it is due, at the pose the probe had when the image was taken (its timestamp minus the probe's image lag).
 """
 
 from __future__ import annotations
@@ -11,6 +15,7 @@ from __future__ import annotations
 import math
 import time
 from array import array
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,41 +24,41 @@ import numpy as np
 
 from controller.control import ControllerConfig, ForceMotionController, QpFailurePolicy
 from controller.dynamics import ArmModel
-from controller.errors import ConfigError, QpError
-from controller.guidance import LateralGuidance, SurfaceModel, SweepProfile
+from controller.errors import QpError, SensingError
+from controller.guidance import LateralGuidance
 from controller.qp import ContactModel
-from controller.robots.base import Action, FloatArray, Observation
-from controller.robots.config import ContactSettings, SimConfig, SoftSkinSpec
-from controller.safety import (
-    Box,
-    CommandFilter,
-    FilterLimits,
-    MotionLimits,
-    Phase,
-    SafetyConfig,
-    SafetyMonitor,
-    Verdict,
-)
-from controller.scan.imaging import (
-    STORED_PIXEL_MM,
-    FrameRequest,
-    FrameResult,
-    ImagingError,
-    ImagingPipeline,
-    make_imaging,
-)
+from controller.robots.base import Action, Observation
+from controller.safety import CommandFilter, FilterLimits, Phase, SafetyMonitor, Verdict
+from controller.scan.detection import STORED_PIXEL_MM, DetectionError, DetectionResult, make_detection
+from controller.scan.geometry import ScanGeometry, arm_polyline, plan_geometry
+from controller.scan.parts import ScanParts
 from controller.scan.plan import ScanPlan, ScanPlanError
 from controller.scan.procedure import ProcedureConfig, ScanPhase, ScanProcedure
+from controller.scan.report import (
+    Durations,
+    ForceSummary,
+    RegionRecord,
+    SafetyEventRecord,
+    ScanReport,
+    SensingSummary,
+    SweepSummary,
+    TrackingSummary,
+    TransitionRecord,
+)
+from controller.sensing.poses import PoseHistory
+from controller.sensing.surface import SurfaceMeasurement
+from controller.sensing.ultrasound import UltrasoundImage
+from controller.types import FloatArray
 from controller.worker.job import Frame, JobSafetyEvent, JobTick
 
 # Default impedance when no approved gains file is given: isotropic, critically damped for the apparent mass and
 # inertia the learned gains are scaled by (controller.impedance.gains), inside the xArm's admittance range.
 DEFAULT_STIFFNESS_N_M = 800.0
 DEFAULT_ROT_STIFFNESS_NM_RAD = 8.0
-Q_SEED_DOWN_RAD = np.array([0.48, 0.2, -0.94, 0.0, 0.74, -2.66])  # elbow up, probe down, in front of the base
-HOME_HEIGHT_M = 0.20  # home pose above the sweep's start point
 ZERO_CHECK_TICKS = 100  # free-air samples for the F/T bias check before the approach
 SAFETY_REPORT_PERIOD_S = 1.0  # a lasting warning is reported at most this often
+DETECTION_LATENCY_S = 0.02  # on the simulated clock: an image's detection is applied this long after it arrived
+POSE_HISTORY_S = 2.0  # longer than any image lag a calibration accepts
 TICK_SECTIONS = ("read", "safety", "references", "control", "send", "imaging")  # timed in this order
 PHASE_FOR_SAFETY = {
     ScanPhase.HOME: Phase.IDLE,
@@ -81,141 +86,103 @@ class SweepRecord:
     ended_s: float = math.nan
 
 
+@dataclass(frozen=True)
+class PendingDetection:
+    seq: int
+    due_s: float  # simulated clock: when the detection is applied
+
+
 class ScanJob:
-    dt_s: float = 1e-3
-
-    def __init__(self, plan: ScanPlan, controller_config: ControllerConfig | None = None) -> None:
-        from models.errors import ModelsError
-        from models.phantom import load_phantom
-
-        self.plan = plan
-        try:
-            self.phantom = load_phantom(Path(plan.phantom_dir))
-        except (ModelsError, OSError, ValueError) as error:
-            raise ScanPlanError(f"phantom_dir={plan.phantom_dir}: {error}") from error
-        self.schedule = self._load_schedule(plan.gains_file)
-        self.controller_config = controller_config or ControllerConfig()
-        self.T_world_patient = np.eye(4)
-        self.T_world_patient[:3, 3] = plan.patient_origin_world_m
-        tips_y = [level.sp_tip_mm[1] for level in self.phantom.truth.levels]
-        skin_y0, skin_y1 = self.phantom.y_range_mm
-        start = plan.start_y_mm if plan.start_y_mm is not None else min(tips_y) - 15.0
-        end = plan.end_y_mm if plan.end_y_mm is not None else max(tips_y) + 15.0
-        margin = 45.0  # the 80 mm face must stay on the skin mesh
-        if start < skin_y0 - margin or end > skin_y1 + margin:
-            raise ScanPlanError(
-                f"sweep {start:.0f}–{end:.0f} mm leaves the phantom's skin "
-                f"({skin_y0 - margin:.0f}–{skin_y1 + margin:.0f} mm)"
-            )
-        self.sweep = SweepProfile(start, end, plan.speed_mm_s)
-        self.surface = SurfaceModel(
-            self.phantom, self.T_world_patient, y_range_m=((start - 60) / 1e3, (end + 60) / 1e3)
+    def __init__(
+        self,
+        plan: ScanPlan,
+        parts: ScanParts,
+        geometry: ScanGeometry,
+        measurement: SurfaceMeasurement | None = None,
+        controller_config: ControllerConfig | None = None,
+    ) -> None:
+        self.plan, self.parts, self.geometry = plan, parts, geometry
+        self.measurement = measurement
+        self.robot = parts.robot
+        self.dt_s = self.robot.control_period_s
+        self.ultrasound = parts.ultrasound
+        self.calibration = parts.calibration
+        self.detection = parts.detection or make_detection(plan.imaging, parts.calibration)
+        self.schedule = _load_schedule(plan.gains_file)
+        self.model = ArmModel()
+        self.controller = ForceMotionController(
+            self.model, ContactModel.free(), controller_config or ControllerConfig(), solver=parts.solver
         )
-        self.safety_config = self._safety_config()
+        self.surface, self.sweep = geometry.surface, geometry.sweep
+        self.safety_config = geometry.safety
         self.safety_config.validate_for_scan()  # refuses to run with any protection disabled
-        self._stamps = array("d")  # per tick, the len(TICK_SECTIONS) + 1 perf_counter readings around the sections
+        self.failure_policy = QpFailurePolicy(max_hold_ticks=self.safety_config.watchdog.qp_fail_stop_ticks)
+        self.guidance = LateralGuidance(0.0, self.sweep.start_y_mm)  # the start mark is S's origin: x = 0
+        procedure = ScanProcedure(
+            self.surface, self.sweep, self.guidance, plan.target_force_n, geometry.T_home, geometry.q_home_rad,
+            ProcedureConfig(),
+        )  # fmt: skip
+        self.procedure: Any = parts.wrap_procedure(procedure) if parts.wrap_procedure else procedure
+        self.monitor = SafetyMonitor(self.safety_config)
+        motion = self.safety_config.motion
+        limits = FilterLimits.from_safety(
+            self.safety_config, near_patient=False, ddq_max_rad_s2=(20.0,) * 6, dq_max_rad_s=(1.5,) * 6
+        )
+        self.command_filter = CommandFilter(limits, self.dt_s)
+        self._near_cap, self._far_cap = motion.speed_near_patient_m_s, motion.speed_far_m_s
+        self.poses = PoseHistory(capacity=max(round(POSE_HISTORY_S / self.dt_s), 16))
+        self._pending: deque[PendingDetection] = deque()
+        self._simulated_clock = self.ultrasound.clock == "simulated"
+        self.imaging_error: str | None = None  # why the images stopped coming, once they have
         self.record = SweepRecord()
         self.safety_events: list[dict[str, Any]] = []
         self._event_last: dict[tuple[str, str], float] = {}
         self._event_repeats: dict[tuple[str, str], int] = {}
         self._reported_events: list[Any] = []
         self.verdict = Verdict.CONTINUE  # this tick's safety verdict, whether or not its events were reported
+        self._stamps = array("d")  # per tick, the len(TICK_SECTIONS) + 1 perf_counter readings around the sections
+        self._zero_samples: list[FloatArray] = []
+        self._phase_seen = ScanPhase.HOME
+        self._gain_buffer = self.schedule.buffer() if self.schedule is not None else None
+        self._last_detection: DetectionResult | None = None
+        self._force_last = np.zeros(0)
+        self._time_s = 0.0
         self._started = False
         self._done = False
         self._link_alive = True
 
+    @classmethod
+    def prepared(cls, plan: ScanPlan, parts: ScanParts, controller_config: ControllerConfig | None = None) -> ScanJob:
+        """Connect the robot, measure the back and plan the scan on it — the arm does not move — then build the
+        job. Whatever is refused (``ScanPlanError``, ``SensingError``) leaves the robot disconnected and still."""
+        robot = parts.robot
+        robot.connect()
+        try:
+            obs = robot.get_observation()
+            model = ArmModel()
+            measurement = parts.surface.measure(arm_polyline(model, obs.q_rad))
+            geometry = plan_geometry(plan, parts.region, measurement, model, obs.T_world_probe)
+            return cls(plan, parts, geometry, measurement, controller_config)
+        except BaseException:
+            robot.disconnect()
+            raise
+
     # --- set-up ---------------------------------------------------------------------------------------------
 
-    @staticmethod
-    def _load_schedule(gains_file: Path | None) -> Any:
-        if gains_file is None:
-            return None
-        from controller.impedance.errors import ImpedanceError
-        from controller.impedance.gains_file import load_schedule
-
-        try:
-            return load_schedule(Path(gains_file))
-        except (ImpedanceError, OSError, ValueError) as error:
-            raise ScanPlanError(f"gains_file={gains_file}: {error}") from error
-
-    def _patient_box(self, top_above_skin_m: float) -> Box:
-        ys = np.linspace(self.sweep.start_y_mm, self.sweep.end_y_mm, 40) / 1e3
-        xs = np.linspace(-0.06, 0.06, 7)
-        heights = self.phantom.skin_height_m(xs[:, None], ys[None, :])
-        o = self.T_world_patient[:3, 3]
-        return Box(
-            lo_m=(o[0] - 0.15, o[1] + ys[0] - 0.06, o[2] - 0.03),
-            hi_m=(o[0] + 0.15, o[1] + ys[-1] + 0.06, o[2] + float(np.max(heights)) + top_above_skin_m),
-        )
-
-    def _safety_config(self) -> SafetyConfig:
-        workspace = self._patient_box(0.45)
-        near = self._patient_box(0.02)
-        return SafetyConfig(motion=MotionLimits(workspace=workspace, near_patient=near))
-
     def start(self) -> None:
-        plan = self.plan
-        from controller.robots.sim import SimRobot
-
-        contact = self.phantom.contact_stiffness_n_m, self.phantom.contact_damping_n_s_m
-        skin = SoftSkinSpec(
-            name="skin",
-            heightfield_path=str(Path(plan.phantom_dir) / "skin_heightfield.npz"),
-            T_world_body=tuple(tuple(float(v) for v in row) for row in self.T_world_patient),
-            contact=ContactSettings(contact[0], contact[1], plan.friction_mu),
-            visual_obj_path=str(Path(plan.phantom_dir) / "skin.obj"),
-        )
-        self.robot = SimRobot(SimConfig(bodies=(skin,)))
-        self.model = ArmModel()
-        self.controller = ForceMotionController(self.model, ContactModel.free(), self.controller_config)
-        self.failure_policy = QpFailurePolicy(max_hold_ticks=self.safety_config.watchdog.qp_fail_stop_ticks)
-        x0_mm = 0.0  # the probe starts on the midline; the detector takes over from there
-        start_frame = self.surface.frame_at(x0_mm / 1e3, self.sweep.start_y_mm / 1e3)
-        T_home = np.eye(4)
-        T_home[:3, :3] = start_frame.R_world_probe
-        T_home[:3, 3] = start_frame.p_world_m + HOME_HEIGHT_M * start_frame.normal_world
-        ik = self.model.inverse_kinematics(T_home, Q_SEED_DOWN_RAD)
-        if not ik.converged:
-            raise ConfigError(
-                f"the home pose above the start is not reachable (IK residual {ik.position_error_m:.4f} m)"
-            )
-        self.q_home = ik.q_rad
-        self.guidance = LateralGuidance(x0_mm, self.sweep.start_y_mm)
-        self.procedure = ScanProcedure(
-            self.surface, self.sweep, self.guidance, plan.target_force_n, T_home, self.q_home, ProcedureConfig()
-        )
-        self.imaging: ImagingPipeline = make_imaging(plan.imaging, Path(plan.phantom_dir), plan.render_scale)
-        self.imaging.start()
-        self.robot.connect()
-        self.robot.reset_joint_state(self.q_home)
-        self.monitor = SafetyMonitor(self.safety_config)
-        self.monitor.start(0.0)
-        near = self.safety_config.motion
-        limits = FilterLimits.from_safety(
-            self.safety_config, near_patient=False, ddq_max_rad_s2=(20.0,) * 6, dq_max_rad_s=(1.5,) * 6
-        )
-        self.command_filter = CommandFilter(limits, self.dt_s)
-        self._near_cap = near.speed_near_patient_m_s
-        self._far_cap = near.speed_far_m_s
-        self._frame_period_s = 1.0 / plan.frame_rate_hz
-        self._next_capture_s = 0.0
-        self._seq = 0
-        self._pending: list[tuple[int, float, FloatArray, FloatArray]] = []  # seq, due time, T_world_probe, wrench
-        self.imaging_error: str | None = None  # why the imaging pipeline stopped answering, once it has
-        self._zero_samples: list[FloatArray] = []
-        self._phase_seen = ScanPhase.HOME
-        self._gain_buffer = self.schedule.buffer() if self.schedule is not None else None
+        self.ultrasound.start()
+        self.detection.start()
+        obs = self.robot.get_observation()
+        self._time_s = obs.time_s
+        self.monitor.start(obs.time_s)
         self._set_default_gains()
-        self._last_detection: FrameResult | None = None
-        self._force_last = np.zeros(0)
-        self._warm_up()
+        self._warm_up(obs)
         self._started = True
 
-    def _warm_up(self) -> None:
+    def _warm_up(self, obs: Observation) -> None:
         """Compile every numba kernel of the tick now, for both contact models, while the worker is in its set-up
         phase: a first compilation later (entering contact) holds the GIL for a second or two, which starves the
         threads that carry the worker's heartbeats. The robot is not commanded; controller state is reset after."""
-        obs = self.robot.get_observation()
         ref = self.procedure.ref
         for contact in (ContactModel.normal(self.plan.friction_mu), ContactModel.free()):
             self.controller.set_contact(contact)
@@ -227,7 +194,6 @@ class ScanJob:
             )
         ref.force_n[:] = 0.0
         self.surface.frame_at(0.0, self.sweep.start_y_mm / 1e3)
-        self.robot.warm_up_contacts()
 
     def _set_default_gains(self) -> None:
         from controller.impedance.gains import APPARENT_INERTIA_KG_M2, APPARENT_MASS_KG
@@ -257,6 +223,7 @@ class ScanJob:
         t0 = pc()
         obs = self.robot.get_observation()
         t1 = pc()
+        self._time_s = obs.time_s
         self._safety(obs)
         if self.procedure.status.phase is ScanPhase.HOME:
             self._check_imaging_ready()
@@ -294,9 +261,15 @@ class ScanJob:
         durations_us = np.diff(stamps, axis=1) * 1e6
         return {name: durations_us[:, i] for i, name in enumerate(TICK_SECTIONS)}
 
+    @property
+    def time_s(self) -> float:
+        """The robot clock at the last tick."""
+        return self._time_s
+
     def close(self) -> None:
         if self._started:
-            self.imaging.close()
+            self.detection.close()
+            self.ultrasound.close()
             self.robot.disconnect()
             self._started = False
 
@@ -347,13 +320,16 @@ class ScanJob:
         return True
 
     def _check_imaging_ready(self) -> None:
-        """The arm stays at home until the imaging pipeline has started; if it cannot, the scan ends there."""
+        """The arm stays where it is until the ultrasound source and the detection have started; if either cannot,
+        the scan ends there."""
         try:
-            self.procedure.cleared_to_start = self.imaging_error is None and self.imaging.ready()
-        except ImagingError as error:
+            ready = self.imaging_error is None and self.ultrasound.ready() and self.detection.ready()
+        except (SensingError, DetectionError) as error:
             self.imaging_error = str(error)
             self.procedure.cleared_to_start = False
             self.procedure.request_stop(f"imaging: {error}")
+            return
+        self.procedure.cleared_to_start = ready
 
     def _apply_contact_mode(self) -> None:
         wanted = self.procedure.status.contact_mode
@@ -405,39 +381,51 @@ class ScanJob:
         return action
 
     def _imaging(self, obs: Observation) -> Frame | None:
-        """Submit a frame request every period while pressing; apply the detection due now (one period later).
+        """Record the probe's pose; hand the images that arrived to the detection while pressing; apply the
+        detections that are due.
 
-        A pipeline that fails (``ImagingError``: its detector process died or stopped answering) is not asked again
-        and is silence to the safety monitor, whose detector watchdog then holds and stops the scan; letting the
-        error out of the tick would end the job without lift-off and retract."""
+        A source or a detection that fails is not asked again and is silence to the safety monitor, whose detector
+        watchdog then holds and stops the scan; letting the error out of the tick would end the job without
+        lift-off and retract."""
+        self.poses.append(obs.time_s, obs.T_world_probe, obs.wrench_world)
+        if self.imaging_error is not None:
+            return None
+        now_s = obs.time_s + self.dt_s  # the world has stepped: images up to now have arrived
+        try:
+            images = self.ultrasound.poll(now_s)
+            if images and self.procedure.status.imaging:
+                self._submit(images)
+            return self._apply_due(now_s)
+        except (SensingError, DetectionError) as error:
+            self.imaging_error, self._pending = str(error), deque()
+            return None
+
+    def _submit(self, images: list[UltrasoundImage]) -> None:
+        for image in images:
+            self.detection.submit(image)
+            if self._simulated_clock:
+                self._pending.append(PendingDetection(image.seq, image.received_s + DETECTION_LATENCY_S))
+
+    def _apply_due(self, now_s: float) -> Frame | None:
         frame = None
-        t = obs.time_s
-        if self._pending and t + 1e-9 >= self._pending[0][1]:
-            seq, _, T_world_probe, wrench = self._pending.pop(0)
-            try:
-                result = self.imaging.result(seq)
-            except ImagingError as error:
-                self.imaging_error, self._pending = str(error), []
-            else:
-                frame = self._use_result(result, T_world_probe, wrench)
-        if self.procedure.status.imaging and self.imaging_error is None and t + 1e-9 >= self._next_capture_s:
-            T_patient_probe = self.surface.to_patient(obs.T_world_probe)
-            self.imaging.submit(FrameRequest(self._seq, t, T_patient_probe, max(obs.pressing_force_n, 0.0)))
-            self._pending.append(
-                (self._seq, t + self._frame_period_s, obs.T_world_probe.copy(), obs.wrench_world.copy())
-            )
-            self._seq += 1
-            self._next_capture_s = t + self._frame_period_s
+        if self._simulated_clock:
+            while self._pending and self._pending[0].due_s <= now_s + 1e-9:
+                frame = self._use_result(self.detection.result(self._pending.popleft().seq), now_s)
+        else:
+            for result in self.detection.poll():
+                frame = self._use_result(result, now_s)
         return frame
 
-    def _use_result(self, result: FrameResult, T_world_probe: FloatArray, wrench: FloatArray) -> Frame:
-        self.monitor.detector_output(result.time_s + self._frame_period_s)
-        T_patient_probe = self.surface.to_patient(T_world_probe)
-        y_mm = 1e3 * T_patient_probe[1, 3]
+    def _use_result(self, result: DetectionResult, now_s: float) -> Frame:
+        self.monitor.detector_output(now_s)
+        taken = self.poses.at(result.time_s - self.calibration.lag_s)  # where the probe was when it was taken
+        T_world_probe = taken.T_world_probe
+        T_scan_probe = self.surface.to_patient(T_world_probe)
+        y_mm = 1e3 * T_scan_probe[1, 3]
         measurement = None
         if result.present:
-            # The process lies along the probe's x axis from the face centre: its lateral position in frame P.
-            measurement = 1e3 * (T_patient_probe[0, 3] + T_patient_probe[0, 0] * result.lateral_offset_mm / 1e3)
+            # The process lies along the probe's x axis from the face centre: its lateral position in frame S.
+            measurement = 1e3 * (T_scan_probe[0, 3] + T_scan_probe[0, 0] * result.lateral_offset_mm / 1e3)
         estimate = self.guidance.update(y_mm, measurement, result.confidence)
         self._last_detection = result
         in_sweep = self.procedure.status.phase is ScanPhase.SWEEP
@@ -446,13 +434,13 @@ class ScanJob:
             if result.present and result.confidence >= self.guidance.config.min_confidence:
                 self.record.detected += 1
                 self.record.detected_offset_mm.append(result.lateral_offset_mm)
-            if result.truth_lateral_mm is not None:
-                self.record.truth_offset_mm.append(result.truth_lateral_mm)
+            if result.truth is not None and result.truth.lateral_mm is not None:
+                self.record.truth_offset_mm.append(result.truth.lateral_mm)
         return Frame(
-            time_s=result.time_s,
+            time_s=result.time_s - self.calibration.lag_s,
             image=result.image,
             T_world_probe=T_world_probe,
-            wrench_world=wrench,
+            wrench_world=taken.wrench_world,
             detection={
                 "present": float(result.present),
                 "confidence": result.confidence,
@@ -488,7 +476,7 @@ class ScanJob:
             safety_events=tuple(
                 JobSafetyEvent(
                     e.rule.value,
-                    f"{e.rule.value}: {e.value:.3g} {e.unit} (limit {e.limit:.3g})",
+                    f"{e.rule.value}: {e.value:.4g} {e.unit} (limit {e.limit:.4g})",
                     {"verdict": e.verdict.name.lower()},
                 )
                 for e in events
@@ -500,37 +488,73 @@ class ScanJob:
 
     # --- result ---------------------------------------------------------------------------------------------
 
-    def result(self) -> dict[str, Any]:
+    def report(self) -> ScanReport:
         r = self.record
         force = np.asarray(r.force_error_n)
         detected = np.asarray(r.detected_offset_mm)
         truth = np.asarray(r.truth_offset_mm)
         status = self.procedure.status
-        return {
-            "state": status.phase.value,
-            "stop_reason": self.procedure.abort_reason,
-            "force": {
-                "target_n": self.plan.target_force_n,
-                "rms_error_n": float(np.sqrt(np.mean(force**2))) if force.size else math.nan,
-                "max_abs_error_n": float(np.max(np.abs(force))) if force.size else math.nan,
-            },
-            "tracking": {
-                "lateral_rms_mm": float(np.sqrt(np.mean(detected**2))) if detected.size else math.nan,
-                "lateral_rms_truth_mm": float(np.sqrt(np.mean(truth**2))) if truth.size else math.nan,
-                "detection_rate": r.detected / r.frames if r.frames else 0.0,
-            },
-            "frames": r.frames,
-            "durations": {
-                "sweep_s": r.ended_s - r.started_s if r.frames else 0.0,
-                "total_s": self.robot.time_s if hasattr(self, "robot") else 0.0,
-            },
-            "transitions": [t.__dict__ for t in status.transitions],
-            "safety_events": self.safety_events,
-            "qp_failures": r.qp_failures,
-            "sweep": {
-                "start_y_mm": self.sweep.start_y_mm,
-                "end_y_mm": self.sweep.end_y_mm,
-                "speed_mm_s": self.sweep.speed_mm_s,
-            },
-            "tick_sections_median_us": {k: float(np.median(v)) for k, v in self.sections.items()},
-        }
+        region = self.geometry.region
+        return ScanReport(
+            state=status.phase.value,
+            stop_reason=self.procedure.abort_reason,
+            force=ForceSummary(
+                target_n=self.plan.target_force_n,
+                rms_error_n=float(np.sqrt(np.mean(force**2))) if force.size else None,
+                max_abs_error_n=float(np.max(np.abs(force))) if force.size else None,
+            ),
+            tracking=TrackingSummary(
+                lateral_rms_mm=float(np.sqrt(np.mean(detected**2))) if detected.size else None,
+                lateral_rms_truth_mm=float(np.sqrt(np.mean(truth**2))) if truth.size else None,
+                detection_rate=r.detected / r.frames if r.frames else 0.0,
+            ),
+            frames=r.frames,
+            durations=Durations(sweep_s=r.ended_s - r.started_s if r.frames else 0.0, total_s=self._time_s),
+            transitions=[TransitionRecord(**t.__dict__) for t in status.transitions],
+            safety_events=[SafetyEventRecord(**e) for e in self.safety_events],
+            qp_failures=r.qp_failures,
+            sweep=SweepSummary(
+                start_y_mm=self.sweep.start_y_mm, end_y_mm=self.sweep.end_y_mm, speed_mm_s=self.sweep.speed_mm_s
+            ),
+            tick_sections_median_us={k: float(np.median(v)) for k, v in self.sections.items()},
+            region=RegionRecord(
+                start_world_m=region.start_world_m,
+                end_world_m=region.end_world_m,
+                start_level=region.start_level,
+                end_level=region.end_level,
+                marked_by=region.marked_by,
+                T_world_scan=np.round(self.geometry.T_world_scan, 6).tolist(),
+            ),
+            sensing=self._sensing_summary(),
+        )
+
+    def _sensing_summary(self) -> SensingSummary:
+        stats = self.ultrasound.stats()
+        c, back = self.calibration, self.geometry.back
+        return SensingSummary(
+            camera=self.measurement.camera if self.measurement is not None else "",
+            surface_points=back.points,
+            surface_fit_rms_mm=round(back.residual_rms_mm, 3),
+            ultrasound_source=self.ultrasound.name,
+            ultrasound_frames=stats.frames,
+            ultrasound_rate_hz=round(stats.rate_hz, 2),
+            ultrasound_latency_ms=stats.latency_ms_median,
+            probe_calibration_version=c.version,
+            image_lag_s=c.lag_s,
+            pixel_spacing_mm=(c.spacing_lateral_mm, c.spacing_axial_mm),
+        )
+
+    def result(self) -> dict[str, Any]:
+        return self.report().to_json()
+
+
+def _load_schedule(gains_file: Path | None) -> Any:
+    if gains_file is None:
+        return None
+    from controller.impedance.errors import ImpedanceError
+    from controller.impedance.gains_file import load_schedule
+
+    try:
+        return load_schedule(Path(gains_file))
+    except (ImpedanceError, OSError, ValueError) as error:
+        raise ScanPlanError(f"gains_file={gains_file}: {error}") from error

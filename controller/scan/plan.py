@@ -46,17 +46,15 @@ def force_for_bmi(bmi: float) -> float:
 
 @dataclass(frozen=True)
 class ScanPlan:
-    phantom_dir: Path  # a phantom built by `sonospine phantom make` (skin.obj, truth.json, ...)
+    """How to scan (not where: the region comes from a person's marks, the back from the depth camera)."""
+
     target_force_n: float
     speed_mm_s: float = 3.0
     gains_file: Path | None = None  # an approved sonospine.gains/1 file; None: the documented default gains
-    start_y_mm: float | None = None  # sweep start in the patient frame; default: 15 mm caudal of the lowest level
-    end_y_mm: float | None = None  # default: 15 mm cranial of the highest level
-    friction_mu: float = 0.05  # probe on gel-covered skin
-    frame_rate_hz: float = 10.0
-    imaging: Literal["process", "inline"] = "process"
-    render_scale: float = 0.25  # ultrasound formed at 0.5 mm and upsampled to 640 × 480 (see bench ultrasound)
-    patient_origin_world_m: tuple[float, float, float] = (0.42, -0.19, 0.06)  # L5 tip over the table
+    friction_mu: float = 0.05  # the controller's model of the probe on gel-covered skin
+    imaging: Literal["process", "inline"] = "process"  # detection in a child process, or in the loop's process
+    sweep_margin_mm: float = 15.0  # the sweep starts this far below the start mark and ends this far past the end
+    sweep_limit_mm: float | None = None  # scan only this much of the region (short test and calibration runs)
 
     def __post_init__(self) -> None:
         low, high = FORCE_RANGE_N
@@ -69,18 +67,11 @@ class ScanPlan:
             )
         if not 0 <= self.friction_mu <= 1:
             raise ScanPlanError(f"friction_mu={self.friction_mu} is not allowed; use 0 <= μ <= 1")
-        if not 1 <= self.frame_rate_hz <= 30:
-            raise ScanPlanError(f"frame_rate_hz={self.frame_rate_hz} is not allowed; use 1–30 Hz")
         if self.imaging not in ("process", "inline"):
             raise ScanPlanError(f"imaging={self.imaging!r} is not known; allowed: process, inline")
-        if not Path(self.phantom_dir).is_dir():
-            raise ScanPlanError(
-                f"phantom_dir={self.phantom_dir} is not a folder (make one with `sonospine phantom make`)"
-            )
         if self.gains_file is not None and not Path(self.gains_file).is_file():
             raise ScanPlanError(f"gains_file={self.gains_file} does not exist")
-        if self.start_y_mm is not None and self.end_y_mm is not None and self.end_y_mm <= self.start_y_mm:
-            raise ScanPlanError(
-                f"end_y_mm={self.end_y_mm} must be cranial of start_y_mm={self.start_y_mm} "
-                "(the scan runs from the waist to the neck)"
-            )
+        if not 0 <= self.sweep_margin_mm <= 40:
+            raise ScanPlanError(f"sweep_margin_mm={self.sweep_margin_mm} is not allowed; use 0–40 mm")
+        if self.sweep_limit_mm is not None and not 5 <= self.sweep_limit_mm <= 800:
+            raise ScanPlanError(f"sweep_limit_mm={self.sweep_limit_mm} is not allowed; use 5–800 mm or none")

@@ -47,7 +47,7 @@ class Transition:
 
 @dataclass(frozen=True)
 class ProcedureConfig:
-    home_hold_s: float = 0.2  # still at home first: the F/T bias is checked in free air
+    home_hold_s: float = 0.2  # still where the arm was first: the F/T bias is checked in free air
     clearance_m: float = 0.06  # hover height above the skin, outside the safety layer's near-patient zone
     approach_speed_m_s: float = 0.05  # far from the patient
     approach_omega_rad_s: float = 0.5
@@ -99,6 +99,7 @@ class ScanProcedure:
         self.status = ProcedureStatus()
         self.ref = References(q_rad=np.asarray(q_home, float).copy(), force_n=np.zeros(1))
         self._phase_t0 = 0.0
+        self._first_s: float | None = None  # the robot clock at the first tick
         self._sweep_clock_s = 0.0
         self._held = False
         self._stop_pending = False  # a stop request not yet turned into lift-off / retract
@@ -135,7 +136,9 @@ class ScanProcedure:
             phase = self.status.phase
         if phase is ScanPhase.HOME:
             self._hold_pose(obs)
-            if obs.time_s >= self.config.home_hold_s and self.cleared_to_start:
+            if self._first_s is None:
+                self._first_s = obs.time_s
+            if obs.time_s - self._first_s >= self.config.home_hold_s and self.cleared_to_start:
                 self._begin_approach(obs)
         elif phase is ScanPhase.APPROACH:
             self._approach(obs)

@@ -11,32 +11,29 @@ coronal image, measures the curves and returns the whole ``sonospine.report/1``;
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from controller.errors import ConfigError
-from controller.scan.imaging import STORED_PIXEL_MM, STORED_SHAPE
+from controller.scan.detection import STORED_PIXEL_MM, STORED_SHAPE
 from controller.scan.job import ScanJob
+from controller.scan.parts import ScanParts
 from controller.scan.plan import ScanPlan
+from controller.scan.report import ImagingSummary, ScanReport
+from controller.sensing.region import ScanRegion
 from controller.worker.job import Frame, JobTick
 
 FRAMES_DIR = "frames"
 FORCE_PNG = "force.png"
-PLAN_FIELDS = (
-    "phantom_dir",
-    "target_force_n",
-    "speed_mm_s",
-    "gains_file",
-    "start_y_mm",
-    "end_y_mm",
-    "friction_mu",
-    "frame_rate_hz",
-    "imaging",
-    "render_scale",
-)
-IGNORED_FIELDS = ("scan_id", "robot", "reference", "duration_s")  # the backend's, or the board job's
+PLAN_FIELDS = tuple(f.name for f in fields(ScanPlan))
+PARTS_FIELDS = ("robot", "phantom_dir", "region", "world")  # what the composition root needs (controller.worker.rig)
+IGNORED_FIELDS = ("scan_id", "reference", "duration_s")  # the backend's, or the board job's
+
+PartsFactory = Callable[[], ScanParts]
 
 
 def stored_geometry() -> Any:
@@ -46,44 +43,72 @@ def stored_geometry() -> Any:
 
 
 class RecordedScan:
-    """A ``ControlJob`` (start / step / request_stop / result) that records its frames and reports its angles."""
+    """A ``ControlJob`` (start / step / request_stop / result) that records its frames and reports its angles.
+
+    ``make_parts`` builds the scan's parts when the scan starts (connecting a robot, starting a simulated world or
+    opening sensors is set-up work, done under the worker's set-up heartbeat)."""
 
     records_own_frames = True  # the worker shell leaves the frames to this job (sonospine.frames/1, not its own)
 
-    def __init__(self, plan: ScanPlan, folder: Path | None = None, analyse: bool = True) -> None:
-        self.job = ScanJob(plan)
+    def __init__(self, plan: ScanPlan, make_parts: PartsFactory, folder: Path | None = None, analyse: bool = True):
         self.plan = plan
-        self.dt_s = self.job.dt_s
+        self.make_parts = make_parts
         self.folder = folder
         self.analyse = analyse
+        self._job: ScanJob | None = None
         self._frames: Any = None
         self._samples: list[tuple[float, float, float]] = []
         self._next_sample_s = 0.0
 
     @classmethod
     def from_params(cls, params: dict[str, Any]) -> RecordedScan:
-        """The worker's parameters (``SONOSPINE_WORKER__JOB_PARAMS`` merged with the scan's) as a plan."""
-        unknown = set(params) - set(PLAN_FIELDS) - set(IGNORED_FIELDS)
+        """The worker's parameters (``SONOSPINE_WORKER__JOB_PARAMS`` merged with the scan's) as a plan and parts."""
+        from controller.worker.rig import RobotRecord, check_scan_ready, scan_parts
+
+        unknown = set(params) - set(PLAN_FIELDS) - set(PARTS_FIELDS) - set(IGNORED_FIELDS)
         if unknown:
-            raise ConfigError(f"scan job: unknown parameter(s) {sorted(unknown)}; allowed: {sorted(PLAN_FIELDS)}")
-        missing = [k for k in ("phantom_dir", "target_force_n") if params.get(k) is None]
-        if missing:
-            raise ConfigError(f"scan job: missing parameter(s) {missing} (set phantom_dir in the worker's job_params)")
-        fields = {k: params[k] for k in PLAN_FIELDS if params.get(k) is not None}
-        for key in ("phantom_dir", "gains_file"):
-            if key in fields:
-                fields[key] = Path(fields[key])
-        return cls(ScanPlan(**fields))
+            allowed = sorted((*PLAN_FIELDS, *PARTS_FIELDS))
+            raise ConfigError(f"scan job: unknown parameter(s) {sorted(unknown)}; allowed: {allowed}")
+        if params.get("target_force_n") is None:
+            raise ConfigError("scan job: missing parameter target_force_n")
+        plan_fields = {k: params[k] for k in PLAN_FIELDS if params.get(k) is not None}
+        if "gains_file" in plan_fields:
+            plan_fields["gains_file"] = Path(plan_fields["gains_file"])
+        plan = ScanPlan(**plan_fields)
+        robot = RobotRecord.from_params(params.get("robot"))
+        check_scan_ready(robot.kind)  # refused before anything starts, not after
+        region = region_from_json(params["region"]) if params.get("region") else None
+        phantom_dir = Path(params["phantom_dir"]) if params.get("phantom_dir") else None
+        world = dict(params.get("world") or {})
+
+        def make_parts() -> ScanParts:
+            return scan_parts(robot, phantom_dir=phantom_dir, region=region, world=world)
+
+        scan = cls(plan, make_parts)
+        scan.robot_record = {"kind": robot.kind, "name": robot.name, "address": robot.address}
+        return scan
+
+    robot_record: dict[str, Any] | None = None
 
     def bind_artifacts(self, folder: Path) -> None:
         """Where the recording goes (the worker shell calls this with the scan's artifact folder)."""
         self.folder = folder
 
+    @property
+    def job(self) -> ScanJob:
+        if self._job is None:
+            raise ConfigError("the scan has not started: RecordedScan.start() builds its job")
+        return self._job
+
+    @property
+    def dt_s(self) -> float:
+        return self.job.dt_s
+
     # --- ControlJob ----------------------------------------------------------------------------------------
 
     @property
     def done(self) -> bool:
-        return self.job.done
+        return self._job is not None and self._job.done
 
     def start(self) -> None:
         from models.reconstruction import FramesWriter
@@ -96,14 +121,16 @@ class RecordedScan:
 
         import models.curvature  # noqa: F401
 
+        self._job = ScanJob.prepared(self.plan, self.make_parts())  # measures and plans; refuses before moving
         self.folder.mkdir(parents=True, exist_ok=True)
         self._frames = FramesWriter(
             self.folder / FRAMES_DIR, geometry=stored_geometry(), background=True, meta={"plan": plan_json(self.plan)}
         )
         try:
-            self.job.start()
+            self._job.start()
         except BaseException:
             self._frames.close()
+            self._job.close()
             raise
 
     def step(self) -> JobTick:
@@ -125,34 +152,49 @@ class RecordedScan:
         self.job.set_link_alive(alive)
 
     def close(self) -> None:
-        self.job.close()
+        if self._job is not None:
+            self._job.close()
         if self._frames is not None:
             self._frames.close()
 
-    def result(self) -> dict[str, Any]:
-        from models.curvature import REPORT_SCHEMA, analyse_directory, build_report
+    def report(self) -> ScanReport:
+        """The whole ``sonospine.report/1``: the scan's own fields, then (after a long enough sweep) the imaging's."""
+        from models.curvature import analyse_directory
+        from models.curvature.imaging import ImagingConfig
+        from models.curvature.measure import CurvatureConfig
         from models.errors import ModelsError
 
         assert self.folder is not None
         self.close()
-        scan = self.job.result()
-        scan["plan"] = plan_json(self.plan)
-        scan["artifacts"] = {"frames": FRAMES_DIR, "force_plot": FORCE_PNG, "telemetry": "telemetry.csv"}
+        report = self.job.report().model_copy(
+            update={
+                "plan": plan_json(self.plan),
+                "artifacts": {"frames": FRAMES_DIR, "force_plot": FORCE_PNG, "telemetry": "telemetry.csv"},
+                "robot": self.robot_record,
+            }
+        )
         force_plot(self._samples, self.job, self.folder / FORCE_PNG)
-        if self.analyse and scan["frames"] > 10:
-            try:
-                outcome = analyse_directory(self.folder / FRAMES_DIR, self.folder)
-            except ModelsError as error:
-                # Too short or too poor a sweep to measure (e.g. stopped early): the scan's record still stands.
-                scan["imaging"] = {"error": f"{type(error).__name__}: {error}"}
-            else:
-                return jsonable(build_report(outcome.report, scan))
-        return jsonable({"schema": REPORT_SCHEMA, **scan})
+        if not (self.analyse and report.frames > 10):
+            return report
+        try:
+            levels = self.job.geometry.levels or None  # named only when the sweep covered the whole region
+            config = ImagingConfig(curvature=CurvatureConfig(levels=levels))
+            outcome = analyse_directory(self.folder / FRAMES_DIR, self.folder, config)
+        except ModelsError as error:
+            # Too short or too poor a sweep to measure (e.g. stopped early): the scan's record still stands.
+            return report.model_copy(update={"imaging": ImagingSummary(error=f"{type(error).__name__}: {error}")})
+        imaging = outcome.report
+        return ScanReport.model_validate(
+            {**report.to_json(), **imaging, "artifacts": {**report.artifacts, **imaging.get("artifacts", {})}}
+        )
+
+    def result(self) -> dict[str, Any]:
+        return self.report().to_json()
 
     # --- helpers ------------------------------------------------------------------------------------------
 
     def _tracked(self, frame: Frame) -> Any:
-        """The job's frame as a ``models.reconstruction.TrackedFrame`` (patient frame, stored pixel grid)."""
+        """The job's frame as a ``models.reconstruction.TrackedFrame`` (scan frame S, stored pixel grid)."""
         from models.reconstruction import FrameDetection, TrackedFrame
 
         d = frame.detection or {}
@@ -168,6 +210,20 @@ class RecordedScan:
         return TrackedFrame(
             frame.image, self.job.surface.to_patient(frame.T_world_probe), frame.time_s, force, detection
         )
+
+
+def region_from_json(document: dict[str, Any]) -> ScanRegion:
+    """A region as the backend sends it (the marks a person made in the console or in teach mode)."""
+    try:
+        return ScanRegion(
+            start_world_m=tuple(float(v) for v in document["start_world_m"]),  # type: ignore[arg-type]
+            end_world_m=tuple(float(v) for v in document["end_world_m"]),  # type: ignore[arg-type]
+            start_level=str(document.get("start_level", "L5")),
+            end_level=str(document.get("end_level", "T1")),
+            marked_by=str(document.get("marked_by", "technician")),
+        )
+    except (KeyError, TypeError, ValueError) as error:
+        raise ConfigError(f"scan job: region {document!r} is not usable: {error}") from error
 
 
 def force_plot(samples: list[tuple[float, float, float]], job: ScanJob, path: Path) -> None:
@@ -188,12 +244,13 @@ def force_plot(samples: list[tuple[float, float, float]], job: ScanJob, path: Pa
         if t.source != t.target:
             ax.axvline(t.time_s, color="0.8", lw=0.6)
             ax.text(t.time_s, top * 1.02, t.target, fontsize=7, rotation=90, va="bottom", color="0.4")
-    r = job.result()["force"]
+    r = job.report().force
+    rms, worst = r.rms_error_n or float("nan"), r.max_abs_error_n or float("nan")
     ax.set(
         xlabel="time [s]",
         ylabel="pressing force [N]",
         ylim=(min(0.0, float(a[:, 1].min())) - 0.2, top * 1.25),
-        title=f"force during the scan — sweep RMS error {r['rms_error_n']:.3f} N, max {r['max_abs_error_n']:.3f} N",
+        title=f"force during the scan — sweep RMS error {rms:.3f} N, max {worst:.3f} N",
     )
     ax.legend(loc="lower right")
     ax.grid(alpha=0.3)

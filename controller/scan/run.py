@@ -17,7 +17,8 @@ from pathlib import Path
 from typing import Any
 
 from controller.scan.plan import ScanPlan
-from controller.scan.recording import RecordedScan, jsonable
+from controller.scan.recording import PartsFactory, RecordedScan
+from controller.scan.report import ScanReport
 from controller.worker.job import JobTick
 
 TELEMETRY_HZ = 50.0
@@ -39,7 +40,7 @@ TELEMETRY_FIELDS = (
 
 @dataclass(frozen=True)
 class ScanOutcome:
-    report: dict[str, Any]
+    report: ScanReport
     folder: Path
     wall_s: float
     simulated_s: float
@@ -50,9 +51,15 @@ class ScanOutcome:
 
 
 def run_scan(
-    plan: ScanPlan, folder: Path, *, on_progress: Callable[[JobTick], None] | None = None, analyse: bool = True
+    plan: ScanPlan,
+    make_parts: PartsFactory,
+    folder: Path,
+    *,
+    on_progress: Callable[[JobTick], None] | None = None,
+    analyse: bool = True,
 ) -> ScanOutcome:
-    scan = RecordedScan(plan, folder, analyse=analyse)
+    """Run a whole scan with the parts ``make_parts`` builds (``controller.world.parts`` for the simulation)."""
+    scan = RecordedScan(plan, make_parts, folder, analyse=analyse)
     t0 = time.perf_counter()
     scan.start()
     period = 1.0 / TELEMETRY_HZ
@@ -70,12 +77,14 @@ def run_scan(
                         on_progress(tick)
         finally:
             scan.close()
-    simulated_s = scan.job.robot.time_s
-    report = scan.result()
+    simulated_s = scan.job.time_s
+    report = scan.report()
     wall = time.perf_counter() - t0
-    report["durations"]["wall_s"] = round(wall, 2)
-    report["durations"]["real_time_factor"] = round(simulated_s / wall, 2) if wall > 0 else None
-    (folder / "report.json").write_text(json.dumps(jsonable(report), indent=2) + "\n")
+    durations = report.durations.model_copy(
+        update={"wall_s": round(wall, 2), "real_time_factor": round(simulated_s / wall, 2) if wall > 0 else None}
+    )
+    report = report.model_copy(update={"durations": durations})
+    (folder / "report.json").write_text(json.dumps(report.to_json(), indent=2) + "\n")
     return ScanOutcome(report, folder, wall, simulated_s)
 
 

@@ -51,7 +51,9 @@ class JobTick:
 class ControlJob(Protocol):
     """A control procedure the worker can run. ``step`` must not block longer than about one ``dt_s``."""
 
-    dt_s: float  # [s] control period
+    @property
+    def dt_s(self) -> float:
+        """[s] control period."""
 
     def start(self) -> None:
         """Connect and get ready; called once, before the first ``step``."""

@@ -51,12 +51,9 @@ def _skin(params: dict[str, Any]) -> JobGeometry:
     folder = params.get("phantom_dir")
     origin = params.get("patient_origin_world_m")
     if origin is None:
-        try:
-            from controller.scan.plan import ScanPlan
+        from controller.world.config import PATIENT_ORIGIN_WORLD_M
 
-            origin = ScanPlan.__dataclass_fields__["patient_origin_world_m"].default
-        except (ImportError, KeyError):
-            origin = (0.0, 0.0, 0.0)
+        origin = PATIENT_ORIGIN_WORLD_M
     surface = None
     skin = Path(folder) / "skin.obj" if folder else None
     if skin is not None and skin.is_file():

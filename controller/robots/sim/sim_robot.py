@@ -96,6 +96,7 @@ class SimRobot(Robot):
         for body in self.config.bodies:
             self.add_body(body)
         self.reset_joint_state(np.asarray(self.config.q_initial_rad, dtype=float))
+        self.warm_up_contacts()
 
     def disconnect(self) -> None:
         if self._client is not None:
@@ -108,6 +109,10 @@ class SimRobot(Robot):
     @property
     def is_connected(self) -> bool:
         return self._client is not None
+
+    @property
+    def control_period_s(self) -> float:
+        return self.config.dt_s
 
     # --- Robot interface -------------------------------------------------------------------------------------
 

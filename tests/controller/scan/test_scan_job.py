@@ -12,6 +12,7 @@ import pytest
 from controller.scan.job import ScanJob
 from controller.scan.plan import ScanPlan
 from controller.worker.job import JobTick
+from tests.controller.scan.conftest import sim_parts
 
 
 @dataclass
@@ -22,10 +23,8 @@ class Run:
 
 
 def _run(phantom_dir: Path, stop_after_sweep_s: float | None = None, length_mm: float = 25.0) -> Run:
-    plan = ScanPlan(
-        phantom_dir=phantom_dir, target_force_n=9.0, imaging="inline", start_y_mm=60.0, end_y_mm=60.0 + length_mm
-    )
-    job = ScanJob(plan)
+    plan = ScanPlan(target_force_n=9.0, imaging="inline", sweep_limit_mm=length_mm)
+    job = ScanJob.prepared(plan, sim_parts(phantom_dir))
     job.start()
     ticks: list[JobTick] = []
     sweep_t0 = None

@@ -1,0 +1,102 @@
+"""One report against its phantom's truth: the true curves matched to the measured ones.
+
+The report's positions are in the scan frame S (built from the technician's marks); the truth's in the phantom's
+frame P. ``T_scan_patient`` (from the world's placement of the patient and the report's ``T_world_scan``) maps
+one into the other, so a mark a few millimetres off moves the measured levels, as it would on a patient.
+
+A true curve is matched to the measured curve of the same convexity whose span (y of its end vertebrae) overlaps
+the true span the most; unmatched true curves count as missed, and measured curves of 10° or more that match no
+true curve are reported as extra (compensatory curves the truth does not list).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from controller.scan.report import CurveRecord, ScanReport
+from controller.types import FloatArray
+
+SIGNIFICANT_COBB_DEG = 10.0
+
+
+@dataclass(frozen=True)
+class CurveComparison:
+    upper: str
+    lower: str
+    convex: str
+    true_cobb_deg: float
+    true_spa_deg: float
+    measured_cobb_deg: float | None
+    measured_spa_deg: float | None
+
+    @property
+    def matched(self) -> bool:
+        return self.measured_cobb_deg is not None
+
+    @property
+    def cobb_error_deg(self) -> float:
+        return abs(self.measured_cobb_deg - self.true_cobb_deg) if self.measured_cobb_deg is not None else math.inf
+
+    @property
+    def spa_error_deg(self) -> float:
+        return abs(self.measured_spa_deg - self.true_spa_deg) if self.measured_spa_deg is not None else math.inf
+
+
+@dataclass(frozen=True)
+class Comparison:
+    curves: list[CurveComparison]
+    extra: list[CurveRecord]
+
+
+def T_scan_patient(report: ScanReport, T_world_patient: FloatArray) -> FloatArray:
+    """(4, 4) the phantom's frame P in the report's scan frame S (identity for a report without a region)."""
+    if report.region is None:
+        return np.eye(4)
+    return np.linalg.inv(np.asarray(report.region.T_world_scan)) @ T_world_patient
+
+
+def compare_curves(truth: Any, report: ScanReport, T_world_patient: FloatArray | None = None) -> Comparison:
+    """Match the report's curves to the phantom's true curves (see the module docstring)."""
+    T = T_scan_patient(report, np.eye(4) if T_world_patient is None else T_world_patient)
+    tip_y = {
+        level.name: float((T[:3, :3] @ (np.asarray(level.sp_tip_mm) / 1e3) + T[:3, 3])[1] * 1e3)
+        for level in truth.levels
+    }
+    measured = list(report.curves)
+    used: set[int] = set()
+    comparisons = []
+    for curve in truth.curves:
+        lo, hi = sorted((tip_y[curve.lower], tip_y[curve.upper]))
+        convex = "right" if curve.cobb_deg > 0 else "left"
+        best, best_overlap = None, 0.0
+        for i, m in enumerate(measured):
+            if i in used or m.convex != convex:
+                continue
+            m_lo, m_hi = sorted((m.lower_mm, m.upper_mm))
+            overlap = min(hi, m_hi) - max(lo, m_lo)
+            if overlap > best_overlap:
+                best, best_overlap = i, overlap
+        if best is not None:
+            used.add(best)
+        match = measured[best] if best is not None else None
+        comparisons.append(
+            CurveComparison(
+                upper=curve.upper,
+                lower=curve.lower,
+                convex=convex,
+                true_cobb_deg=abs(curve.cobb_deg),
+                true_spa_deg=abs(curve.spa_deg),
+                measured_cobb_deg=None if match is None else match.cobb_estimate_deg,
+                measured_spa_deg=None if match is None else match.spa_deg,
+            )
+        )
+    extra = [
+        m
+        for i, m in enumerate(measured)
+        if i not in used and m.cobb_estimate_deg is not None and m.cobb_estimate_deg >= SIGNIFICANT_COBB_DEG
+    ]
+    return Comparison(comparisons, extra)
