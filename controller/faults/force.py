@@ -163,26 +163,18 @@ class RigidObstacle(Fault):
         sim = robot.inner
         obs = robot.true_observation or sim.get_observation()
         c = sim.client_id
-        # How far the probe's collision box reaches ahead of the tip along the sweep direction (its support).
+        # The box is placed in the probe's own frame (the world's truth, not the system's surface fit): its near
+        # side ahead of the probe's leading side along the sweep direction (probe +y), its top along the probe axis.
         shape = pb.getCollisionShapeData(sim.robot_id, sim.probe_link, physicsClientId=c)[0]
-        half = 0.5 * np.asarray(shape[3])
-        T_patient_probe = job.surface.to_patient(obs.T_world_probe)
-        x_m, y_m = float(T_patient_probe[0, 3]), float(T_patient_probe[1, 3])
-        ahead = job.surface.frame_at(x_m, y_m).cranial_world
-        in_probe = obs.R_world_probe.T @ ahead
-        reach_m = float(np.sum(half * np.abs(in_probe)))  # the box is centred on the probe axis
+        reach_m = 0.5 * float(np.asarray(shape[3])[1])  # the probe's collision box, centred on its axis
         length, width = self.length_mm / 1e3, self.width_mm / 1e3
-        centre_y = y_m + reach_m + self.gap_mm / 1e3 + length / 2
-        frame = job.surface.frame_at(x_m, centre_y)
-        # Heights along the skin normal, from the probe face (the tip), which the press has sunk below the skin.
-        under = job.surface.frame_at(x_m, y_m)
-        face_level = float((obs.p_world_probe_m - under.p_world_m) @ under.normal_world)
-        n = frame.normal_world
-        top = face_level + self.height_mm / 1e3
+        R = obs.R_world_probe
+        ahead, n = R[:, 1], -R[:, 2]
+        top = self.height_mm / 1e3  # above the face, along the outward normal
         bottom = top - (self.height_mm + self.depth_mm) / 1e3
-        centre = frame.p_world_m + 0.5 * (top + bottom) * n
+        centre = obs.p_world_probe_m + (reach_m + self.gap_mm / 1e3 + length / 2) * ahead + 0.5 * (top + bottom) * n
         half_extents = [width / 2, length / 2, (top - bottom) / 2]
-        quat = _quaternion_xyzw(frame.R_world_probe)
+        quat = _quaternion_xyzw(R)
         box = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half_extents, physicsClientId=c)
         visual = pb.createVisualShape(
             pb.GEOM_BOX, halfExtents=half_extents, rgbaColor=(0.3, 0.3, 0.35, 1), physicsClientId=c

@@ -1,9 +1,12 @@
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from controller.dynamics import ArmModel
+from controller.world.config import DEFAULT_PHANTOM_SPEC
 
 
 @pytest.fixture(scope="session")
@@ -21,3 +24,13 @@ def random_configuration(model: ArmModel, rng: np.random.Generator) -> np.ndarra
     lower = np.maximum(model.q_lower_rad, -np.pi) + 0.1
     upper = np.minimum(model.q_upper_rad, np.pi) - 0.1
     return rng.uniform(lower, upper)
+
+
+@pytest.fixture(scope="session")
+def phantom_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The default right-thoracic 30° phantom (the demo's patient), built once."""
+    from models.phantom import build_phantom, load_spec
+
+    folder = tmp_path_factory.mktemp("phantom") / "right-thoracic-30"
+    build_phantom(load_spec(DEFAULT_PHANTOM_SPEC)).save(folder)
+    return folder

@@ -4,7 +4,7 @@ commanded force ramps down, the probe never goes deeper, it lifts off along its 
 ends ``aborted`` with the reason, and the monitor stays latched until a person acknowledges it.
 
 One scan (inline imaging, 20 mm sweep) is run to its sweep once per module; each test plays its fault in a forked
-copy of that process (``controller.scan.faults.ScanCheckpoint``), so every fault meets the same scan state.
+copy of that process (``controller.faults.ScanCheckpoint``), so every fault meets the same scan state.
 ``pytest tests/controller/safety/test_fault_injection.py -s`` prints the latency table of docs/safety.md.
 The killed worker is the backend's case:
 tests/backend/test_supervision.py::test_killed_worker_aborts_the_scan_and_keeps_its_frames.
@@ -21,8 +21,7 @@ import numpy as np
 import pytest
 
 from controller.errors import ProtectionDisabled
-from controller.safety import SafetyConfig
-from controller.scan.faults import (
+from controller.faults import (
     BackendSilence,
     DetectorDeath,
     FaultOutcome,
@@ -35,29 +34,22 @@ from controller.scan.faults import (
     ScanCheckpoint,
     UnsolvableQp,
 )
+from controller.safety import SafetyConfig
 from controller.scan.job import ScanJob
 from controller.scan.plan import ScanPlan
 from controller.scan.procedure import ProcedureConfig
+from tests.controller.sim_parts import sim_parts
 
-SPEC = Path(__file__).resolve().parents[3] / "controller" / "scan" / "phantoms" / "right-thoracic-30.json"
 TARGET_FORCE_N = 10.0
-DT_S = ScanJob.dt_s
+DT_S = 1e-3  # the simulated robot's control period
 RESTARTING_PHASES = {"home", "approach", "contact", "sweep"}
 PROCEDURE = ProcedureConfig()
 SAFETY = SafetyConfig()
 
 
 @pytest.fixture(scope="module")
-def plan(tmp_path_factory: pytest.TempPathFactory) -> ScanPlan:
-    from models.phantom import build_phantom, load_spec
-
-    phantom = build_phantom(load_spec(SPEC))
-    folder = tmp_path_factory.mktemp("phantom")
-    phantom.save(folder)
-    start_y_mm = min(level.sp_tip_mm[1] for level in phantom.truth.levels) - 15.0
-    return ScanPlan(
-        folder, target_force_n=TARGET_FORCE_N, start_y_mm=start_y_mm, end_y_mm=start_y_mm + 20.0, imaging="inline"
-    )
+def plan() -> ScanPlan:
+    return ScanPlan(target_force_n=TARGET_FORCE_N, sweep_limit_mm=20.0, imaging="inline")
 
 
 @pytest.fixture(scope="module")
@@ -77,8 +69,8 @@ _TABLE_KEYS = {"fault", "description", "rule", "latency_ticks", "latency_ms", "f
 
 
 @pytest.fixture(scope="module")
-def checkpoint(plan: ScanPlan) -> Iterator[ScanCheckpoint]:
-    sweeping = ScanCheckpoint(plan, settle_s=0.5)
+def checkpoint(plan: ScanPlan, phantom_dir: Path) -> Iterator[ScanCheckpoint]:
+    sweeping = ScanCheckpoint(plan, lambda: sim_parts(phantom_dir), settle_s=0.5)
     sweeping.start()
     yield sweeping
     sweeping.close()
@@ -284,17 +276,21 @@ _DISABLED = {
 }
 
 
-def test_the_scan_job_runs_with_every_protection_on(plan: ScanPlan) -> None:
-    assert ScanJob(plan).safety_config.disabled_protections() == []
+@pytest.fixture(scope="module")
+def prepared(plan: ScanPlan, phantom_dir: Path) -> Iterator[ScanJob]:
+    job = ScanJob.prepared(plan, sim_parts(phantom_dir))
+    yield job
+    job.robot.disconnect()
+
+
+def test_the_scan_job_runs_with_every_protection_on(prepared: ScanJob) -> None:
+    assert prepared.safety_config.disabled_protections() == []
 
 
 @pytest.mark.parametrize("protection", sorted(_DISABLED))
-def test_the_scan_job_refuses_to_start_with_a_protection_disabled(plan: ScanPlan, protection: str) -> None:
-    """Whatever safety configuration the job builds, it is validated before anything starts."""
-
-    class JobWithAProtectionOff(ScanJob):
-        def _safety_config(self) -> SafetyConfig:
-            return _DISABLED[protection](super()._safety_config())
-
+def test_the_scan_job_refuses_to_start_with_a_protection_disabled(prepared: ScanJob, protection: str) -> None:
+    """Whatever safety configuration the job is given, it is validated before anything starts."""
+    off: SafetyConfig = _DISABLED[protection](prepared.geometry.safety)
+    geometry = dataclasses.replace(prepared.geometry, safety=off)
     with pytest.raises(ProtectionDisabled, match=protection.replace(".", r"\.")):
-        JobWithAProtectionOff(plan)
+        ScanJob(prepared.plan, prepared.parts, geometry)

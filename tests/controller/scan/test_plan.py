@@ -15,7 +15,7 @@ from controller.scan.plan import ScanPlan, ScanPlanError, force_for_bmi
 from controller.sensing.calibration import ProbeCalibration, parse_calibration
 from controller.sensing.region import ScanRegion
 from controller.world import WorldConfig, WorldError
-from tests.controller.scan.conftest import sim_parts
+from tests.controller.sim_parts import sim_parts
 
 
 @pytest.mark.parametrize(

@@ -12,7 +12,7 @@ import pytest
 from controller.scan.job import ScanJob
 from controller.scan.plan import ScanPlan
 from controller.worker.job import JobTick
-from tests.controller.scan.conftest import sim_parts
+from tests.controller.sim_parts import sim_parts
 
 
 @dataclass

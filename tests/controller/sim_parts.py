@@ -1,24 +1,9 @@
+"""The simulated set-up's parts for tests that run the scan job (the scan, the faults, the worker)."""
+
 from __future__ import annotations
 
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
-
-import pytest
-
-from controller.world.config import DEFAULT_PHANTOM_SPEC
-
-PartsFactory = Callable[..., Any]
-
-
-@pytest.fixture(scope="session")
-def phantom_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The default right-thoracic 30° phantom, built once."""
-    from models.phantom import build_phantom, load_spec
-
-    folder = tmp_path_factory.mktemp("phantom") / "right-thoracic-30"
-    build_phantom(load_spec(DEFAULT_PHANTOM_SPEC)).save(folder)
-    return folder
 
 
 def sim_parts(phantom_dir: Path, *, start_level: str = "L3", rendering: str = "inline", **world: Any) -> Any:
