@@ -71,6 +71,10 @@ class ForceAboveCeiling(InvalidInput):
     code = "force_above_ceiling"
 
 
+class RobotNotReady(Conflict):
+    """The robot's kind is not yet driven end to end for what was asked (a scan, a teach session)."""
+
+
 class RobotBusy(Conflict):
     code = "robot_busy"
 

@@ -14,9 +14,9 @@ from controller.errors import ControllerError
 from controller.world.config import DEFAULT_PHANTOM_SPEC
 
 if TYPE_CHECKING:
+    from controller.job import JobTick
     from controller.scan.plan import ScanPlan
     from controller.scan.run import ScanOutcome
-    from controller.worker.job import JobTick
 
 bench = typer.Typer()
 

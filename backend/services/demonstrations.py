@@ -48,6 +48,7 @@ def session_public(db: Session, session: DemonstrationSession) -> SessionPublic:
 
 def start_session(db: Session, body: SessionCreate, by: User) -> SessionPublic:
     robot = robots.load(db, body.robot_id)
+    robots.check_ready(robot, "teach")
     if body.patient_id is not None:
         patients.load(db, body.patient_id)
     scan_id = robots.active_scan_id(db, robot.id)

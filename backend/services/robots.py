@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Literal
+
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
@@ -14,7 +16,7 @@ from backend.db.tables import (
     SessionState,
     User,
 )
-from backend.errors import Conflict, InUse, InvalidInput, NotFound, RobotBusy
+from backend.errors import Conflict, InUse, InvalidInput, NotFound, RobotBusy, RobotNotReady
 from backend.schemas.common import Page
 from backend.schemas.robots import RobotCreate, RobotPublic, RobotUpdate, StopLatch
 from backend.services import audit
@@ -25,6 +27,23 @@ def load(db: Session, robot_id: int) -> Robot:
     if robot is None:
         raise NotFound("robot", robot_id)
     return robot
+
+
+def check_ready(robot: Robot, what: Literal["scan", "teach"], job: str = "scan") -> None:
+    """Refuse (409) a scan or teach session on a robot kind the control jobs do not drive end to end yet: it would
+    run on the simulation instead, and a plausible result that never happened is the worst a record can hold.
+    The test job ``hold`` drives no robot and is not checked."""
+    from controller.worker.rig import SCAN_READY_KINDS, TEACH_READY_KINDS
+
+    if what == "scan" and job == "hold":
+        return
+    ready = SCAN_READY_KINDS if what == "scan" else TEACH_READY_KINDS
+    if robot.kind.value not in ready:
+        doing = "scans" if what == "scan" else "teach sessions"
+        raise RobotNotReady(
+            f"robot {robot.name!r} is a {robot.kind.value}: {doing} are not yet driven end to end on that kind "
+            f"(ready: {', '.join(ready)}), so nothing is started; use a {' or '.join(ready)} robot"
+        )
 
 
 def active_scan_id(db: Session, robot_id: int) -> int | None:

@@ -40,7 +40,7 @@ from backend.db.tables import (
 from backend.errors import InvalidInput, InvalidTransition, NotFound, RobotBusy, RobotStopped
 from backend.schemas.common import Page
 from backend.schemas.scans import ScanCreate, ScanPublic, ScanSummary
-from backend.services import audit, patients, presets, stop_latch
+from backend.services import audit, patients, presets, robots, stop_latch
 
 
 @dataclass(frozen=True)
@@ -85,7 +85,7 @@ def _robot(db: Session, robot_id: int) -> Robot:
 
 def create(db: Session, body: ScanCreate, by: User, *, ceiling_n: float, job: str) -> ScanPublic:
     patient = patients.load(db, body.patient_id)
-    _robot(db, body.robot_id)
+    robots.check_ready(_robot(db, body.robot_id), "scan", job)
     if body.gain_model_id is not None:
         _approved_gain_model(db, body.gain_model_id)
     preset = presets.load(db, body.preset_id) if body.preset_id is not None else None
@@ -147,6 +147,7 @@ def begin(db: Session, scan_id: int, by: User, *, ceiling_n: float) -> RunPlan:
     if scan.gain_model_id is not None:
         gains_file = _approved_gain_model(db, scan.gain_model_id).gains_path
     robot = _robot(db, scan.robot_id)
+    robots.check_ready(robot, "scan", scan.job)
     teaching = db.scalar(
         select(DemonstrationSession.id).where(
             DemonstrationSession.robot_id == robot.id, DemonstrationSession.state == SessionState.recording
@@ -172,7 +173,12 @@ def begin(db: Session, scan_id: int, by: User, *, ceiling_n: float) -> RunPlan:
         "scan_id": scan.id,
         "target_force_n": scan.target_force_n,
         "gains_file": gains_file,  # relative to the artifact store; the runner makes it absolute
-        "robot": {"kind": robot.kind.value, "address": robot.address, "calibration": robot.calibration},
+        "robot": {
+            "kind": robot.kind.value,
+            "name": robot.name,
+            "address": robot.address,
+            "calibration": robot.calibration,
+        },
     }
     return RunPlan(scan.id, robot.id, scan.job, params)
 

@@ -17,9 +17,9 @@ from typing import Any
 import numpy as np
 
 from controller.evaluation.score import compare_curves
+from controller.job import JobTick
 from controller.scan.plan import ScanPlan, force_for_bmi
 from controller.scan.run import ScanOutcome, run_scan
-from controller.worker.job import JobTick
 from controller.world import WorldConfig
 from controller.world.config import EVALUATION_SET
 from controller.world.parts import sim_scan_parts

@@ -2,12 +2,25 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Literal
 
 from controller.errors import ConfigError
 
 RobotKind = Literal["sim", "xarm"]
+
+# UFACTORY xArm 6 joint ranges (xarm-python-sdk 1.18.4, XCONF.Robot.JOINT_LIMITS, type XARM6_X4) [rad]; the safety
+# layer keeps a margin inside them.
+XARM6_JOINT_LIMITS_RAD: tuple[tuple[float, float], ...] = (
+    (-2 * math.pi, 2 * math.pi),
+    (-2.059488, 2.094395),
+    (-3.92699, 0.191986),
+    (-2 * math.pi, 2 * math.pi),
+    (-1.692969, math.pi),
+    (-2 * math.pi, 2 * math.pi),
+)
+
 ROBOT_KINDS: tuple[str, ...] = ("sim", "xarm")
 
 

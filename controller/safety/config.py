@@ -12,19 +12,10 @@ import math
 from dataclasses import dataclass, field, fields
 
 from controller.errors import ProtectionDisabled, SafetyConfigError
+from controller.robots.config import XARM6_JOINT_LIMITS_RAD
 
 HARD_FORCE_CEILING_N = 30.0
 """[N] No configuration may set the stop force above this; it is a constant, not a setting."""
-
-# UFACTORY xArm 6 joint ranges (xarm-python-sdk 1.18.4, XCONF.Robot.JOINT_LIMITS, type XARM6_X4) [rad].
-XARM6_JOINT_LIMITS_RAD: tuple[tuple[float, float], ...] = (
-    (-2 * math.pi, 2 * math.pi),
-    (-2.059488, 2.094395),
-    (-3.92699, 0.191986),
-    (-2 * math.pi, 2 * math.pi),
-    (-1.692969, math.pi),
-    (-2 * math.pi, 2 * math.pi),
-)
 
 
 def _require(ok: bool, message: str) -> None:

@@ -26,6 +26,7 @@ from controller.control import ControllerConfig, ForceMotionController, QpFailur
 from controller.dynamics import ArmModel
 from controller.errors import QpError, SensingError
 from controller.guidance import LateralGuidance
+from controller.job import Frame, JobSafetyEvent, JobTick
 from controller.qp import ContactModel
 from controller.robots.base import Action, Observation
 from controller.safety import CommandFilter, FilterLimits, Phase, SafetyMonitor, Verdict
@@ -49,7 +50,6 @@ from controller.sensing.poses import PoseHistory
 from controller.sensing.surface import SurfaceMeasurement
 from controller.sensing.ultrasound import UltrasoundImage
 from controller.types import FloatArray
-from controller.worker.job import Frame, JobSafetyEvent, JobTick
 
 # Default impedance when no approved gains file is given: isotropic, critically damped for the apparent mass and
 # inertia the learned gains are scaled by (controller.impedance.gains), inside the xArm's admittance range.

@@ -12,32 +12,27 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from controller.errors import ConfigError
+from controller.job import Frame, JobTick
 from controller.scan.detection import STORED_PIXEL_MM, STORED_SHAPE
 from controller.scan.job import ScanJob
 from controller.scan.parts import ScanParts
 from controller.scan.plan import ScanPlan
 from controller.scan.report import ImagingSummary, ScanReport
-from controller.sensing.region import ScanRegion
-from controller.worker.job import Frame, JobTick
 
 FRAMES_DIR = "frames"
 FORCE_PNG = "force.png"
-PLAN_FIELDS = tuple(f.name for f in fields(ScanPlan))
-PARTS_FIELDS = ("robot", "phantom_dir", "region", "world")  # what the composition root needs (controller.worker.rig)
-IGNORED_FIELDS = ("scan_id", "reference", "duration_s")  # the backend's, or the board job's
 
 PartsFactory = Callable[[], ScanParts]
 
 
 def stored_geometry() -> Any:
-    from models.ultrasound import ProbeGeometry
+    from models.ultrasound.geometry import ProbeGeometry
 
     return ProbeGeometry(width_px=STORED_SHAPE[1], height_px=STORED_SHAPE[0], pixel_mm=STORED_PIXEL_MM)
 
@@ -59,36 +54,7 @@ class RecordedScan:
         self._frames: Any = None
         self._samples: list[tuple[float, float, float]] = []
         self._next_sample_s = 0.0
-
-    @classmethod
-    def from_params(cls, params: dict[str, Any]) -> RecordedScan:
-        """The worker's parameters (``SONOSPINE_WORKER__JOB_PARAMS`` merged with the scan's) as a plan and parts."""
-        from controller.worker.rig import RobotRecord, check_scan_ready, scan_parts
-
-        unknown = set(params) - set(PLAN_FIELDS) - set(PARTS_FIELDS) - set(IGNORED_FIELDS)
-        if unknown:
-            allowed = sorted((*PLAN_FIELDS, *PARTS_FIELDS))
-            raise ConfigError(f"scan job: unknown parameter(s) {sorted(unknown)}; allowed: {allowed}")
-        if params.get("target_force_n") is None:
-            raise ConfigError("scan job: missing parameter target_force_n")
-        plan_fields = {k: params[k] for k in PLAN_FIELDS if params.get(k) is not None}
-        if "gains_file" in plan_fields:
-            plan_fields["gains_file"] = Path(plan_fields["gains_file"])
-        plan = ScanPlan(**plan_fields)
-        robot = RobotRecord.from_params(params.get("robot"))
-        check_scan_ready(robot.kind)  # refused before anything starts, not after
-        region = region_from_json(params["region"]) if params.get("region") else None
-        phantom_dir = Path(params["phantom_dir"]) if params.get("phantom_dir") else None
-        world = dict(params.get("world") or {})
-
-        def make_parts() -> ScanParts:
-            return scan_parts(robot, phantom_dir=phantom_dir, region=region, world=world)
-
-        scan = cls(plan, make_parts)
-        scan.robot_record = {"kind": robot.kind, "name": robot.name, "address": robot.address}
-        return scan
-
-    robot_record: dict[str, Any] | None = None
+        self.robot_record: dict[str, Any] | None = None  # the robot it runs on, for the report
 
     def bind_artifacts(self, folder: Path) -> None:
         """Where the recording goes (the worker shell calls this with the scan's artifact folder)."""
@@ -210,20 +176,6 @@ class RecordedScan:
         return TrackedFrame(
             frame.image, self.job.surface.to_patient(frame.T_world_probe), frame.time_s, force, detection
         )
-
-
-def region_from_json(document: dict[str, Any]) -> ScanRegion:
-    """A region as the backend sends it (the marks a person made in the console or in teach mode)."""
-    try:
-        return ScanRegion(
-            start_world_m=tuple(float(v) for v in document["start_world_m"]),  # type: ignore[arg-type]
-            end_world_m=tuple(float(v) for v in document["end_world_m"]),  # type: ignore[arg-type]
-            start_level=str(document.get("start_level", "L5")),
-            end_level=str(document.get("end_level", "T1")),
-            marked_by=str(document.get("marked_by", "technician")),
-        )
-    except (KeyError, TypeError, ValueError) as error:
-        raise ConfigError(f"scan job: region {document!r} is not usable: {error}") from error
 
 
 def force_plot(samples: list[tuple[float, float, float]], job: ScanJob, path: Path) -> None:

@@ -16,10 +16,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from controller.job import JobTick
 from controller.scan.plan import ScanPlan
 from controller.scan.recording import PartsFactory, RecordedScan
 from controller.scan.report import ScanReport
-from controller.worker.job import JobTick
 
 TELEMETRY_HZ = 50.0
 TELEMETRY_FIELDS = (

@@ -18,14 +18,9 @@ import numpy as np
 
 from controller.errors import RegionError
 from controller.types import FloatArray
+from models.spine_levels import ALL_LEVELS
 
-# Vertebral levels from the head down; a region's start must lie below its end.
-LEVELS: tuple[str, ...] = (
-    *(f"C{i}" for i in range(1, 8)),
-    *(f"T{i}" for i in range(1, 13)),
-    *(f"L{i}" for i in range(1, 6)),
-    "S1",
-)
+LEVELS = ALL_LEVELS  # from the head down; a region's start must lie below its end
 SWEEP_LENGTH_RANGE_MM = (60.0, 750.0)  # a region shorter or longer than this is a marking mistake
 UP_WORLD = np.array([0.0, 0.0, 1.0])  # the robot base is mounted level
 

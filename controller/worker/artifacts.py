@@ -20,8 +20,8 @@ import time
 from pathlib import Path
 from typing import Any, TextIO
 
+from controller.job import Frame, JobTick
 from controller.worker.frames import write_frame
-from controller.worker.job import Frame, JobTick
 from controller.worker.protocol import ArtifactInfo, finite_or_none
 
 TELEMETRY_CSV = "telemetry.csv"

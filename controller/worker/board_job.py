@@ -12,7 +12,7 @@ from __future__ import annotations
 from typing import Any
 
 from controller.errors import ConfigError
-from controller.worker.job import JobTick
+from controller.job import JobTick
 
 _TUNABLE = ("reference", "friction_mu", "duration_s", "speed_m_s")
 _IGNORED = ("scan_id", "robot", "gains_file", "target_force_n")

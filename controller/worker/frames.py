@@ -19,7 +19,7 @@ from typing import BinaryIO
 import numpy as np
 import numpy.typing as npt
 
-from controller.worker.job import Frame
+from controller.job import Frame
 
 MAGIC = b"SSF1"
 _PREFIX = struct.Struct("<4sIII")

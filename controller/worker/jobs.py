@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from controller.errors import UnknownChoice
-from controller.worker.job import ControlJob
+from controller.job import ControlJob
 
 JOB_NAMES: tuple[str, ...] = ("board", "scan", "hold")
 
@@ -16,9 +16,9 @@ def make_job(name: str, params: dict[str, Any]) -> ControlJob:
 
         return HoldJob.from_params(params)
     if name == "scan":  # the full scan of a simulated patient, recorded and measured (controller.scan.recording)
-        from controller.scan.recording import RecordedScan
+        from controller.worker.rig import scan_job
 
-        return RecordedScan.from_params(params)
+        return scan_job(params)
     if name == "board":
         from controller.worker.board_job import make_board_job
 

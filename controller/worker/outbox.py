@@ -17,7 +17,7 @@ import threading
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from controller.worker.job import Frame, JobTick
+from controller.job import Frame, JobTick
 from controller.worker.link import Link, LinkClosed
 from controller.worker.protocol import LiveFrame, Message, Telemetry
 

@@ -7,19 +7,22 @@ simulated world (``controller.world``) and hardware drivers; the scan job never 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 from controller.errors import CalibrationError, ConfigError
 from controller.robots.config import ROBOT_KINDS
 from controller.scan.parts import ScanParts
+from controller.scan.plan import ScanPlan
+from controller.scan.recording import RecordedScan
 from controller.sensing.calibration import CameraCalibration, ProbeCalibration, parse_calibration
 from controller.sensing.region import ScanRegion
 
 # Robot kinds the scan job drives end to end. A scan on any other kind is refused at the request (the backend
 # checks this list), never run on a simulation in its stead.
 SCAN_READY_KINDS: tuple[str, ...] = ("sim",)
+TEACH_READY_KINDS: tuple[str, ...] = ("sim",)  # kinds whose teach mode the console records from end to end
 
 
 class RobotNotScanReady(ConfigError):
@@ -92,3 +95,49 @@ def scan_parts(
             region=region,
         )
     raise RobotNotScanReady(f"robot kind {robot.kind!r} has no scan parts yet")  # pragma: no cover
+
+
+PLAN_FIELDS = tuple(f.name for f in fields(ScanPlan))
+PARTS_FIELDS = ("robot", "phantom_dir", "region", "world")  # what the parts are built from
+IGNORED_FIELDS = ("scan_id", "reference", "duration_s")  # the backend's, or the board job's
+
+
+def scan_job(params: dict[str, Any]) -> RecordedScan:
+    """The worker's parameters (``SONOSPINE_WORKER__JOB_PARAMS`` merged with the scan's) as a recorded scan: its
+    plan now (validated before anything starts), its parts when it starts."""
+    unknown = set(params) - set(PLAN_FIELDS) - set(PARTS_FIELDS) - set(IGNORED_FIELDS)
+    if unknown:
+        allowed = sorted((*PLAN_FIELDS, *PARTS_FIELDS))
+        raise ConfigError(f"scan job: unknown parameter(s) {sorted(unknown)}; allowed: {allowed}")
+    if params.get("target_force_n") is None:
+        raise ConfigError("scan job: missing parameter target_force_n")
+    plan_fields = {k: params[k] for k in PLAN_FIELDS if params.get(k) is not None}
+    if "gains_file" in plan_fields:
+        plan_fields["gains_file"] = Path(plan_fields["gains_file"])
+    plan = ScanPlan(**plan_fields)
+    robot = RobotRecord.from_params(params.get("robot"))
+    check_scan_ready(robot.kind)  # refused before anything starts, not after
+    region = region_from_json(params["region"]) if params.get("region") else None
+    phantom_dir = Path(params["phantom_dir"]) if params.get("phantom_dir") else None
+    world = dict(params.get("world") or {})
+
+    def make_parts() -> ScanParts:
+        return scan_parts(robot, phantom_dir=phantom_dir, region=region, world=world)
+
+    scan = RecordedScan(plan, make_parts)
+    scan.robot_record = {"kind": robot.kind, "name": robot.name, "address": robot.address}
+    return scan
+
+
+def region_from_json(document: dict[str, Any]) -> ScanRegion:
+    """A region as the backend sends it (the marks a person made in the console or in teach mode)."""
+    try:
+        return ScanRegion(
+            start_world_m=tuple(float(v) for v in document["start_world_m"]),  # type: ignore[arg-type]
+            end_world_m=tuple(float(v) for v in document["end_world_m"]),  # type: ignore[arg-type]
+            start_level=str(document.get("start_level", "L5")),
+            end_level=str(document.get("end_level", "T1")),
+            marked_by=str(document.get("marked_by", "technician")),
+        )
+    except (KeyError, TypeError, ValueError) as error:
+        raise ConfigError(f"scan job: region {document!r} is not usable: {error}") from error

@@ -22,8 +22,8 @@ from typing import Any
 
 import numpy as np
 
+from controller.job import ControlJob, JobTick
 from controller.worker.artifacts import ArtifactWriter
-from controller.worker.job import ControlJob, JobTick
 from controller.worker.link import Link
 from controller.worker.outbox import Outbox
 from controller.worker.protocol import (

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from controller.errors import ConfigError
-from controller.worker.job import Frame, JobTick
+from controller.job import Frame, JobTick
 
 _ALLOWED = {
     "ticks",

@@ -48,10 +48,10 @@ from models.curvature.vertebrae import (
     lamina_depth,
     scaled_to_pitch,
 )
-from models.phantom.anatomy import LEVEL_NAMES
 from models.reconstruction.coronal import CoronalImage
 from models.reconstruction.errors import CurvatureError
 from models.reconstruction.frames import FrameBatch
+from models.spine_levels import LEVEL_NAMES
 from models.ultrasound.geometry import ProbeGeometry
 
 CURVATURE_SCHEMA = "sonospine.curvature/1"

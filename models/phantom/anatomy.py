@@ -24,10 +24,9 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-THORACIC = tuple(f"T{i}" for i in range(1, 13))
-LUMBAR = tuple(f"L{i}" for i in range(1, 6))
-LEVEL_NAMES: tuple[str, ...] = THORACIC + LUMBAR
-"""All levels the phantom knows, cranial to caudal (index 0 = T1, 16 = L5)."""
+from models.spine_levels import LEVEL_NAMES, LUMBAR, THORACIC  # the levels the phantom knows, T1 (0) … L5 (16)
+
+__all__ = ["LEVEL_NAMES", "LUMBAR", "THORACIC"]
 
 
 @dataclass(frozen=True)

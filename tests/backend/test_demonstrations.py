@@ -161,10 +161,12 @@ def test_one_teach_session_per_robot_and_none_during_a_scan(
 
 
 def test_simulated_demonstrations_need_a_sim_robot(client: TestClient, actors: dict[Role, Actor]) -> None:
+    """A teach session on a real arm is refused while its teach mode is not driven end to end (no session exists to
+    simulate into); the simulate endpoint keeps its own guard for sessions recorded before."""
     tech = actors[Role.technician].headers
     xarm = client.post(
         "/api/v1/robots", json={"name": "bay", "kind": "xarm", "address": "10.0.0.5"}, headers=tech
     ).json()
-    session = _session(client, xarm["id"], tech)
-    response = client.post(f"/api/v1/demonstrations/sessions/{session['id']}/simulate", json={"count": 1}, headers=tech)
-    assert response.status_code == 422 and "is real" in response.json()["detail"]
+    body = {"robot_id": xarm["id"], "subject_kind": "phantom", "phantom_name": "parametric-back"}
+    response = client.post("/api/v1/demonstrations/sessions", json=body, headers=tech)
+    assert response.status_code == 409 and "not yet driven end to end" in response.json()["detail"]

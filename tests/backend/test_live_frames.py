@@ -17,7 +17,7 @@ from fastapi.testclient import TestClient
 from PIL import Image
 
 from backend.db.tables import Role
-from controller.worker.job import Frame
+from controller.job import Frame
 from controller.worker.link import Link
 from controller.worker.outbox import LIVE_FRAME_MAX_WIDTH_PX, Outbox, live_frame_message
 from controller.worker.protocol import COMMANDS, EVENTS, LiveFrame, decode, encode

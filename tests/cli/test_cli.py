@@ -40,7 +40,7 @@ def test_db_upgrade_then_create_the_first_admin_once(env: str) -> None:
 def test_serve_demo_puts_the_default_phantom_on_the_sim_table_unless_told_otherwise(tmp_path: Path) -> None:
     from backend.settings import Settings, WorkerSettings
     from cli.serve import _demo_patient_on_the_sim_table
-    from controller.scan.recording import RecordedScan
+    from controller.worker.rig import scan_job
 
     settings = Settings(data_dir=tmp_path / "data")
     _demo_patient_on_the_sim_table(settings)
@@ -48,8 +48,8 @@ def test_serve_demo_puts_the_default_phantom_on_the_sim_table_unless_told_otherw
     assert settings.worker.scan_job == "scan"
     assert json.loads((phantom_dir / "truth.json").read_text())["curves"]
     # What the backend hands the job at start, plus the demo's job parameters, is a valid scan plan.
-    job = RecordedScan.from_params({**settings.worker.job_params, "scan_id": 1, "target_force_n": 10.0})
-    assert job.plan.phantom_dir == phantom_dir
+    job = scan_job({**settings.worker.job_params, "scan_id": 1, "target_force_n": 10.0})
+    assert job.plan.target_force_n == 10.0 and job.robot_record == {"kind": "sim", "name": "sim", "address": None}
 
     board = Settings(data_dir=tmp_path / "other", worker=WorkerSettings(scan_job="board"))
     _demo_patient_on_the_sim_table(board)

@@ -26,7 +26,7 @@ from controller.errors import (
     XArmProtectionMismatch,
 )
 from controller.robots.base import Action, FloatArray, Observation, Robot
-from controller.robots.config import XArmConfig
+from controller.robots.config import XARM6_JOINT_LIMITS_RAD, XArmConfig
 from controller.robots.ft300 import FT300Config, FT300Sensor
 from controller.robots.xarm.codes import (
     API_HAS_ERROR,
@@ -40,7 +40,6 @@ from controller.robots.xarm.codes import (
 from controller.robots.xarm.sdk import XArmSdk, load_sdk
 from controller.robots.xarm.servo import ServoIntegrator
 from controller.robots.xarm.wrench_source import FT300WrenchSource, ToolMount, WrenchSource, XArmFtWrenchSource
-from controller.safety.config import XARM6_JOINT_LIMITS_RAD
 
 MODE_POSITION, MODE_SERVO, MODE_MANUAL = 0, 1, 2
 STATE_READY, STATE_STOP = 0, 4

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from controller.job import Frame
 from controller.worker.frames import encode_frame, read_frames, write_frame
-from controller.worker.job import Frame
 
 
 def _frame(i: int) -> Frame:

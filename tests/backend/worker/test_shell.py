@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from controller.worker.job import JobTick
+from controller.job import JobTick
 from controller.worker.link import Link
 from controller.worker.outbox import Outbox
 from controller.worker.protocol import (

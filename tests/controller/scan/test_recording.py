@@ -11,7 +11,7 @@ from controller.errors import ConfigError
 from controller.scan.recording import RecordedScan
 from controller.scan.report import ScanReport
 from controller.worker.jobs import make_job
-from controller.worker.rig import RobotNotScanReady
+from controller.worker.rig import RobotNotScanReady, scan_job
 
 
 def test_worker_parameters_become_a_plan_and_bad_ones_are_named(phantom_dir: Path) -> None:
@@ -22,10 +22,9 @@ def test_worker_parameters_become_a_plan_and_bad_ones_are_named(phantom_dir: Pat
     with pytest.raises(ConfigError, match="missing parameter target_force_n"):
         make_job("scan", {"phantom_dir": str(phantom_dir)})
     with pytest.raises(ConfigError, match="bind_artifacts"):
-        RecordedScan.from_params({"phantom_dir": str(phantom_dir), "target_force_n": 9.0}).start()
+        scan_job({"phantom_dir": str(phantom_dir), "target_force_n": 9.0}).start()
     with pytest.raises(ConfigError, match="no phantom on its table"):
-        scan = RecordedScan.from_params({"target_force_n": 9.0})
-        scan.make_parts()
+        scan_job({"target_force_n": 9.0}).make_parts()
 
 
 def test_a_scan_on_a_robot_kind_the_job_does_not_drive_is_refused_not_simulated(phantom_dir: Path) -> None:
@@ -39,7 +38,7 @@ def test_a_scan_on_a_robot_kind_the_job_does_not_drive_is_refused_not_simulated(
 def test_a_short_recorded_scan_leaves_frames_and_a_report(phantom_dir: Path, tmp_path: Path) -> None:
     from models.reconstruction import FramesReader
 
-    job = RecordedScan.from_params(
+    job = scan_job(
         {
             "phantom_dir": str(phantom_dir),
             "target_force_n": 9.0,

@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from controller.job import JobTick
 from controller.scan.job import ScanJob
 from controller.scan.plan import ScanPlan
-from controller.worker.job import JobTick
 from tests.controller.sim_parts import sim_parts
 
 
