@@ -26,6 +26,7 @@ from controller.control import ControllerConfig, ForceMotionController, QpFailur
 from controller.dynamics import ArmModel
 from controller.errors import QpError, SensingError
 from controller.guidance import LateralGuidance
+from controller.guidance.normal import NormalCorrection
 from controller.job import Frame, JobSafetyEvent, JobTick
 from controller.qp import ContactModel
 from controller.robots.base import Action, Observation
@@ -118,9 +119,10 @@ class ScanJob:
         self.safety_config.validate_for_scan()  # refuses to run with any protection disabled
         self.failure_policy = QpFailurePolicy(max_hold_ticks=self.safety_config.watchdog.qp_fail_stop_ticks)
         self.guidance = LateralGuidance(0.0, self.sweep.start_y_mm)  # the start mark is S's origin: x = 0
+        self.normal_correction = NormalCorrection(plan.friction_mu) if plan.correct_normal else None
         procedure = ScanProcedure(
             self.surface, self.sweep, self.guidance, plan.target_force_n, geometry.T_home, geometry.q_home_rad,
-            ProcedureConfig(),
+            ProcedureConfig(), self.normal_correction,
         )  # fmt: skip
         self.procedure: Any = parts.wrap_procedure(procedure) if parts.wrap_procedure else procedure
         self.monitor = SafetyMonitor(self.safety_config)
@@ -542,6 +544,7 @@ class ScanJob:
             probe_calibration_version=c.version,
             image_lag_s=c.lag_s,
             pixel_spacing_mm=(c.spacing_lateral_mm, c.spacing_axial_mm),
+            normal_correction_deg=round(self.normal_correction.angle_deg, 2) if self.normal_correction else None,
         )
 
     def result(self) -> dict[str, Any]:

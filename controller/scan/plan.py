@@ -55,6 +55,7 @@ class ScanPlan:
     imaging: Literal["process", "inline"] = "process"  # detection in a child process, or in the loop's process
     sweep_margin_mm: float = 15.0  # the sweep starts this far below the start mark and ends this far past the end
     sweep_limit_mm: float | None = None  # scan only this much of the region (short test and calibration runs)
+    correct_normal: bool = True  # correct the fitted back's normal from the contact force (guidance.normal)
 
     def __post_init__(self) -> None:
         low, high = FORCE_RANGE_N

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controller.guidance import LateralGuidance, SurfaceModel, SweepProfile
+from controller.guidance.normal import NormalCorrection
 from controller.robots.base import FloatArray, Observation
 from controller.scan.trajectory import MinJerkPose
 from controller.tasks import References
@@ -91,8 +92,10 @@ class ScanProcedure:
         T_home: FloatArray,
         q_home: FloatArray,
         config: ProcedureConfig | None = None,
+        normal_correction: NormalCorrection | None = None,
     ) -> None:
         self.surface, self.sweep, self.guidance = surface, sweep, guidance
+        self.normal_correction = normal_correction  # None: the fitted back's normal as it is
         self.target_force_n = target_force_n
         self.config = config or ProcedureConfig()
         self.T_home = np.asarray(T_home, float)
@@ -224,8 +227,9 @@ class ScanProcedure:
                 self.request_stop(f"no contact after {1e3 * c.max_descent_m:.0f} mm of descent")
             return
         assert self._contact_point is not None
-        self._set_pose_reference(self._contact_point, start.R_world_probe)
-        r.contact_normal_world[:] = start.normal_world
+        R = self._oriented(start.R_world_probe, obs, dt_s)
+        self._set_pose_reference(self._contact_point, R)
+        np.negative(R[:, 2], out=r.contact_normal_world)
         ramp = _smoothstep((obs.time_s - self._contact_t0) / c.force_ramp_s)
         r.force_n[0] = self._force_from_n + ramp * (self.target_force_n - self._force_from_n)
         if ramp >= 1.0 and abs(obs.pressing_force_n - self.target_force_n) < c.settle_tolerance_n:
@@ -243,13 +247,14 @@ class ScanProcedure:
         r = self.ref
         # In place, without temporaries: this runs every tick of the sweep.
         cranial = frame.cranial_world
-        self._set_pose_reference(frame.p_world_m, frame.R_world_probe)
-        np.multiply(cranial, 1e-3 * dy_mm_s, out=r.dp_m_s)
         if dy_mm_s > 0:
             r.sliding_dir_world[:] = cranial
         else:
             r.sliding_dir_world.fill(0.0)
-        np.negative(frame.R_world_probe[:, 2], out=r.contact_normal_world)  # the outward skin normal
+        R = self._oriented(frame.R_world_probe, obs, dt_s)
+        self._set_pose_reference(frame.p_world_m, R)
+        np.multiply(cranial, 1e-3 * dy_mm_s, out=r.dp_m_s)
+        np.negative(R[:, 2], out=r.contact_normal_world)  # the outward skin normal, as corrected by the contact
         r.force_n[0] = self.target_force_n
         self.status.progress = progress
         self.status.sweep_y_mm, self.status.lateral_reference_mm = y_mm, x_mm
@@ -259,6 +264,14 @@ class ScanProcedure:
             self.request_stop(f"the probe lags the sweep by {lag_mm:.1f} mm (limit {self.config.max_sweep_lag_mm} mm)")
         if self._sweep_clock_s >= self.sweep.duration_s:
             self._begin_lift_off(obs, "reached the end of the sweep", self.config.lift_ramp_s)
+
+    def _oriented(self, R_surface: FloatArray, obs: Observation, dt_s: float) -> FloatArray:
+        """The orientation reference from the fitted back, corrected by the contact's own normal while pressing."""
+        correction = self.normal_correction
+        if correction is None:
+            return R_surface
+        correction.update(obs.R_world_probe, obs.p_world_probe_m, obs.wrench_world, dt_s)
+        return correction.apply(R_surface)
 
     def _begin_lift_off(self, obs: Observation, reason: str, ramp_s: float) -> None:
         self._goto(ScanPhase.LIFT_OFF, obs.time_s, reason)

@@ -97,6 +97,9 @@ class SensingSummary(_Part):
     probe_calibration_version: int
     image_lag_s: float
     pixel_spacing_mm: tuple[float, float]
+    normal_correction_deg: float | None = Field(
+        None, description="how far the contact turned the fitted back's normal, at the end of the sweep"
+    )
 
 
 class CurveRecord(_Part):
