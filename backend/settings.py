@@ -124,6 +124,3 @@ class Settings(BaseSettings):
                     f.write(secrets.token_urlsafe(48))
         return path.read_text().strip()
 
-
-def load_settings(**overrides: Any) -> Settings:
-    return Settings(**overrides)

@@ -45,10 +45,6 @@ class ProtectionDisabled(SafetyConfigError):
     """A scan was asked to start while a protection is switched off; scans run with every protection on."""
 
 
-class SafetyNotAcknowledged(ControllerError):
-    """The safety monitor is latched in a stop; a person must acknowledge it before anything moves again."""
-
-
 # --- hardware drivers (controller/robots/xarm, controller/robots/ft300) ---
 
 

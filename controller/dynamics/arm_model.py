@@ -135,11 +135,6 @@ class ArmModel:
         M.reshape(-1)[self._lower_flat] = M.reshape(-1)[self._upper_flat]
         return M
 
-    def tip_pose_of_state(self) -> FloatArray:
-        """(4, 4) T_world_tip at the q of the last ``update``."""
-        pin.updateFramePlacement(self.model, self.data, self.tip_frame_id)
-        return np.array(self.data.oMf[self.tip_frame_id].homogeneous)
-
     # Convenience evaluations (allocate; for set-up and tests, not the control tick).
 
     def tip_pose(self, q_rad: FloatArray) -> FloatArray:

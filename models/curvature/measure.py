@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from models.curvature.curves import find_curves
+from models.curvature.errors import CurvatureError
 from models.curvature.levels import associate, predicted_arch_y, tip_names
 from models.curvature.spinous import (
     SpinousConfig,
@@ -49,7 +50,6 @@ from models.curvature.vertebrae import (
     scaled_to_pitch,
 )
 from models.reconstruction.coronal import CoronalImage
-from models.reconstruction.errors import CurvatureError
 from models.reconstruction.frames import FrameBatch
 from models.spine_levels import LEVEL_NAMES
 from models.ultrasound.geometry import ProbeGeometry

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from models.reconstruction.errors import ReconstructionError
+from models.reconstruction.errors import ReconstructionConfigError, ReconstructionError
 from models.reconstruction.frames import FrameBatch
 from models.ultrasound.geometry import ProbeGeometry
 
@@ -52,9 +52,11 @@ class CompoundingConfig:
 
     def __post_init__(self) -> None:
         if not 0.05 <= self.spacing_mm <= 5.0:
-            raise ValueError(f"spacing_mm={self.spacing_mm}; allowed 0.05–5 mm")
+            raise ReconstructionConfigError(f"spacing_mm={self.spacing_mm}; allowed 0.05–5 mm")
         if self.chunk_frames < 1 or self.max_gap_mm < 0:
-            raise ValueError(f"chunk_frames={self.chunk_frames} must be >= 1, max_gap_mm={self.max_gap_mm} >= 0")
+            raise ReconstructionConfigError(
+                f"chunk_frames={self.chunk_frames} must be >= 1, max_gap_mm={self.max_gap_mm} >= 0"
+            )
 
 
 @dataclass(frozen=True)
@@ -68,12 +70,6 @@ class VolumeGrid:
     @property
     def voxels(self) -> int:
         return int(np.prod(self.shape))
-
-    def axis_mm(self, axis: str) -> np.ndarray:
-        """Voxel-centre coordinates along 'x', 'y' or 'z' [mm]."""
-        k = "xyz".index(axis)
-        n = {"x": self.shape[1], "y": self.shape[0], "z": self.shape[2]}[axis]
-        return self.origin_mm[k] + np.arange(n) * self.spacing_mm
 
     def to_json(self) -> dict[str, object]:
         return {

@@ -1,4 +1,4 @@
-"""Errors of ``models.reconstruction`` and ``models.curvature``; all derive from :class:`models.errors.ModelsError`."""
+"""Errors of ``models.reconstruction``; all derive from :class:`models.errors.ModelsError`."""
 
 from __future__ import annotations
 
@@ -18,5 +18,5 @@ class ReconstructionError(ModelsError):
     """The frames cannot be compounded (e.g. none of them, or a volume larger than the allowed size)."""
 
 
-class CurvatureError(ModelsError):
-    """The curvature cannot be measured (e.g. too few spinous-process detections); the message says what is missing."""
+class ReconstructionConfigError(ReconstructionError, ValueError):
+    """A reconstruction setting is outside what is allowed; the message names the field and the range."""
