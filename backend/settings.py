@@ -55,6 +55,24 @@ class WorkerSettings(BaseModel):
     python: str | None = Field(None, description="interpreter for workers (default: the one running the backend)")
 
 
+class FhirSettings(BaseModel):
+    """How FHIR resources name the hospital's identifiers and SonoSpine's own codes (``SONOSPINE_FHIR__*``)."""
+
+    mrn_system: str = Field(
+        "urn:sonospine:mrn",
+        min_length=1,
+        max_length=255,
+        description="Identifier.system of the patient's MRN: set it to the hospital's own (e.g. its OID as urn:oid:…)",
+    )
+    code_system: str = Field(
+        "urn:sonospine:codesystem:measurement",
+        min_length=1,
+        max_length=255,
+        description="system of the measurements no standard code names (the spinous-process angle, the Cobb "
+        "interval); served as a CodeSystem resource",
+    )
+
+
 class Settings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="SONOSPINE_", env_nested_delimiter="__", extra="ignore")
 
@@ -73,6 +91,7 @@ class Settings(BaseSettings):
         HARD_FORCE_CEILING_N, gt=0, le=HARD_FORCE_CEILING_N, description="highest pressing force any scan may use"
     )
     worker: WorkerSettings = Field(default_factory=WorkerSettings)
+    fhir: FhirSettings = Field(default_factory=FhirSettings)
 
     @field_validator("database_url")
     @classmethod

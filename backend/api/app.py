@@ -12,7 +12,7 @@ from typing import Any
 import anyio.to_thread
 from fastapi import APIRouter, FastAPI
 
-from backend.api import errors, extensions, frontend
+from backend.api import docs, errors, extensions, frontend
 from backend.api.routers import (
     audit,
     auth,
@@ -20,11 +20,14 @@ from backend.api.routers import (
     fhir,
     gain_models,
     health,
+    patient_history,
     patients,
     presets,
+    reviews,
     robots,
     scans,
     users,
+    worklist,
 )
 from backend.api.state import AppState
 from backend.artifacts import ArtifactStore
@@ -128,13 +131,18 @@ def create_app(settings: Settings | None = None, state: AppState | None = None) 
         version="1.0.0",
         summary="Clinical console for robotic ultrasound scoliosis assessment",
         lifespan=lifespan,
+        docs_url=None,  # served by backend.api.docs from the package's own assets (FastAPI's loads a CDN)
+        redoc_url=None,
     )
     app.state.sonospine = state
     errors.install(app)
     api = APIRouter(prefix=API_PREFIX, responses=ERROR_RESPONSES)
     for module in (auth, health, users, patients, presets, robots, demonstrations, gain_models, scans, fhir, audit):
         api.include_router(module.router)
+    for module in (worklist, reviews, patient_history):  # the clinic's day: worklist, sign-off, record history
+        api.include_router(module.router)
     app.include_router(api)
+    docs.install(app)
     extensions.apply(app)
     frontend.install(app)  # the browser console and its 3D scene, when the frontend package is installed
     return app

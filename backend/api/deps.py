@@ -20,6 +20,7 @@ from backend.db.tables import Role, User
 from backend.errors import Forbidden, Unauthorized
 from backend.schemas.common import MAX_ID
 from backend.security import TokenClaims, read_token
+from backend.services.refusals import USER_KEY
 
 A, C, T, I = Role.admin, Role.clinician, Role.technician, Role.integration
 
@@ -71,10 +72,11 @@ def _load_user(state: AppState, user_id: int) -> User | None:
     return user
 
 
-async def get_user(state: StateDep, claims: ClaimsDep) -> User:
+async def get_user(request: Request, state: StateDep, claims: ClaimsDep) -> User:
     user = state.users.get(claims.user_id) or await run_in_threadpool(_load_user, state, claims.user_id)
     if user is None or not user.is_active:
         raise Unauthorized("this account no longer exists or is deactivated; ask an administrator")
+    setattr(request.state, USER_KEY, user)  # for the audit of a refusal (backend.services.refusals)
     return user
 
 
@@ -109,6 +111,7 @@ AdminOnly = Annotated[User, Depends(allow(A))]
 PatientReader = Annotated[User, Depends(allow(A, C, I))]
 PatientCreator = Annotated[User, Depends(allow(A, C, I))]
 PatientEditor = Annotated[User, Depends(allow(A, C))]
+DemographicsEditor = Annotated[User, Depends(allow(A, C, I))]  # hospital systems keep demographics current (ADT)
 PresetReader = Annotated[User, Depends(allow(A, C, T))]
 PresetEditor = Annotated[User, Depends(allow(A, T))]
 RobotReader = Annotated[User, Depends(allow(A, C, T))]

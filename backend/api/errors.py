@@ -12,6 +12,7 @@ from sqlalchemy.exc import IntegrityError, OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from backend.errors import BackendError
+from backend.services import refusals
 
 log = logging.getLogger(__name__)
 
@@ -43,19 +44,19 @@ def _validation_message(errors: list[dict[str, Any]]) -> str:
 
 def install(app: FastAPI) -> None:
     @app.exception_handler(BackendError)
-    async def backend_error(_request: Request, exc: BackendError) -> JSONResponse:
+    async def backend_error(request: Request, exc: BackendError) -> JSONResponse:
+        refusals.record(request, exc.status_code, exc.code, exc.message)
         return JSONResponse({"detail": exc.message, "code": exc.code}, status_code=exc.status_code)
 
     @app.exception_handler(RequestValidationError)
-    async def validation_error(_request: Request, exc: RequestValidationError) -> JSONResponse:
+    async def validation_error(request: Request, exc: RequestValidationError) -> JSONResponse:
         errors = [
             {"loc": list(e.get("loc", ())), "msg": str(e.get("msg", "")), "type": str(e.get("type", ""))}
             for e in exc.errors()
         ]
-        return JSONResponse(
-            {"detail": _validation_message(list(exc.errors())), "code": "invalid_input", "errors": errors},
-            status_code=422,
-        )
+        message = _validation_message(list(exc.errors()))
+        refusals.record(request, 422, "invalid_input", message)
+        return JSONResponse({"detail": message, "code": "invalid_input", "errors": errors}, status_code=422)
 
     @app.exception_handler(StarletteHTTPException)
     async def http_error(_request: Request, exc: StarletteHTTPException) -> JSONResponse:
@@ -67,12 +68,13 @@ def install(app: FastAPI) -> None:
         )
 
     @app.exception_handler(IntegrityError)
-    async def integrity_error(_request: Request, exc: IntegrityError) -> JSONResponse:
+    async def integrity_error(request: Request, exc: IntegrityError) -> JSONResponse:
         text = str(exc.orig)
         detail = next((msg for name, msg in _CONSTRAINTS.items() if name in text), None)
         if detail is None:
             log.warning("integrity error: %s", text)
             detail = "the change conflicts with existing records (a referenced record is missing or in use)"
+        refusals.record(request, 409, "conflict", detail)
         return JSONResponse({"detail": detail, "code": "conflict"}, status_code=409)
 
     @app.exception_handler(OperationalError)

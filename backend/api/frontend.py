@@ -55,6 +55,8 @@ PAGE_PATHS = (
     "/demonstrations/{rest:path}",
     "/gain-models/{rest:path}",
     "/users",
+    "/worklist",
+    "/audit",
 )
 SCENE_ROLES = (Role.admin, Role.clinician, Role.technician)
 SCENE_MODULE = "frontend.scene"
@@ -247,12 +249,18 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
+# Put first into viser's page: its frame-rate limit (``?fps=N``, for software WebGL) and its notices' placement.
+SCENE_HEAD = '<script src="/static/js/scene-rate.js"></script><link rel="stylesheet" href="/static/css/scene.css">'
+
+
 def viser_client_html() -> str:
-    """viser's browser client (one self-contained page) from the installed package, found without importing it."""
+    """viser's browser client (one self-contained page) from the installed package, found without importing it,
+    with ``SCENE_HEAD`` at the start of its head."""
     spec = importlib.util.find_spec("viser")
     if spec is None or not spec.submodule_search_locations:
         raise Unavailable("the 3D scene needs the viser package (pinned in pyproject.toml); it is not installed")
-    return (Path(next(iter(spec.submodule_search_locations))) / "client" / "build" / "index.html").read_text()
+    page = (Path(next(iter(spec.submodule_search_locations))) / "client" / "build" / "index.html").read_text()
+    return page.replace("<head>", "<head>" + SCENE_HEAD, 1)
 
 
 class _SceneSlot:

@@ -1,13 +1,21 @@
 """A finished scan as FHIR R5 resources (``fhir.resources``): DiagnosticReport, one Observation per angle, Patient.
 
-Codes: the report is LOINC 18748-4 "Diagnostic imaging study" in category v2-0074 RAD; the angles are in a
-local code system (no standard code names a spinous-process angle or an ultrasound Cobb estimate), with the
-value in UCUM degrees; a scan whose largest Cobb estimate is ≥ 10° gets the conclusion code SNOMED CT
-298382003 "Scoliosis deformity of spine". Sites should map the local codes in their terminology server.
+Codes: the report is LOINC 18748-4 "Diagnostic imaging study" in category v2-0074 RAD; a Cobb estimate is coded
+SNOMED CT 285285000 "Cobb angle" beside SonoSpine's own code (it is an estimate from the ultrasound coronal image,
+not a radiograph's Cobb angle); the spinous-process angle has no standard code and is in SonoSpine's code system
+(``settings.fhir.code_system``, served as a CodeSystem resource). Values are UCUM degrees; the method is SNOMED CT
+16310003 "Ultrasonography". A scan whose largest Cobb estimate is ≥ 10° gets the conclusion code SNOMED CT
+298382003 "Scoliosis deformity of spine". The MRN's identifier system is the hospital's
+(``settings.fhir.mrn_system``).
+
+Status follows the review (``backend.services.reviews``): ``preliminary`` until a clinician signs, then ``final``,
+and ``amended`` after an amendment; the signer is the report's ``resultsInterpreter``, the signing time its
+``issued``. A curve's Cobb interval, when the report gives one, is a component of its Observation.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 from fhir.resources.diagnosticreport import DiagnosticReport
@@ -15,122 +23,214 @@ from fhir.resources.observation import Observation
 from fhir.resources.patient import Patient as FhirPatient
 from sqlalchemy.orm import Session
 
-from backend.db.tables import Patient, Scan, ScanState, Sex
+from backend.db.tables import Patient, ReviewStatus, Scan, ScanState, Sex
 from backend.errors import Conflict, NotFound
 from backend.exports.dicom import angle_summary
 from backend.exports.report import Curve, ScanReport, parse_report
-from backend.services import patients, scans
+from backend.services import patients, reviews, scans
+from backend.services.reviews import Verification
 
-MEASUREMENT_SYSTEM = "https://sonospine.example/fhir/CodeSystem/measurement"
-MRN_SYSTEM = "https://sonospine.example/fhir/NamingSystem/mrn"
+LOINC = "http://loinc.org"
+SNOMED = "http://snomed.info/sct"
 UCUM = "http://unitsofmeasure.org"
 SCOLIOSIS_THRESHOLD_DEG = 10.0  # below this a lateral curvature is not called scoliosis
+EXPORTABLE_STATES = (ScanState.done,)  # scans whose report is served as FHIR
 _GENDER = {Sex.female: "female", Sex.male: "male", Sex.other: "other", Sex.unknown: "unknown"}
-_KINDS = {
-    "spa": ("spinous-process-angle", "Spinous process angle (ultrasound)"),
-    "cobb": ("cobb-angle-estimate", "Cobb angle estimate (ultrasound coronal image)"),
+# kind -> (local code, display, SNOMED CT coding or None)
+_KINDS: dict[str, tuple[str, str, dict[str, str] | None]] = {
+    "spa": ("spinous-process-angle", "Spinous process angle (ultrasound)", None),
+    "cobb": (
+        "cobb-angle-estimate",
+        "Cobb angle estimate (ultrasound coronal image)",
+        {"system": SNOMED, "code": "285285000", "display": "Cobb angle"},
+    ),
 }
+INTERVAL_CODE = ("cobb-angle-interval", "Interval of the Cobb angle estimate")
+ULTRASONOGRAPHY = {"system": SNOMED, "code": "16310003", "display": "Ultrasonography"}
+REPORT_CODE = {"system": LOINC, "code": "18748-4", "display": "Diagnostic imaging study"}
+LOCAL_CONCEPTS = (
+    (_KINDS["spa"][0], _KINDS["spa"][1]),
+    (_KINDS["cobb"][0], _KINDS["cobb"][1]),
+    INTERVAL_CODE,
+)
 
 
-def patient_resource(patient: Patient) -> dict[str, Any]:
+@dataclass(frozen=True)
+class FhirContext:
+    """What every resource needs from outside the database: where it is served and the configured systems."""
+
+    base_url: str  # e.g. "https://console.example.org" (no trailing slash)
+    mrn_system: str
+    code_system: str
+
+
+def patient_resource(patient: Patient, ctx: FhirContext) -> dict[str, Any]:
     body = {
         "id": str(patient.id),
-        "identifier": [{"system": MRN_SYSTEM, "value": patient.mrn}],
+        "identifier": [{"system": ctx.mrn_system, "value": patient.mrn}],
         "name": [{"family": patient.family_name, "given": [patient.given_name]}],
         "gender": _GENDER[patient.sex],
         "birthDate": patient.birth_date.isoformat(),
     }
-    return _validated(FhirPatient, body)
+    return validated(FhirPatient, body)
 
 
-def _validated(model: Any, body: dict[str, Any]) -> dict[str, Any]:
+def validated(model: Any, body: dict[str, Any]) -> dict[str, Any]:
     """Validate the whole resource (nested elements too) against the fhir.resources model, then serialise it."""
     resource = model.model_validate({"resourceType": model.get_resource_type(), **body})
     return resource.model_dump(mode="json", exclude_none=True)  # type: ignore[no-any-return]
 
 
-def _observation_id(scan_id: int, index: int, kind: str) -> str:
+def observation_id(scan_id: int, index: int, kind: str) -> str:
     return f"scan-{scan_id}-curve-{index}-{kind}"
 
 
-def _observation(scan: Scan, curve: Curve, index: int, kind: str) -> dict[str, Any]:
-    code, display = _KINDS[kind]
+def status_of(verification: Verification | None) -> str:
+    return ReviewStatus.preliminary.value if verification is None else verification.status.value
+
+
+def _degrees(value: float) -> dict[str, Any]:
+    return {"value": round(value, 2), "unit": "°", "system": UCUM, "code": "deg"}
+
+
+def _interval(curve: Curve) -> tuple[float, float] | None:
+    interval = curve.cobb_interval_deg
+    if interval is None:
+        return None
+    low, high = interval
+    return (low, high) if low <= high else None
+
+
+def _observation(
+    scan: Scan, curve: Curve, index: int, kind: str, verification: Verification | None, ctx: FhirContext
+) -> dict[str, Any]:
+    code, display, standard = _KINDS[kind]
     value = curve.spa_deg if kind == "spa" else curve.cobb_estimate_deg
-    body = {
-        "id": _observation_id(scan.id, index, kind),
-        "status": "final",
+    codings = [{"system": ctx.code_system, "code": code, "display": display}]
+    if standard is not None:
+        codings.append(standard)
+    body: dict[str, Any] = {
+        "id": observation_id(scan.id, index, kind),
+        "status": status_of(verification),
         "category": [
             {"coding": [{"system": "http://terminology.hl7.org/CodeSystem/observation-category", "code": "imaging"}]}
         ],
-        "code": {"coding": [{"system": MEASUREMENT_SYSTEM, "code": code, "display": display}], "text": display},
+        "code": {"coding": codings, "text": display},
         "subject": {"reference": f"Patient/{scan.patient_id}"},
-        "effectiveDateTime": (scan.ended_at or scan.created_at).isoformat(),
-        "valueQuantity": {"value": round(value, 2), "unit": "°", "system": UCUM, "code": "deg"},
+        "effectiveDateTime": (scan.started_at or scan.created_at).isoformat(),
+        "method": {"coding": [ULTRASONOGRAPHY]},
+        "valueQuantity": _degrees(value),
         "note": [{"text": f"curve {index} of the report (top to bottom): {curve.level_text}, convex {curve.convex}"}],
         "derivedFrom": [{"reference": f"DiagnosticReport/{scan.id}"}],
     }
-    return _validated(Observation, body)
+    if verification is not None:
+        body["issued"] = verification.signed_at.isoformat()
+        body["performer"] = [{"display": _signer(verification)}]
+    interval = _interval(curve) if kind == "cobb" else None
+    if interval is not None:
+        body["component"] = [
+            {
+                "code": {
+                    "coding": [{"system": ctx.code_system, "code": INTERVAL_CODE[0], "display": INTERVAL_CODE[1]}]
+                },
+                "valueRange": {"low": _degrees(interval[0]), "high": _degrees(interval[1])},
+            }
+        ]
+    return validated(Observation, body)
 
 
-def _finished(db: Session, scan_id: int) -> tuple[Scan, ScanReport]:
+def _signer(v: Verification) -> str:
+    return (
+        f"{v.signed_by_name} ({v.signed_by_username})" if v.signed_by_name != v.signed_by_username else v.signed_by_name
+    )
+
+
+@dataclass(frozen=True)
+class FinishedScan:
+    scan: Scan
+    report: ScanReport
+    verification: Verification | None
+
+
+def finished(db: Session, scan_id: int) -> FinishedScan:
     scan = scans.load(db, scan_id, with_details=True)
-    if scan.state != ScanState.done:
+    if scan.state not in EXPORTABLE_STATES:
         raise Conflict(f"scan {scan_id} is {scan.state}; FHIR reports exist for finished (done) scans only")
-    return scan, parse_report(scan_id, scan.report)
+    return FinishedScan(scan, parse_report(scan_id, scan.report), reviews.verification(db, scan_id))
 
 
-def observations(db: Session, scan_id: int) -> list[dict[str, Any]]:
-    scan, report = _finished(db, scan_id)
+def observations_of(found: FinishedScan, ctx: FhirContext) -> list[dict[str, Any]]:
     return [
-        _observation(scan, curve, i, kind) for i, curve in enumerate(report.curves, start=1) for kind in ("spa", "cobb")
+        _observation(found.scan, curve, i, kind, found.verification, ctx)
+        for i, curve in enumerate(found.report.curves, start=1)
+        for kind in _KINDS
     ]
 
 
-def observation(db: Session, observation_id: str) -> dict[str, Any]:
-    parts = observation_id.split("-")
+def observations(db: Session, scan_id: int, ctx: FhirContext) -> list[dict[str, Any]]:
+    return observations_of(finished(db, scan_id), ctx)
+
+
+def observation(db: Session, observation_id_: str, ctx: FhirContext) -> dict[str, Any]:
+    parts = observation_id_.split("-")
     if len(parts) != 5 or parts[0] != "scan" or parts[2] != "curve" or parts[4] not in _KINDS:
-        raise NotFound("Observation", observation_id)
+        raise NotFound("Observation", observation_id_)
     try:
         scan_id, index = int(parts[1]), int(parts[3])
     except ValueError as e:
-        raise NotFound("Observation", observation_id) from e
-    scan, report = _finished(db, scan_id)
-    if not 1 <= index <= len(report.curves):
-        raise NotFound("Observation", observation_id)
-    return _observation(scan, report.curves[index - 1], index, parts[4])
+        raise NotFound("Observation", observation_id_) from e
+    found = finished(db, scan_id)
+    if not 1 <= index <= len(found.report.curves):
+        raise NotFound("Observation", observation_id_)
+    return _observation(found.scan, found.report.curves[index - 1], index, parts[4], found.verification, ctx)
 
 
-def diagnostic_report(db: Session, scan_id: int, base_url: str) -> dict[str, Any]:
-    scan, report = _finished(db, scan_id)
-    patients.load(db, scan.patient_id)
+def report_resource(found: FinishedScan, ctx: FhirContext) -> dict[str, Any]:
+    scan, report, verification = found.scan, found.report, found.verification
     results = [
-        {"reference": f"Observation/{_observation_id(scan.id, i, kind)}"}
+        {"reference": f"Observation/{observation_id(scan.id, i, kind)}"}
         for i in range(1, len(report.curves) + 1)
-        for kind in ("spa", "cobb")
+        for kind in _KINDS
     ]
+    measured = angle_summary(report)
     body: dict[str, Any] = {
         "id": str(scan.id),
-        "status": "final",
+        "status": status_of(verification),
         "category": [{"coding": [{"system": "http://terminology.hl7.org/CodeSystem/v2-0074", "code": "RAD"}]}],
-        "code": {
-            "coding": [{"system": "http://loinc.org", "code": "18748-4", "display": "Diagnostic imaging study"}],
-            "text": "Robotic ultrasound scoliosis assessment",
-        },
+        "code": {"coding": [REPORT_CODE], "text": "Robotic ultrasound scoliosis assessment"},
         "subject": {"reference": f"Patient/{scan.patient_id}"},
         "effectiveDateTime": (scan.started_at or scan.created_at).isoformat(),
         "issued": (scan.ended_at or scan.created_at).isoformat(),
         "result": results,
-        "conclusion": angle_summary(report),
+        "conclusion": measured,
     }
+    if verification is not None:
+        body["issued"] = verification.signed_at.isoformat()
+        body["resultsInterpreter"] = [{"display": _signer(verification)}]
+        if verification.conclusion:
+            body["conclusion"] = f"{verification.conclusion}\nMeasured: {measured}"
+        notes = [f"Signed by {_signer(verification)} on {verification.signed_at.isoformat()} (version "
+                 f"{verification.version})."]  # fmt: skip
+        if verification.amendment_reason:
+            notes.append(f"Amended: {verification.amendment_reason}")
+        body["note"] = [{"text": text} for text in notes]
+    else:
+        body["note"] = [{"text": "Preliminary: measured automatically, not yet signed by a clinician."}]
     if report.max_cobb_estimate_deg is not None and report.max_cobb_estimate_deg >= SCOLIOSIS_THRESHOLD_DEG:
-        snomed = {"system": "http://snomed.info/sct", "code": "298382003", "display": "Scoliosis deformity of spine"}
+        snomed = {"system": SNOMED, "code": "298382003", "display": "Scoliosis deformity of spine"}
         body["conclusionCode"] = [{"coding": [snomed]}]
     if any(a.name == "coronal.png" for a in scan.artifacts):
         body["presentedForm"] = [
             {
                 "contentType": "image/png",
-                "url": f"{base_url}/api/v1/scans/{scan.id}/coronal.png",
+                "url": f"{ctx.base_url}/api/v1/scans/{scan.id}/coronal.png",
                 "title": "Coronal projection of the spine",
             }
         ]
-    return _validated(DiagnosticReport, body)
+    return validated(DiagnosticReport, body)
+
+
+def diagnostic_report(db: Session, scan_id: int, ctx: FhirContext) -> dict[str, Any]:
+    found = finished(db, scan_id)
+    patients.load(db, found.scan.patient_id)
+    return report_resource(found, ctx)

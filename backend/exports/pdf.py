@@ -22,7 +22,8 @@ from backend.artifacts import ArtifactStore
 from backend.db.tables import FINAL_SCAN_STATES, Patient, Scan, ScanEventKind
 from backend.errors import Conflict
 from backend.exports.report import REPORT_SCHEMA, ScanReport, parse_report
-from backend.services import scans
+from backend.services import reviews, scans
+from backend.services.reviews import Verification
 
 A4_IN = (8.27, 11.69)
 CURVE_COLORS = ("#d4a000", "#008fb3", "#c2185b")
@@ -49,6 +50,26 @@ def _header_lines(patient: Patient, scan: Scan) -> list[tuple[str, str]]:
         ("Contact force", f"{scan.target_force_n:g} N ({scan.force_source.value})"),
         ("Outcome", outcome),
     ]
+
+
+PRELIMINARY_COLOR = "#a4161a"
+
+
+def review_lines(review: Verification | None) -> tuple[str, list[str]]:
+    """The report's status line and the lines under it: who read it and when, what they concluded, and why it
+    was amended. A report nobody signed says so in red at the top of the page."""
+    if review is None:
+        return "PRELIMINARY — not yet read and signed by a clinician", []
+    when = _when(review.signed_at)
+    if review.status.value == "amended":
+        status = f"AMENDED (version {review.version}) — signed by {review.signed_by_name} on {when}"
+        lines = [f"Reason for the amendment: {review.amendment_reason}"]
+    else:
+        status = f"FINAL — read and signed by {review.signed_by_name} on {when}"
+        lines = []
+    if review.conclusion:
+        lines.insert(0, f"Reading: {review.conclusion}")
+    return status, lines
 
 
 def _row_of(report: ScanReport, rows: int, y_mm: float) -> float | None:
@@ -122,23 +143,35 @@ def _job_metrics(result: dict[str, Any]) -> list[str]:
     return [f"{k.replace('_', ' ')}: {v:.4g}" for k, v in numbers[:18]]
 
 
-def build_pdf(patient: Patient, scan: Scan, png: bytes | None, *, curves_drawn: bool = False) -> bytes:
-    """The page; ``curves_drawn``: ``png`` already shows the curves (the job's annotated image), add none."""
+def build_pdf(
+    patient: Patient,
+    scan: Scan,
+    png: bytes | None,
+    *,
+    curves_drawn: bool = False,
+    review: Verification | None = None,
+) -> bytes:
+    """The page; ``curves_drawn``: ``png`` already shows the curves (the job's annotated image), add none;
+    ``review``: the signed version of the report (None: preliminary, which the page says at its top)."""
     fig = Figure(figsize=A4_IN)
     fig.text(0.07, 0.955, "SonoSpine — scoliosis ultrasound scan report", fontsize=15, weight="bold")
-    y = 0.925
+    status, review_text = review_lines(review)
+    fig.text(0.07, 0.935, status, fontsize=9.5, weight="bold", color=PRELIMINARY_COLOR if review is None else "black")
+    y = 0.912
     for label, value in _header_lines(patient, scan):
         fig.text(0.07, y, label, fontsize=9, weight="bold")
         fig.text(0.30, y, value, fontsize=9)
         y -= 0.019
+    if review_text:
+        fig.text(0.07, y, "\n".join(review_text), fontsize=8.5, va="top", wrap=True)
     measured = scan.report is not None and scan.report.get("schema") == REPORT_SCHEMA
     if measured:
         report = parse_report(scan.id, scan.report)
         if png is not None:
-            _coronal(fig, (0.07, 0.30, 0.45, 0.48), png, report, draw_curves=not curves_drawn)
+            _coronal(fig, (0.07, 0.28, 0.45, 0.46), png, report, draw_curves=not curves_drawn)
         else:
             fig.text(0.07, 0.55, "No coronal image was stored.", fontsize=9)
-        fig.text(0.55, 0.76, "\n".join(_measurement_text(report)), fontsize=8.5, va="top", wrap=True)
+        fig.text(0.55, 0.74, "\n".join(_measurement_text(report)), fontsize=8.5, va="top", wrap=True)
     else:
         text = [f"This scan ran the '{scan.job}' job, which measures no curvature: no coronal image, no angles.", ""]
         text += _job_metrics(scan.report or {}) or ["The scan ended without a report."]
@@ -165,4 +198,4 @@ def export_scan_pdf(db: Session, store: ArtifactStore, scan_id: int) -> bytes:
     annotated = by_name.get(ANNOTATED_CORONAL)  # the measurement's own drawing of the curves, when there is one
     coronal = annotated or by_name.get("coronal.png")
     png = store.read(coronal.relpath) if coronal is not None else None
-    return build_pdf(patient, scan, png, curves_drawn=annotated is not None)
+    return build_pdf(patient, scan, png, curves_drawn=annotated is not None, review=reviews.verification(db, scan_id))

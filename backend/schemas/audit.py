@@ -15,3 +15,4 @@ class AuditEventPublic(PublicSchema):
     resource: str
     resource_id: str | None
     detail: dict[str, Any]
+    outcome: str  # "ok" or "refused"

@@ -18,6 +18,11 @@ from backend.schemas.audit import AuditEventPublic
 from backend.schemas.common import Page
 from backend.services.audit_sink import SINK_KEY
 
+OK, REFUSED = "ok", "refused"
+OUTCOMES = (OK, REFUSED)
+# Actions that are refusals by their nature (a wrong password is turned down, whoever records it).
+REFUSED_ACTIONS = frozenset({"login_failed", "refused"})
+
 
 def record(
     db: Session,
@@ -28,6 +33,7 @@ def record(
     detail: dict[str, Any] | None = None,
     *,
     username: str | None = None,
+    outcome: str | None = None,
 ) -> None:
     db.add(
         AuditEvent(
@@ -37,6 +43,7 @@ def record(
             resource=resource,
             resource_id=None if resource_id is None else str(resource_id),
             detail=detail or {},
+            outcome=outcome or (REFUSED if action in REFUSED_ACTIONS else OK),
         )
     )
 
@@ -57,6 +64,7 @@ def record_read(db: Session, by: User, resource: str, resource_id: object = None
             "resource": resource,
             "resource_id": None if resource_id is None else str(resource_id),
             "detail": detail,
+            "outcome": OK,
         }
     )
 
@@ -70,7 +78,12 @@ def list_events(
     resource_id: str | None = None,
     user_id: int | None = None,
     since: dt.datetime | None = None,
+    until: dt.datetime | None = None,
+    action: str | None = None,
+    outcome: str | None = None,
+    who: str | None = None,
 ) -> Page[AuditEventPublic]:
+    """Newest first. ``who``: part of the user name (case-insensitive); ``until`` is exclusive."""
     sink = db.info.get(SINK_KEY)
     if sink is not None:
         sink.flush()  # the reader sees every read recorded so far
@@ -83,6 +96,15 @@ def list_events(
         query = query.where(AuditEvent.user_id == user_id)
     if since is not None:
         query = query.where(AuditEvent.at >= since)
+    if until is not None:
+        query = query.where(AuditEvent.at < until)
+    if action is not None:
+        query = query.where(AuditEvent.action == action)
+    if outcome is not None:
+        query = query.where(AuditEvent.outcome == outcome)
+    if who:
+        pattern = f"%{who.lower()}%"
+        query = query.where(func.lower(AuditEvent.username).like(pattern))
     total = db.scalar(select(func.count()).select_from(query.subquery())) or 0
     rows = db.scalars(query.order_by(AuditEvent.id.desc()).limit(limit).offset(offset)).all()
     return Page(items=[AuditEventPublic.model_validate(r) for r in rows], total=total, limit=limit, offset=offset)

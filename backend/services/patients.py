@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import datetime as dt
+
 from sqlalchemy import func, or_, select
 from sqlalchemy.orm import Session
 
@@ -10,6 +12,13 @@ from backend.errors import Conflict, InvalidInput, NotFound
 from backend.schemas.common import Page
 from backend.schemas.patients import PatientCreate, PatientPublic, PatientUpdate, physiology_problem
 from backend.services import audit
+
+
+def _plain(value: object) -> object:
+    """A value as the audit trail stores it (JSON): dates as ISO text, enums as their value."""
+    if isinstance(value, dt.date):
+        return value.isoformat()
+    return getattr(value, "value", value)
 
 
 def _public(p: Patient) -> PatientPublic:
@@ -52,9 +61,11 @@ def update(db: Session, patient_id: int, body: PatientUpdate, by: User) -> Patie
     if problem:
         field = next((k for k in merged if k in changes), "height_cm")
         raise InvalidInput(field, changes.get(field), problem)
+    before = {key: _plain(getattr(patient, key)) for key in changes}
     for key, value in changes.items():
         setattr(patient, key, value)
-    audit.record(db, by, "update", "patient", patient.id, {"fields": sorted(changes)})
+    diff = {key: [before[key], _plain(value)] for key, value in changes.items() if before[key] != _plain(value)}
+    audit.record(db, by, "update", "patient", patient.id, {"fields": sorted(changes), "changes": diff})
     db.commit()
     return _public(patient)
 

@@ -80,10 +80,13 @@ def update(db: Session, user_id: int, body: UserUpdate, by: User) -> User:
     if "password" in changes:
         user.password_hash = hash_password(changes.pop("password"))
         changes["password"] = "changed"
+    detail = {k: str(v) for k, v in changes.items()}
+    if "role" in changes and changes["role"] != user.role:
+        detail["role"] = f"{user.role.value} → {changes['role'].value}"  # the trail says what it was
     for key in ("full_name", "role", "is_active"):
         if key in changes:
             setattr(user, key, changes[key])
-    audit.record(db, by, "update", "user", user.id, {k: str(v) for k, v in changes.items()})
+    audit.record(db, by, "update", "user", user.id, detail)
     db.commit()
     return user
 

@@ -54,6 +54,7 @@ Q_SEED_DOWN_RAD = np.array([0.48, 0.2, -0.94, 0.0, 0.74, -2.66])  # elbow up, pr
 HOME_HEIGHT_M = 0.20  # home pose above the sweep's start point
 ZERO_CHECK_TICKS = 100  # free-air samples for the F/T bias check before the approach
 SAFETY_REPORT_PERIOD_S = 1.0  # a lasting warning is reported at most this often
+DETECTOR_FRAME_WIDTH_PX = 640.0  # the frame the detection's x_px, y_px refer to (controller.scan.imaging)
 TICK_SECTIONS = ("read", "safety", "references", "control", "send", "imaging")  # timed in this order
 PHASE_FOR_SAFETY = {
     ScanPhase.HOME: Phase.IDLE,
@@ -457,8 +458,9 @@ class ScanJob:
                 "present": float(result.present),
                 "confidence": result.confidence,
                 "lateral_offset_mm": result.lateral_offset_mm,
-                "x_px": result.x_px,
+                "x_px": result.x_px,  # in the detector's frame, DETECTOR_FRAME_WIDTH_PX wide (not the stored image)
                 "y_px": result.y_px,
+                "frame_width_px": DETECTOR_FRAME_WIDTH_PX,
                 "accepted": float(estimate.accepted),
                 "track_x_mm": estimate.x_mm,
                 "pixel_mm": STORED_PIXEL_MM,
@@ -488,8 +490,10 @@ class ScanJob:
             safety_events=tuple(
                 JobSafetyEvent(
                     e.rule.value,
-                    f"{e.rule.value}: {e.value:.3g} {e.unit} (limit {e.limit:.3g})",
-                    {"verdict": e.verdict.name.lower()},
+                    # Four significant digits: a speed just over its cap must not read as equal to it
+                    # ("0.01514 m/s (limit 0.015)", not "0.0151 (limit 0.015)" or "0.01 (limit 0.01)").
+                    f"{e.rule.value}: {e.value:.4g} {e.unit} (limit {e.limit:.4g})",
+                    {"verdict": e.verdict.name.lower(), "value": e.value, "limit": e.limit, "unit": e.unit},
                 )
                 for e in events
                 if e.verdict >= Verdict.WARN

@@ -119,8 +119,16 @@ def test_no_export_before_the_scan_is_done(
 
 
 def test_fhir_report_observations_and_patient_are_valid(
-    client: TestClient, done_scan: int, seeded: dict[str, int], integration: dict[str, str]
+    client: TestClient,
+    done_scan: int,
+    seeded: dict[str, int],
+    integration: dict[str, str],
+    actors: dict[Role, Actor],
 ) -> None:
+    response = client.get(f"/api/v1/fhir/DiagnosticReport/{done_scan}", headers=integration)
+    assert DiagnosticReport.model_validate(response.json()).status == "preliminary"  # until a clinician signs it
+    signed = client.post(f"/api/v1/scans/{done_scan}/review/sign", json={}, headers=actors[Role.clinician].headers)
+    assert signed.status_code == 200, signed.text
     response = client.get(f"/api/v1/fhir/DiagnosticReport/{done_scan}", headers=integration)
     assert response.status_code == 200 and response.headers["content-type"].startswith("application/fhir+json")
     report = DiagnosticReport.model_validate(response.json())

@@ -31,7 +31,13 @@ EXPECTED: dict[tuple[str, str], tuple[str, ...]] = {
     ("GET", "/api/v1/patients"): (A, C, I),
     ("POST", "/api/v1/patients"): (A, C, I),
     ("GET", "/api/v1/patients/{patient_id}"): (A, C, I),
-    ("PATCH", "/api/v1/patients/{patient_id}"): (A, C),
+    # Hospital systems keep demographics current (issue 17: "the integration role cannot update demographics").
+    ("PATCH", "/api/v1/patients/{patient_id}"): (A, C, I),
+    ("GET", "/api/v1/patients/{patient_id}/history"): (A, C, I),
+    ("GET", "/api/v1/worklist"): (A, C, I),
+    ("GET", "/api/v1/scans/{scan_id}/review"): (A, C, I),
+    ("POST", "/api/v1/scans/{scan_id}/review/sign"): (C,),  # a clinician signs; admins run the console
+    ("POST", "/api/v1/scans/{scan_id}/review/amend"): (C,),
     ("GET", "/api/v1/patients/{patient_id}/force-proposal"): (A, C),
     ("GET", "/api/v1/presets"): (A, C, T),
     ("POST", "/api/v1/presets"): (A, T),
@@ -74,6 +80,11 @@ EXPECTED: dict[tuple[str, str], tuple[str, ...]] = {
     ("GET", "/api/v1/fhir/DiagnosticReport/{scan_id}"): (A, C, I),
     ("GET", "/api/v1/fhir/Observation/{observation_id}"): (A, C, I),
     ("GET", "/api/v1/fhir/Patient/{patient_id}"): (A, C, I),
+    ("GET", "/api/v1/fhir/metadata"): (PUBLIC,),  # the CapabilityStatement: public, as FHIR expects
+    ("GET", "/api/v1/fhir/CodeSystem/sonospine-measurement"): (A, C, I),
+    ("GET", "/api/v1/fhir/Patient"): (A, C, I),
+    ("GET", "/api/v1/fhir/DiagnosticReport"): (A, C, I),
+    ("GET", "/api/v1/fhir/Observation"): (A, C, I),
     ("GET", "/api/v1/audit"): (A,),
 }
 

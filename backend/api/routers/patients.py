@@ -4,7 +4,17 @@ from typing import Annotated
 
 from fastapi import APIRouter, Query
 
-from backend.api.deps import IdPath, Limit, Offset, PatientCreator, PatientEditor, PatientReader, SessionDep, StateDep
+from backend.api.deps import (
+    DemographicsEditor,
+    IdPath,
+    Limit,
+    Offset,
+    PatientCreator,
+    PatientEditor,
+    PatientReader,
+    SessionDep,
+    StateDep,
+)
 from backend.schemas.common import Page
 from backend.schemas.patients import ForceProposal, PatientCreate, PatientPublic, PatientUpdate
 from backend.services import force_proposal, patients
@@ -34,7 +44,8 @@ def get_patient(patient_id: IdPath, db: SessionDep, by: PatientReader) -> Patien
 
 
 @router.patch("/{patient_id}", response_model=PatientPublic)
-def update_patient(patient_id: IdPath, body: PatientUpdate, db: SessionDep, by: PatientEditor) -> PatientPublic:
+def update_patient(patient_id: IdPath, body: PatientUpdate, db: SessionDep, by: DemographicsEditor) -> PatientPublic:
+    """Edit demographics (audited with each field's old and new value); the BMI follows height and weight."""
     return patients.update(db, patient_id, body, by)
 
 

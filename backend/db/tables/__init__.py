@@ -18,6 +18,7 @@ from backend.db.tables.enums import (
 from backend.db.tables.gain_models import GainModel
 from backend.db.tables.patients import Patient
 from backend.db.tables.presets import ForcePreset
+from backend.db.tables.reviews import SIGNED_STATUSES, ReportVersion, ReviewStatus
 from backend.db.tables.robots import Robot
 from backend.db.tables.scans import Scan, ScanArtifact, ScanEvent
 from backend.db.tables.users import User
@@ -25,6 +26,7 @@ from backend.db.tables.users import User
 __all__ = [
     "ACTIVE_SCAN_STATES",
     "FINAL_SCAN_STATES",
+    "SIGNED_STATUSES",
     "AuditEvent",
     "Demonstration",
     "DemonstrationSession",
@@ -33,6 +35,8 @@ __all__ = [
     "GainModel",
     "GainModelState",
     "Patient",
+    "ReportVersion",
+    "ReviewStatus",
     "Robot",
     "RobotKind",
     "Role",

@@ -23,3 +23,6 @@ class AuditEvent(Base):
     resource: Mapped[str] = mapped_column(String(32))
     resource_id: Mapped[str | None] = mapped_column(String(64))
     detail: Mapped[dict[str, Any]] = mapped_column(JsonDoc, default=dict)
+    # "ok", or "refused": the request was turned down (a 403, a failed sign-in, a refused sign-off...) and
+    # changed nothing. Its own column so the audit page can filter on it.
+    outcome: Mapped[str] = mapped_column(String(16), default="ok", server_default="ok", index=True)

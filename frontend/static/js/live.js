@@ -99,3 +99,10 @@ export class Window {
     if (cut) for (const column of this.data) column.splice(0, cut);
   }
 }
+
+/** What the two lateral curves are (shown under the live and the result plots). */
+export const LATERAL_NOTE =
+  "Detected (left axis): where the spinous process is in the image, in mm from the image centre; 0 means the probe " +
+  "is centred on it. Reference (right axis): where the controller steers the probe across the back, in mm from the " +
+  "patient's midline at L5 (patient x). Different origins, so separate axes: the reference moves so that the " +
+  "detected offset stays near 0.";

@@ -1,7 +1,7 @@
 // The console's client-side router: real paths (served the same shell by the backend), one module per page.
 
 import { onUnauthorized, session } from "./api.js";
-import { announce, h } from "./ui.js";
+import { announce, clearAnnouncement, h } from "./ui.js";
 
 const A = "admin", C = "clinician", T = "technician";
 
@@ -10,6 +10,7 @@ const ROUTES = [
   [/^\/setup$/, "setup", null],
   [/^\/login$/, "login", null],
   [/^\/$/, "home", [A, C, T, "integration"]],
+  [/^\/worklist$/, "worklist", [A, C]],
   [/^\/patients$/, "patients", [A, C]],
   [/^\/patients\/new$/, "patient-new", [A, C]],
   [/^\/patients\/(\d+)$/, "patient", [A, C]],
@@ -22,14 +23,17 @@ const ROUTES = [
   [/^\/demonstrations\/(\d+)$/, "session", [A, T]],
   [/^\/gain-models\/(\d+)$/, "gain-model", [A, C, T]],
   [/^\/users$/, "users", [A]],
+  [/^\/audit$/, "audit", [A]],
 ];
 
 const NAV = [
+  ["/worklist", "Worklist", [A, C]],
   ["/patients", "Patients", [A, C]],
   ["/robots", "Robots", [A, C, T]],
   ["/presets", "Presets", [A, C, T]],
   ["/demonstrations", "Demonstrations", [A, T]],
   ["/users", "Users", [A]],
+  ["/audit", "Audit", [A]],
 ];
 
 let cleanup = null;
@@ -84,6 +88,7 @@ async function route() {
     cleanup = null;
   }
   renderChrome(path);
+  clearAnnouncement();
   if (!match) {
     main.replaceChildren(h("h1", {}, "Page not found"), h("p", {}, h("a", { href: "/" }, "Go to the start page")));
     return;
@@ -128,7 +133,7 @@ window.addEventListener("popstate", route);
 
 onUnauthorized(() => {
   session.clear();
-  announce("Your session ended; sign in again.", "error");
+  announce("Your session ended; sign in again.", "error", { keep: true });
   navigate(`/login?next=${encodeURIComponent(location.pathname + location.search)}`, { replace: true });
 });
 

@@ -71,11 +71,44 @@ export function showApiError(form, error) {
   else if (!general && !shown) announce(error.message, "error");
 }
 
-export function announce(message, kind = "info") {
+/**
+ * Say something in the status line (read out by screen readers). It is cleared on the next navigation, unless
+ * `keep` is set: then it survives that one navigation (e.g. "your session ended", said just before the login page).
+ * @param {string} message
+ * @param {"info" | "error"} [kind]
+ * @param {{keep?: boolean}} [options]
+ */
+export function announce(message, kind = "info", { keep = false } = {}) {
   const status = document.getElementById("status");
   status.className = `status ${kind}`;
   status.textContent = message;
+  if (keep) status.dataset.keep = "true";
+  else delete status.dataset.keep;
   if (kind !== "error") setTimeout(() => status.textContent === message && (status.textContent = ""), 6000);
+}
+
+/** A new page: what was said about the previous one no longer applies (see `announce`). */
+export function clearAnnouncement() {
+  const status = document.getElementById("status");
+  if (!status) return;
+  if (status.dataset.keep) {
+    delete status.dataset.keep;
+    return;
+  }
+  status.textContent = "";
+  status.className = "status";
+}
+
+/** A number with `digits` significant digits, as the safety layer states it ("0.01514", "25", "0.015"). */
+export function fmtSig(value, digits = 4, unit = "") {
+  if (value === null || value === undefined || !Number.isFinite(Number(value))) return "—";
+  const text = String(Number(Number(value).toPrecision(digits)));
+  return unit ? `${text} ${unit}` : text;
+}
+
+export function reviewBadge(status) {
+  const label = { none: "—", preliminary: "preliminary", final: "signed", amended: "amended" }[status] || status;
+  return h("span", { class: `badge review-${status}` }, label);
 }
 
 export function fmtDate(iso) {

@@ -4,7 +4,7 @@ import { session } from "../api.js";
 import { navigate } from "../main.js";
 import { h, pageTitle } from "../ui.js";
 
-const START = { admin: "/patients", clinician: "/patients", technician: "/robots" };
+const START = { admin: "/patients", clinician: "/worklist", technician: "/robots" };
 
 export async function render(main) {
   const s = session.load();

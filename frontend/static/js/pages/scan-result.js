@@ -1,8 +1,12 @@
 // Scan result: the coronal image with the measured curves drawn on it, the angles, force and tracking summary,
 // safety events, and the downloads for the report (PDF), DICOM and FHIR.
 
-import { ApiError, download, get, imageUrl } from "../api.js";
-import { announce, fmt, fmtDateTime, h, pageTitle, stateBadge, stopSummary, table } from "../ui.js";
+import { ApiError, API, download, get, imageUrl, session } from "../api.js";
+import { lineChart } from "../charts.js";
+import { LATERAL_NOTE } from "../live.js";
+import { coronalViewer } from "../coronal-viewer.js";
+import { reviewPanel } from "../review-panel.js";
+import { announce, fmt, fmtDateTime, fmtSig, h, pageTitle, stateBadge, stopSummary, table } from "../ui.js";
 
 const REPORT_SCHEMA = "sonospine.report/1";
 const ANNOTATED = "coronal_annotated.png"; // the measurement's own drawing of the curves, when the job writes it
@@ -24,7 +28,7 @@ export function rowOf(coronal, rows, yMm) {
   return rows - 1 - (yMm - y0) / grid.pixel_spacing_mm;
 }
 
-function overlayCurves(figure, img, report) {
+function overlayCurves(figure, img, report, stage) {
   const c = report.coronal || {};
   const grid = c.projection || c;
   const rows = img.naturalHeight, cols = img.naturalWidth;
@@ -33,7 +37,7 @@ function overlayCurves(figure, img, report) {
     figure.append(h("p", { class: "help" }, "The curves are listed below; this image carries no mapping to draw them on."));
     return;
   }
-  const layer = svg("svg", { viewBox: `0 0 ${cols} ${rows}`, class: "overlay", "aria-hidden": "true" });
+  const layer = svg("svg", { viewBox: `0 0 ${cols} ${rows}`, width: cols, height: rows, class: "overlay", "aria-hidden": "true" });
   report.curves.forEach((curve, i) => {
     const top = rowOf(c, rows, curve.upper_mm), bottom = rowOf(c, rows, curve.lower_mm);
     const color = ["#ffd400", "#00e0ff", "#ff6bd6"][i % 3];
@@ -43,8 +47,85 @@ function overlayCurves(figure, img, report) {
     const label = `${levelText(curve)} · Cobb ${fmt(curve.cobb_estimate_deg, 1)}° · SPA ${fmt(curve.spa_deg, 1)}°`;
     layer.append(svg("text", { x: cols / 2, y: Math.min(top, bottom) - 6, fill: color, "font-size": Math.max(12, rows / 40), "text-anchor": "middle", "paint-order": "stroke", stroke: "#000", "stroke-width": 3 }, label));
   });
-  figure.querySelector(".coronal-wrap").append(layer);
+  stage.append(layer);
+  return layer;
 }
+
+/** "28.7°", with its interval when the report states one: "28.7° (25.1–32.0°)". */
+export function angleText(value, interval) {
+  const text = fmt(value, 1, "°");
+  if (!Array.isArray(interval) || interval.length !== 2 || !interval.every(Number.isFinite)) return text;
+  return `${text} (${fmt(interval[0], 1)}–${fmt(interval[1], 1)}°)`;
+}
+
+/** A safety event's line: from its numbers when it carries them ("0.01514 m/s (limit 0.015)"), else its text. */
+export function safetyText(kind, message, data) {
+  const d = data || {};
+  if (Number.isFinite(d.value) && Number.isFinite(d.limit)) {
+    const rule = message.split(":")[0];
+    return `${kind}: ${rule}: ${fmtSig(d.value, 4, d.unit || "")} (limit ${fmtSig(d.limit, 4)})`;
+  }
+  return `${kind}: ${message}`;
+}
+
+/** telemetry.csv → columns by name (numbers; empty cells are null). */
+export function parseTelemetry(text) {
+  const lines = text.trim().split("\n");
+  const names = lines[0].split(",");
+  const columns = Object.fromEntries(names.map((n) => [n, []]));
+  const step = Math.max(1, Math.floor((lines.length - 1) / 4000)); // at most ~4000 points a series
+  for (let i = 1; i < lines.length; i += step) {
+    const cells = lines[i].split(",");
+    names.forEach((n, j) => {
+      const v = cells[j];
+      const number = v === "" || v === undefined ? NaN : Number(v);
+      columns[n].push(n === "state" ? v : Number.isFinite(number) ? number : null);
+    });
+  }
+  return columns;
+}
+
+async function telemetryPlots(scan, section) {
+  const response = await fetch(`${API}/scans/${scan.id}/artifacts/telemetry.csv`, { headers: { Authorization: `Bearer ${session.token}` } });
+  if (!response.ok) return [];
+  const t = parseTelemetry(await response.text());
+  const forceBox = h("div", { class: "chart", id: "result-force-chart" });
+  const lateralBox = h("div", { class: "chart", id: "result-lateral-chart" });
+  section.append(
+    h("p", { class: "help" }, "Drag across a plot to zoom into a stretch of the scan; double-click to zoom out. The legend follows the cursor."),
+    forceBox);
+  const plots = [];
+  const force = lineChart(forceBox, {
+    title: "Contact force during the scan",
+    x: { label: "scan time [s]" },
+    yLabel: "force [N]",
+    series: [{ label: "measured [N]" }, { label: "target [N]", dash: [8, 4], color: "#b3261e" }],
+    zoom: true,
+    live: true,
+  });
+  force.setData([t.time_s, t.force_n, t.target_force_n]);
+  plots.push(force);
+  if (t.lateral_offset_mm || t.lateral_reference_mm) {
+    section.append(lateralBox, h("p", { class: "help", id: "result-lateral-note" }, LATERAL_NOTE));
+    const lateral = lineChart(lateralBox, {
+      title: "Lateral tracking",
+      x: { label: "scan time [s]" },
+      yLabel: "detected offset from the image centre [mm]",
+      y2Label: "probe target across the back [mm]",
+      series: [
+        { label: "detected [mm]", points: { show: true, size: 3 } },
+        { label: "reference [mm]", dash: [8, 4], color: "#1b7f3b", scale: "y2" },
+      ],
+      zoom: true,
+      live: true,
+    });
+    lateral.setData([t.time_s, t.lateral_offset_mm || t.time_s.map(() => null), t.lateral_reference_mm || t.time_s.map(() => null)]);
+    plots.push(lateral);
+  }
+  return plots;
+}
+
+
 
 function levelText(curve) {
   if (Array.isArray(curve.levels) && curve.levels.length) return curve.levels.join("–");
@@ -94,6 +175,12 @@ export async function render(main, [id]) {
       h("dt", {}, "Force"), h("dd", {}, `${fmt(scan.target_force_n, 1, "N")} (${scan.force_source})`),
       h("dt", {}, "Job"), h("dd", {}, scan.job)),
   );
+  if (scan.state === "aborted") {
+    main.append(h("div", { class: "banner warning", id: "aborted-banner", role: "status" },
+      h("strong", {}, "Scan aborted"), ` — ${scan.abort_reason || "no reason recorded"}. `,
+      report ? "What was recorded up to the stop is shown below; a partial sweep may miss or cut short a curve." : "Nothing was measured."));
+  }
+  if (scan.state === "done" || scan.state === "aborted") main.append(await reviewPanel(scan.id));
   if (scan.state === "aborted" && scan.started_at) {
     // An aborted scan latched its robot's stop; say so while the stop is still this scan's and unacknowledged.
     const robot = await get(`/robots/${scan.robot_id}`).catch(() => null);
@@ -120,34 +207,31 @@ export async function render(main, [id]) {
   if (measured) {
     const names = new Set(scan.artifacts.map((a) => a.name));
     const orientation = (report.coronal && report.coronal.orientation) || "cranial at the top";
-    if (names.has(ANNOTATED)) {
-      // The measurement drew its own curves (end levels, SPA line, Cobb lines): show that image, and the plain one
-      // on request.
-      const img = h("img", { alt: `Coronal ultrasound image of scan ${scan.id} with the measured curves drawn on it`, id: "coronal-image", dataset: { annotated: "true" } });
+    if (names.has(ANNOTATED) || names.has("coronal.png")) {
+      // The measurement's own drawing of the curves (end levels, SPA line, Cobb lines) when it made one, else the
+      // page draws the end levels on the plain image; "Curves" switches between them.
+      const annotatedStored = names.has(ANNOTATED);
+      const img = h("img", { alt: `Coronal ultrasound image of scan ${scan.id} with the measured curves drawn on it`, id: "coronal-image", dataset: { annotated: String(annotatedStored) } });
       const [annotated, plain] = await Promise.all([
-        imageUrl(`/scans/${scan.id}/artifacts/${ANNOTATED}`),
+        annotatedStored ? imageUrl(`/scans/${scan.id}/artifacts/${ANNOTATED}`) : Promise.resolve(null),
         names.has("coronal.png") ? imageUrl(`/scans/${scan.id}/coronal.png`) : Promise.resolve(null),
       ]);
       urls.push(...[annotated, plain].filter(Boolean));
-      img.src = annotated;
-      const toggle = plain
-        ? h("button", { type: "button", class: "link", id: "coronal-toggle", "aria-pressed": "false" }, "Show without the curves")
-        : null;
-      toggle?.addEventListener("click", () => {
-        const showPlain = img.dataset.annotated === "true";
-        img.src = showPlain ? plain : annotated;
-        img.dataset.annotated = showPlain ? "false" : "true";
-        toggle.textContent = showPlain ? "Show with the curves" : "Show without the curves";
-        toggle.setAttribute("aria-pressed", String(showPlain));
+      let layer = null;
+      const viewer = coronalViewer({
+        img,
+        curvesShown: true,
+        onCurves: (show) => {
+          if (annotatedStored && plain) {
+            img.src = show ? annotated : plain;
+            img.dataset.annotated = String(show);
+          }
+          if (layer) layer.hidden = !show;
+        },
       });
-      figure.append(h("div", { class: "coronal-wrap" }, img), h("figcaption", {}, `Coronal projection (${orientation}), with the curves as measured. `, toggle));
-    } else if (names.has("coronal.png")) {
-      const img = h("img", { alt: `Coronal ultrasound image of scan ${scan.id} with the measured curves`, id: "coronal-image" });
-      figure.append(h("div", { class: "coronal-wrap" }, img), h("figcaption", {}, `Coronal projection (${orientation}). Dashed lines: end levels of each curve.`));
-      img.addEventListener("load", () => overlayCurves(figure, img, report), { once: true });
-      const url = await imageUrl(`/scans/${scan.id}/coronal.png`);
-      urls.push(url);
-      img.src = url;
+      if (!annotatedStored) img.addEventListener("load", () => { layer = overlayCurves(figure, img, report, viewer.stage); }, { once: true });
+      img.src = annotated || plain;
+      figure.append(viewer.element, h("figcaption", {}, `Coronal projection (${orientation})${annotatedStored ? ", with the curves as measured" : ". Dashed lines: end levels of each curve"}.`));
     } else {
       figure.append(h("p", {}, "No coronal image was stored for this scan."));
     }
@@ -158,11 +242,11 @@ export async function render(main, [id]) {
         table("Curves, top to bottom", [
           { label: "Curve", cell: (c) => levelText(c) },
           { label: "Convex", cell: (c) => c.convex },
-          { label: "SPA", cell: (c) => fmt(c.spa_deg, 1, "°") },
-          { label: "Cobb estimate", cell: (c) => fmt(c.cobb_estimate_deg, 1, "°") },
+          { label: "SPA", cell: (c) => angleText(c.spa_deg, c.spa_interval_deg) },
+          { label: "Cobb estimate (interval)", cell: (c) => angleText(c.cobb_estimate_deg, c.cobb_interval_deg) },
         ], report.curves || [], "No curve was found (a straight spine).")),
       figure,
-      h("section", { "aria-labelledby": "summary-h" }, h("h2", { id: "summary-h" }, "Force and tracking"), factList(summaryRows(report), "summary")),
+      h("section", { "aria-labelledby": "summary-h", id: "force-tracking" }, h("h2", { id: "summary-h" }, "Force and tracking"), factList(summaryRows(report), "summary")),
     );
   } else if (report) {
     main.append(
@@ -184,7 +268,7 @@ export async function render(main, [id]) {
       last.count += 1;
       last.lastAt = e.at;
     } else {
-      safety.push({ rule, count: 1, at: e.at, lastAt: e.at, text: `${e.kind}: ${e.message}` });
+      safety.push({ rule, count: 1, at: e.at, lastAt: e.at, text: safetyText(e.kind, e.message, e.data) });
     }
   }
   const safetyLines = safety.map((x) => `${fmtDateTime(x.at)} — ${x.text}` + (x.count > 1 ? ` (×${x.count}, until ${fmtDateTime(x.lastAt)})` : ""));
@@ -220,5 +304,11 @@ export async function render(main, [id]) {
         { label: "Complete", cell: (a) => (a.complete ? "yes" : "no (recorded up to a stop)") },
       ], scan.artifacts, "No files.")),
   );
-  return () => urls.forEach((u) => URL.revokeObjectURL(u));
+  const plots = [];
+  const tracking = main.querySelector("#force-tracking") || main.querySelector("section[aria-labelledby=summary-h]");
+  if (tracking && scan.artifacts.some((a) => a.name === "telemetry.csv")) plots.push(...(await telemetryPlots(scan, tracking)));
+  return () => {
+    urls.forEach((u) => URL.revokeObjectURL(u));
+    plots.forEach((p) => p.destroy());
+  };
 }
