@@ -187,7 +187,7 @@ def search_patients(
     db: Session, params: Mapping[str, list[str]], ctx: fhir.FhirContext
 ) -> tuple[dict[str, Any], list[int]]:
     paging = check_params("Patient", params)
-    query: Select[tuple[Patient]] = select(Patient)
+    query: Select[Patient] = select(Patient)
     for value in params.get("_id", []):
         if not value.isdigit():
             raise FhirSearchError(f"_id={value!r} must be a Patient id (digits)")
@@ -232,7 +232,7 @@ def search_patients(
 # -- DiagnosticReport and Observation ------------------------------------------------------------------------------
 
 
-def _report_query(params: Mapping[str, list[str]], ctx: fhir.FhirContext) -> Select[tuple[int]]:
+def _report_query(params: Mapping[str, list[str]], ctx: fhir.FhirContext) -> Select[int]:
     current = reviews.current_versions()
     query = (
         select(Scan.id)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import datetime as dt
 from dataclasses import dataclass
+from typing import Any
 
 from sqlalchemy import and_, func, or_, select
 from sqlalchemy.orm import Session, aliased
@@ -136,7 +137,7 @@ def list_worklist(db: Session, by: User, where: WorklistFilter, *, limit: int, o
     return Worklist(items=items, total=total, limit=limit, offset=offset, since=where.since, until=where.until)
 
 
-def _item(row: tuple) -> WorklistItem:  # type: ignore[type-arg]
+def _item(row: Any) -> WorklistItem:
     (scan_id, state, job, created, started, ended, reason, cobb, pid, mrn, family, given, rid, rname, op,
      status, version, reviewer, reviewer_name, signed_at, ended_with_report) = row  # fmt: skip
     if status is None:

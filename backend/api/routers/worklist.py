@@ -20,10 +20,14 @@ FILTERS = ("since", "until", "state", "review", "robot_id", "patient_id", "revie
 OptionalId = Annotated[int | None, Query(ge=1, le=MAX_ID)]
 
 
-@router.get("", response_model=Worklist, dependencies=[Depends(known_query(*FILTERS))])
+KnownFilters = Annotated[None, Depends(known_query(*FILTERS))]
+
+
+@router.get("", response_model=Worklist)
 def get_worklist(
     db: SessionDep,
     by: ScanReader,
+    _known: KnownFilters,  # after `by`: a refusal is audited with who asked
     since: Annotated[UtcTimestamp | None, Query(description="scans created at or after (ISO 8601)")] = None,
     until: Annotated[UtcTimestamp | None, Query(description="scans created before (ISO 8601, exclusive)")] = None,
     state: Annotated[list[ScanState] | None, Query(description="scan states (repeat for several)")] = None,
