@@ -26,6 +26,9 @@ TRACE_STEP_M = 1e-3  # a new trace point every millimetre of probe travel
 TRACE_MAX_POINTS = 4000
 TRACE_REDRAW_S = 0.25  # the trace is redrawn at most 4 times a second
 TRACE_COLOR = np.array([11, 79, 138], dtype=np.uint8)
+PROBE_COLOR = (235, 110, 20)  # the probe stands out from the grey arm and the skin
+SIDE_VIEW = np.array([0.0, -1.0, 0.35])  # from the side (−y), a little above
+VIEW_MARGIN = 1.1  # camera distance, in sizes of the framed box
 # The image plane in the probe frame E: image columns along x_E, image rows (depth) along +z_E (into the body).
 R_PROBE_IMAGE = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 
@@ -71,7 +74,12 @@ class ConsoleScene:
             v.name: (
                 v.link,
                 server.scene.add_mesh_simple(
-                    f"/arm/{v.name}", v.vertices, v.faces, color=v.color, cast_shadow=False, receive_shadow=False
+                    f"/arm/{v.name}",
+                    v.vertices,
+                    v.faces,
+                    color=PROBE_COLOR if v.link == "probe" else v.color,
+                    cast_shadow=False,
+                    receive_shadow=False,
                 ),
             )
             for v in visuals
@@ -113,12 +121,47 @@ class ConsoleScene:
                 self._image.visible = False
             self._label.content = f"**Scan {scan_id}** · job `{job}`"
             self._draw_arm()
+            self._frame_job(geometry)
+
+    def frame_view(self, points_m: FloatArray, towards_m: FloatArray | None = None) -> None:
+        """Point every camera (and that of browsers still to connect) at ``points_m`` (N, 3) so that they fill the
+        view — the back and the probe, not the whole room — looking from the side and from ``towards_m`` (the
+        probe's side of the surface: never from behind the board or under the table)."""
+        lo, hi = points_m.min(axis=0), points_m.max(axis=0)
+        centre = (lo + hi) / 2.0
+        size = float(max(np.linalg.norm(hi - lo), 0.25))
+        direction = SIDE_VIEW / np.linalg.norm(SIDE_VIEW)
+        if towards_m is not None and np.linalg.norm(towards_m - centre) > 1e-6:
+            direction = 0.8 * direction + 0.6 * (towards_m - centre) / np.linalg.norm(towards_m - centre)
+            direction /= np.linalg.norm(direction)
+        position = centre + VIEW_MARGIN * size * direction
+        self.server.initial_camera.position = tuple(position)
+        self.server.initial_camera.look_at = tuple(centre)
+        for client in self.server.get_clients().values():
+            client.camera.position = tuple(position)
+            client.camera.look_at = tuple(centre)
+
+    def _frame_job(self, geometry: JobGeometry) -> None:
+        """What a scan's view frames: the surface it touches, from the side the probe is on."""
+        if geometry.surface is None:
+            return
+        probe = self._arm.placements()["probe"][:3, 3] if "probe" in self._links else None
+        self.frame_view(np.asarray(geometry.surface.vertices, dtype=np.float64), probe)
 
     def show_teach(self, session_id: int, geometry: JobGeometry) -> None:
         """A teach session: the arm is drawn from the teach simulation's joint angles (``draw_arm_q``)."""
         self.show_job(session_id, "teach", geometry)
         with self._lock:
             self._label.content = f"**Teach session {session_id}** · drag the handle at the probe"
+
+    def frame_teach(self, geometry: JobGeometry, T_world_probe: FloatArray) -> None:
+        """The teach view: close on the probe and the part of the back around it, where the handle is."""
+        if geometry.surface is None:
+            return
+        surface = np.asarray(geometry.surface.vertices, dtype=np.float64)
+        near = surface[np.linalg.norm(surface - T_world_probe[:3, 3], axis=1) < 0.25]
+        points = np.vstack([near if len(near) else surface, T_world_probe[:3, 3]])
+        self.frame_view(points, T_world_probe[:3, 3] + np.array([0.0, 0.0, 0.3]))
 
     def draw_arm_q(self, q_rad: FloatArray, T_world_probe: FloatArray) -> None:
         with self._lock:

@@ -138,7 +138,9 @@ def _teach_message(
         teaching.close()
     phantom = str(message.get("phantom_name") or "")
     driver = TeachDriver(server, panel, scene.draw_arm_q, session_id, phantom, send_to_backend)
-    scene.show_teach(session_id, teach_geometry(driver.skin_obj, driver.T_world_patient))
+    geometry = teach_geometry(driver.skin_obj, driver.T_world_patient)
+    scene.show_teach(session_id, geometry)
+    scene.frame_teach(geometry, driver.T_start)
     driver.start()
     return driver
 

@@ -34,6 +34,8 @@ log = logging.getLogger(__name__)
 FloatArray = npt.NDArray[np.float64]
 DRAW_PERIOD_S = 1.0 / 15.0
 MAX_PRESS_N = 15.0
+HANDLE_SCALE = 0.3  # the drag handle's size in the view [m]: big enough to grab at the distance the view frames
+SPEED_WINDOW_S = 1.0  # the simulation's speed against real time is measured over this much wall time
 
 
 def _wxyz(R: FloatArray) -> FloatArray:
@@ -91,9 +93,17 @@ class TeachDriver:
         self._recorded = 0
         self._stop = threading.Event()
         self._lock = threading.Lock()
+        self.speed = 1.0  # simulated seconds per wall-clock second, measured while running
+        self._recording_wall_s: float | None = None
+        self.T_start = T_start
 
         self._handle = server.scene.add_transform_controls(
-            "/teach/hand", scale=0.15, position=T_start[:3, 3], wxyz=_wxyz(T_start[:3, :3])
+            "/teach/hand",
+            scale=HANDLE_SCALE,
+            line_width=4.0,
+            depth_test=False,  # drawn over the arm and the skin: always there to grab
+            position=T_start[:3, 3],
+            wxyz=_wxyz(T_start[:3, :3]),
         )
         self._handle.on_update(self._moved)
         self._panel = panel
@@ -116,15 +126,27 @@ class TeachDriver:
         with self._lock:
             self._T_target = T
 
+    def speed_note(self) -> str:
+        """How the simulation keeps time, said plainly when it runs slower than real time."""
+        if self.speed >= 0.95:
+            return "The simulation runs in real time."
+        return (
+            f"The simulation runs at {self.speed:.2f}× real time on this machine: the arm follows the handle more "
+            "slowly, and the demonstration is timed by the simulated arm (shorter than your dragging)."
+        )
+
     def start_recording(self) -> None:
         with self._lock:
             self._recorder = DemoRecorder(model=self._scene.model)
+            self._recording_wall_s = time.monotonic()
         self._record.disabled, self._save.disabled = True, False
-        self._status.content = "**Recording** at 20 Hz…"
+        self._status.content = f"**Recording** at 20 Hz… {self.speed_note()}"
 
     def stop_and_save(self) -> None:
         with self._lock:
             recorder, self._recorder = self._recorder, None
+            started, self._recording_wall_s = self._recording_wall_s, None
+        wall_s = time.monotonic() - started if started is not None else float("nan")
         self._record.disabled, self._save.disabled = False, True
         if recorder is None:
             return
@@ -143,7 +165,11 @@ class TeachDriver:
             return
         self._on_demonstration({"type": "demonstration", "session_id": self.session_id, "document": to_document(demo)})
         self._status.content = (
-            f"Saved demonstration {self._recorded} ({demo.duration_s:.1f} s, {demo.n_samples} samples)."
+            f"Saved demonstration {self._recorded} ({demo.duration_s:.1f} s, {demo.n_samples} samples): "
+            f"{demo.duration_s:.1f} s of simulated motion for {wall_s:.1f} s of dragging "
+            f"(the simulation ran at {demo.duration_s / wall_s:.2f}× real time)."
+            if wall_s > 0 and demo.duration_s < 0.95 * wall_s
+            else f"Saved demonstration {self._recorded} ({demo.duration_s:.1f} s, {demo.n_samples} samples)."
         )
 
     def step(self) -> Observation:
@@ -159,14 +185,20 @@ class TeachDriver:
     def _run(self) -> None:
         dt = self._scene.robot.config.dt_s
         next_tick, next_draw = time.monotonic(), 0.0
+        window_wall, window_ticks = time.monotonic(), 0
         try:
             while not self._stop.is_set():
                 if not self._server.get_clients():  # nobody is guiding: don't spend a core on the simulation
                     self._stop.wait(0.2)
-                    next_tick = time.monotonic()
+                    next_tick = window_wall = time.monotonic()
+                    window_ticks = 0
                     continue
                 obs = self.step()
+                window_ticks += 1
                 now = time.monotonic()
+                if now - window_wall >= SPEED_WINDOW_S:
+                    self.speed = min(1.0, window_ticks * dt / (now - window_wall))
+                    window_wall, window_ticks = now, 0
                 if now >= next_draw:
                     self._draw_arm(obs.q_rad, obs.T_world_probe)
                     next_draw = now + DRAW_PERIOD_S
