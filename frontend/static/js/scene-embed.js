@@ -19,10 +19,11 @@ export function webglRenderer() {
   if (!gl) return { available: false, software: true, renderer: "no WebGL" };
   const info = gl.getExtension("WEBGL_debug_renderer_info");
   const renderer = String(info ? gl.getParameter(info.UNMASKED_RENDERER_WEBGL) : gl.getParameter(gl.RENDERER));
-  const software = /swiftshader|llvmpipe|softpipe|software|basic render|mesa offscreen/i.test(renderer);
+  const known = renderer.match(/swiftshader|llvmpipe|softpipe|microsoft basic render/i);
+  const software = Boolean(known) || /software|mesa offscreen/i.test(renderer);
   const lose = gl.getExtension("WEBGL_lose_context");
   if (lose) lose.loseContext();
-  return { available: true, software, renderer };
+  return { available: true, software, renderer: known ? known[0] : renderer.slice(0, 60) };
 }
 
 function sceneSrc(fps) {

@@ -51,11 +51,11 @@ function overlayCurves(figure, img, report, stage) {
   return layer;
 }
 
-/** "28.7°", with its interval when the report states one: "28.7° (25.1–32.0°)". */
+/** "28.7 °", with its interval when the report states one: "28.7 ° (25.1–32.0 °)". */
 export function angleText(value, interval) {
   const text = fmt(value, 1, "°");
   if (!Array.isArray(interval) || interval.length !== 2 || !interval.every(Number.isFinite)) return text;
-  return `${text} (${fmt(interval[0], 1)}–${fmt(interval[1], 1)}°)`;
+  return `${text} (${fmt(interval[0], 1)}–${fmt(interval[1], 1, "°")})`;
 }
 
 /** A safety event's line: from its numbers when it carries them ("0.01514 m/s (limit 0.015)"), else its text. */
@@ -99,6 +99,7 @@ async function telemetryPlots(scan, section) {
     title: "Contact force during the scan",
     x: { label: "scan time [s]" },
     yLabel: "force [N]",
+    yRange: (_u, _min, max) => [0, Math.max(max ?? 1, 1) * 1.25], // from zero: the size of an error is what matters
     series: [{ label: "measured [N]" }, { label: "target [N]", dash: [8, 4], color: "#b3261e" }],
     zoom: true,
     live: true,
