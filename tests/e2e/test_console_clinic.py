@@ -92,6 +92,16 @@ def _clinician_headers(server: Server) -> dict[str, str]:
     return {"Authorization": f"Bearer {token['access_token']}"}
 
 
+def _robot_ready(server: Server, clinic: dict[str, Any]) -> None:
+    """If an earlier test's scan ended aborted (its own failure), release the robot's latched stop as a person
+    would, so that this test is about itself and not a cascade of that one."""
+    with server.api() as api:
+        robot = api.get(f"/robots/{clinic['robot_id']}", headers=clinic["admin"]).json()
+        if robot["stop_latched"] is not None:
+            note = {"note": f"e2e: an earlier test's scan ended aborted ({robot['stop_latched']['reason']})"}
+            api.post(f"/robots/{clinic['robot_id']}/acknowledge", json=note, headers=clinic["admin"])
+
+
 def _plot_rate_hz(page: Page, seconds: float = 3.0) -> float:
     start, t0 = page.evaluate("() => window.sonospineLive.rendered"), time.monotonic()
     page.wait_for_timeout(seconds * 1000)
@@ -111,6 +121,7 @@ def _wait_until_moving(api: Any, scan_id: int, headers: dict[str, str], timeout_
 
 def _ended_scan(server: Server, clinic: dict[str, Any], run_s: float = 3.0) -> int:
     """A board scan on this module's robot, started and stopped over the API: it ends done with its report."""
+    _robot_ready(server, clinic)
     headers = _clinician_headers(server)
     with server.api() as api:
         body = {"patient_id": clinic["patient_id"], "robot_id": clinic["robot_id"], "target_force_n": 10.0}
@@ -304,6 +315,7 @@ def test_on_software_webgl_the_3d_scene_runs_at_a_low_rate_and_the_plots_keep_th
     (at full rate in software it costs most of it)."""
     sign_in(page, server, CLINICIAN[0], CLINICIAN[1], path="/worklist")
     page.evaluate("() => localStorage.removeItem('sonospine.scene')")
+    _robot_ready(server, clinic)
     headers = _clinician_headers(server)
     with server.api() as api:
         body = {"patient_id": clinic["patient_id"], "robot_id": clinic["robot_id"], "target_force_n": 10.0}
