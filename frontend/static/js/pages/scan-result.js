@@ -227,7 +227,7 @@ export async function render(main, [id]) {
             img.src = show ? annotated : plain;
             img.dataset.annotated = String(show);
           }
-          if (layer) layer.hidden = !show;
+          if (layer) layer.toggleAttribute("hidden", !show); // an SVG element has no .hidden property
         },
       });
       if (!annotatedStored) img.addEventListener("load", () => { layer = overlayCurves(figure, img, report, viewer.stage); }, { once: true });
