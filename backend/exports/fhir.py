@@ -10,7 +10,8 @@ not a radiograph's Cobb angle); the spinous-process angle has no standard code a
 
 Status follows the review (``backend.services.reviews``): ``preliminary`` until a clinician signs, then ``final``,
 and ``amended`` after an amendment; the signer is the report's ``resultsInterpreter``, the signing time its
-``issued``. A curve's Cobb interval, when the report gives one, is a component of its Observation.
+``issued``. A curve's Cobb-equivalent and its 95 % interval, when the report gives them, are components of its
+Cobb Observation.
 """
 
 from __future__ import annotations
@@ -45,12 +46,14 @@ _KINDS: dict[str, tuple[str, str, dict[str, str] | None]] = {
         {"system": SNOMED, "code": "285285000", "display": "Cobb angle"},
     ),
 }
-INTERVAL_CODE = ("cobb-angle-interval", "Interval of the Cobb angle estimate")
+EQUIVALENT_CODE = ("cobb-equivalent", "Cobb-equivalent angle (the estimate on the radiographic Cobb scale)")
+INTERVAL_CODE = ("cobb-equivalent-ci95", "95 % prediction interval of the Cobb-equivalent angle")
 ULTRASONOGRAPHY = {"system": SNOMED, "code": "16310003", "display": "Ultrasonography"}
 REPORT_CODE = {"system": LOINC, "code": "18748-4", "display": "Diagnostic imaging study"}
 LOCAL_CONCEPTS = (
     (_KINDS["spa"][0], _KINDS["spa"][1]),
     (_KINDS["cobb"][0], _KINDS["cobb"][1]),
+    EQUIVALENT_CODE,
     INTERVAL_CODE,
 )
 
@@ -93,12 +96,28 @@ def _degrees(value: float) -> dict[str, Any]:
     return {"value": round(value, 2), "unit": "°", "system": UCUM, "code": "deg"}
 
 
-def _interval(curve: Curve) -> tuple[float, float] | None:
-    interval = curve.cobb_interval_deg
-    if interval is None:
+@dataclass(frozen=True)
+class CobbEquivalent:
+    deg: float
+    low_deg: float
+    high_deg: float
+
+
+def cobb_equivalent(curve: Curve) -> CobbEquivalent | None:
+    """The curve's Cobb-equivalent with its 95 % interval, when the report carries one (``curves[].cobb_equivalent``
+    = ``{deg, ci95_deg: [low, high], category}``, written by the imaging; read whether the report model types it or
+    keeps it as an extra field)."""
+    value: Any = getattr(curve, "cobb_equivalent", None) or (curve.model_extra or {}).get("cobb_equivalent")
+    if value is None:
         return None
-    low, high = interval
-    return (low, high) if low <= high else None
+    if not isinstance(value, dict):
+        value = value.model_dump() if hasattr(value, "model_dump") else vars(value)
+    try:
+        deg = float(value["deg"])
+        low, high = (float(v) for v in value["ci95_deg"])
+    except (KeyError, TypeError, ValueError):
+        return None
+    return CobbEquivalent(deg, low, high) if low <= deg <= high else None
 
 
 def _observation(
@@ -126,15 +145,21 @@ def _observation(
     if verification is not None:
         body["issued"] = verification.signed_at.isoformat()
         body["performer"] = [{"display": _signer(verification)}]
-    interval = _interval(curve) if kind == "cobb" else None
-    if interval is not None:
+    equivalent = cobb_equivalent(curve) if kind == "cobb" else None
+    if equivalent is not None:
         body["component"] = [
+            {
+                "code": {
+                    "coding": [{"system": ctx.code_system, "code": EQUIVALENT_CODE[0], "display": EQUIVALENT_CODE[1]}]
+                },
+                "valueQuantity": _degrees(equivalent.deg),
+            },
             {
                 "code": {
                     "coding": [{"system": ctx.code_system, "code": INTERVAL_CODE[0], "display": INTERVAL_CODE[1]}]
                 },
-                "valueRange": {"low": _degrees(interval[0]), "high": _degrees(interval[1])},
-            }
+                "valueRange": {"low": _degrees(equivalent.low_deg), "high": _degrees(equivalent.high_deg)},
+            },
         ]
     return validated(Observation, body)
 

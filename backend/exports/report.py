@@ -26,8 +26,6 @@ class Curve(BaseModel):
     convex: Literal["left", "right"]
     spa_deg: float
     cobb_estimate_deg: float
-    # The interval of the Cobb estimate [low, high] (°), when the measurement states one.
-    cobb_interval_deg: tuple[float, float] | None = None
 
     @property
     def level_text(self) -> str:

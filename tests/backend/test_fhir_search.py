@@ -1,6 +1,6 @@
 """FHIR for integrators: search on Patient, DiagnosticReport and Observation (searchset Bundles that validate),
 the CapabilityStatement at /fhir/metadata, the configured MRN system, standard codes, refused unknown parameters
-(400 OperationOutcome), and the Cobb interval as an Observation component."""
+(400 OperationOutcome), and the Cobb-equivalent with its interval as Observation components."""
 
 from __future__ import annotations
 
@@ -51,7 +51,7 @@ def test_search_patients_reports_and_observations(
     plain = create_scan(client, seeded, clinician)
     finish_scan(state, plain)
     interval_report = copy.deepcopy(REPORT)
-    interval_report["curves"][0]["cobb_interval_deg"] = [25.9, 31.2]
+    interval_report["curves"][0]["cobb_equivalent"] = {"deg": 31.0, "ci95_deg": [26.9, 35.1], "category": "moderate"}
     signed = create_scan(client, seeded, clinician)
     finish_scan(state, signed, report=interval_report)
     client.post(f"/api/v1/scans/{signed}/review/sign", json={}, headers=clinician)
@@ -79,8 +79,9 @@ def test_search_patients_reports_and_observations(
     with_interval = Observation.model_validate(
         client.get(f"{FHIR}/Observation/scan-{signed}-curve-1-cobb", headers=hl7).json()
     )
-    component = with_interval.component[0]
-    assert (float(component.valueRange.low.value), float(component.valueRange.high.value)) == (25.9, 31.2)
+    equivalent, interval = with_interval.component
+    assert equivalent.code.coding[0].code == "cobb-equivalent" and float(equivalent.valueQuantity.value) == 31.0
+    assert (float(interval.valueRange.low.value), float(interval.valueRange.high.value)) == (26.9, 35.1)
     assert float(with_interval.valueQuantity.value) == 28.7 and with_interval.status == "final"
     assert [c.code for c in with_interval.code.coding] == ["cobb-angle-estimate", "285285000"]
     assert with_interval.method.coding[0].code == "16310003"

@@ -243,8 +243,11 @@ export async function render(main, [id]) {
         table("Curves, top to bottom", [
           { label: "Curve", cell: (c) => levelText(c) },
           { label: "Convex", cell: (c) => c.convex },
-          { label: "SPA", cell: (c) => angleText(c.spa_deg, c.spa_interval_deg) },
-          { label: "Cobb estimate (interval)", cell: (c) => angleText(c.cobb_estimate_deg, c.cobb_interval_deg) },
+          { label: "SPA", cell: (c) => fmt(c.spa_deg, 1, "°") },
+          { label: "Cobb estimate", cell: (c) => fmt(c.cobb_estimate_deg, 1, "°") },
+          ...((report.curves || []).some((c) => c.cobb_equivalent)
+            ? [{ label: "Cobb-equivalent (95 % interval)", cell: (c) => (c.cobb_equivalent ? angleText(c.cobb_equivalent.deg, c.cobb_equivalent.ci95_deg) : "—") }]
+            : []),
         ], report.curves || [], "No curve was found (a straight spine).")),
       figure,
       h("section", { "aria-labelledby": "summary-h", id: "force-tracking" }, h("h2", { id: "summary-h" }, "Force and tracking"), factList(summaryRows(report), "summary")),
