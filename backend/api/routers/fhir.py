@@ -60,7 +60,10 @@ class FhirRoute(APIRoute):
         return route
 
 
-router = APIRouter(prefix="/fhir", tags=["fhir"], route_class=FhirRoute)
+# Errors here are OperationOutcomes in application/fhir+json (replacing the API's JSON error bodies for these codes).
+_OUTCOME = {"description": "an OperationOutcome saying what went wrong", "content": {FHIR_JSON: {}}}
+FHIR_ERRORS: dict[int | str, dict[str, Any]] = {status: _OUTCOME for status in (400, 401, 403, 404, 409, 422)}
+router = APIRouter(prefix="/fhir", tags=["fhir"], route_class=FhirRoute, responses=FHIR_ERRORS)
 
 
 def _fhir(body: dict[str, Any]) -> JSONResponse:
