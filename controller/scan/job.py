@@ -60,6 +60,7 @@ ZERO_CHECK_TICKS = 100  # free-air samples for the F/T bias check before the app
 SAFETY_REPORT_PERIOD_S = 1.0  # a lasting warning is reported at most this often
 DETECTION_LATENCY_S = 0.02  # on the simulated clock: an image's detection is applied this long after it arrived
 POSE_HISTORY_S = 2.0  # longer than any image lag a calibration accepts
+DETECTOR_FRAME_WIDTH_PX = 640.0  # the frame the detection's x_px, y_px refer to (controller.scan.imaging)
 TICK_SECTIONS = ("read", "safety", "references", "control", "send", "imaging")  # timed in this order
 PHASE_FOR_SAFETY = {
     ScanPhase.HOME: Phase.IDLE,
@@ -447,8 +448,9 @@ class ScanJob:
                 "present": float(result.present),
                 "confidence": result.confidence,
                 "lateral_offset_mm": result.lateral_offset_mm,
-                "x_px": result.x_px,
+                "x_px": result.x_px,  # in the detector's frame, DETECTOR_FRAME_WIDTH_PX wide (not the stored image)
                 "y_px": result.y_px,
+                "frame_width_px": DETECTOR_FRAME_WIDTH_PX,
                 "accepted": float(estimate.accepted),
                 "track_x_mm": estimate.x_mm,
                 "pixel_mm": STORED_PIXEL_MM,
@@ -479,7 +481,8 @@ class ScanJob:
                 JobSafetyEvent(
                     e.rule.value,
                     f"{e.rule.value}: {e.value:.4g} {e.unit} (limit {e.limit:.4g})",
-                    {"verdict": e.verdict.name.lower()},
+                    # The numbers too: the console writes them as the rule states them ("0.01514 m/s (limit 0.015)").
+                    {"verdict": e.verdict.name.lower(), "value": e.value, "limit": e.limit, "unit": e.unit},
                 )
                 for e in events
                 if e.verdict >= Verdict.WARN
