@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields
 
+import numpy as np
+
 from controller.errors import ProtectionDisabled, SafetyConfigError
 from controller.robots.config import XARM6_JOINT_LIMITS_RAD
 
@@ -46,6 +48,33 @@ class Box:
         x, y, z = p_m
         lo, hi = self.lo_m, self.hi_m
         return lo[0] <= x <= hi[0] and lo[1] <= y <= hi[1] and lo[2] <= z <= hi[2]
+
+
+@dataclass(frozen=True, eq=False)
+class SurfaceZone:
+    """The space within ``margin_m`` above a measured surface (the patient's back): a grid of the surface's highest
+    world z over each cell of a world-xy grid (``heights_m`` (ny, nx), cell ``step_m``, first cell at ``x0_m``,
+    ``y0_m``), so that "near the patient" follows the back's own shape — a box over a whole lordotic back would put
+    the air above the lumbar spine inside it. Outside the grid nothing is near."""
+
+    x0_m: float
+    y0_m: float
+    step_m: float
+    heights_m: tuple[tuple[float, ...], ...]
+    margin_m: float
+
+    def __post_init__(self) -> None:
+        _require(self.step_m > 0 and self.margin_m > 0, f"SurfaceZone step {self.step_m} and margin must be > 0")
+        _require(len(self.heights_m) >= 1 and len(self.heights_m[0]) >= 1, "SurfaceZone needs at least one cell")
+        object.__setattr__(self, "_grid", np.asarray(self.heights_m, dtype=float))
+
+    def contains(self, p_m: tuple[float, float, float] | list[float]) -> bool:
+        x, y, z = p_m
+        grid = self._grid  # type: ignore[attr-defined]
+        i, j = int((y - self.y0_m) // self.step_m), int((x - self.x0_m) // self.step_m)
+        if not (0 <= i < grid.shape[0] and 0 <= j < grid.shape[1]):
+            return False
+        return bool(z <= grid[i, j] + self.margin_m)
 
 
 @dataclass(frozen=True)
@@ -130,7 +159,7 @@ class MotionLimits:
     speed_window_s: float = 0.02  # speed is measured as displacement over this window, not per tick
     contact_force_n: float = 1.0  # |f| above this counts as near the patient wherever the probe is
     workspace: Box = field(default_factory=_default_workspace)
-    near_patient: Box = field(default_factory=_default_near_patient)
+    near_patient: Box | SurfaceZone = field(default_factory=_default_near_patient)
     joint_limits_rad: tuple[tuple[float, float], ...] = XARM6_JOINT_LIMITS_RAD
     joint_margin_rad: float = 0.05
 

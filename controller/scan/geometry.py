@@ -14,6 +14,7 @@ from controller.dynamics import ArmModel
 from controller.errors import RegionError, SurfaceError
 from controller.guidance import SurfaceModel, SweepProfile
 from controller.safety import Box, MotionLimits, SafetyConfig
+from controller.safety.config import SurfaceZone
 from controller.scan.plan import ScanPlan, ScanPlanError
 from controller.sensing.region import ScanRegion
 from controller.sensing.surface import BackSurface, SurfaceMeasurement, fit_back_surface
@@ -27,7 +28,8 @@ FIT_MARGIN_M = 0.10  # ... and this far beyond them
 MARK_OFF_SURFACE_MM = 20.0  # a mark farther than this from the measured back was not made on the skin
 WORKSPACE_HALF_WIDTH_M = 0.15
 WORKSPACE_TOP_M = 0.45  # above the highest point of the back
-NEAR_PATIENT_TOP_M = 0.02
+NEAR_PATIENT_TOP_M = 0.02  # the slow zone: this close above the back (or in contact), 10 mm/s
+ZONE_CELL_M = 0.01
 
 
 @dataclass(frozen=True)
@@ -120,7 +122,29 @@ def _safety_config(back: BackSurface, T_world_scan: FloatArray, sweep: SweepProf
         return Box(lo_m=(float(lo[0]), float(lo[1]), float(lo[2])), hi_m=(float(hi[0]), float(hi[1]), float(hi[2])))
 
     return SafetyConfig(
-        motion=MotionLimits(workspace=box(top + WORKSPACE_TOP_M), near_patient=box(top + NEAR_PATIENT_TOP_M))
+        motion=MotionLimits(workspace=box(top + WORKSPACE_TOP_M), near_patient=_near_zone(back, T_world_scan, y0, y1))
+    )
+
+
+def _near_zone(back: BackSurface, T_world_scan: FloatArray, y0_m: float, y1_m: float) -> SurfaceZone:
+    """Within ``NEAR_PATIENT_TOP_M`` above the measured back, on a 10 mm world grid; each cell takes the highest
+    point of the back over it and its neighbours (so a probe never passes unnoticed over a ridge between cells)."""
+    w = WORKSPACE_HALF_WIDTH_M
+    u, v = np.meshgrid(np.linspace(-w, w, 61), np.linspace(y0_m, y1_m, max(int((y1_m - y0_m) / 0.0025), 2)))
+    z = back.skin_height_m(u, v)
+    points = np.stack([u, v, z], axis=-1).reshape(-1, 3) @ T_world_scan[:3, :3].T + T_world_scan[:3, 3]
+    step = ZONE_CELL_M
+    x0, y0 = points[:, 0].min(), points[:, 1].min()
+    ix = ((points[:, 0] - x0) // step).astype(int)
+    iy = ((points[:, 1] - y0) // step).astype(int)
+    grid = np.full((iy.max() + 1, ix.max() + 1), -np.inf)
+    np.maximum.at(grid, (iy, ix), points[:, 2])
+    padded = np.pad(grid, 1, constant_values=-np.inf)
+    neighbours = np.max([padded[1 + di : padded.shape[0] - 1 + di, 1 + dj : padded.shape[1] - 1 + dj]
+                         for di in (-1, 0, 1) for dj in (-1, 0, 1)], axis=0)  # fmt: skip
+    heights = np.where(np.isfinite(neighbours), neighbours, float(points[:, 2].max()))
+    return SurfaceZone(
+        float(x0), float(y0), step, tuple(tuple(float(h) for h in row) for row in heights), NEAR_PATIENT_TOP_M
     )
 
 
