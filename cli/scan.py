@@ -10,6 +10,7 @@ from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
 
 from cli.progress import progress_bar
 from controller.errors import ControllerError
+from controller.limits import BMI_KG_M2, SCAN_FORCE_N
 
 bench = typer.Typer()
 
@@ -69,9 +70,18 @@ def run_with_progress(plan: object, out: Path) -> object:
 @app.command()
 def scan(
     phantom: Path = typer.Option(DEFAULT_PHANTOM_SPEC, help="Phantom spec (sonospine.phantom/1 JSON)."),
-    force: float | None = typer.Option(None, help="Target contact force [N] (2–20)."),
+    # The same ranges the API and the worker's plan use (controller.limits): refused here, before anything runs.
+    force: float | None = typer.Option(
+        None,
+        min=SCAN_FORCE_N.low,
+        max=SCAN_FORCE_N.high,
+        help=f"Target contact force [N] ({SCAN_FORCE_N.describe()}).",
+    ),
     bmi: float | None = typer.Option(
-        None, help="Choose the force from the BMI presets instead (default: the phantom's BMI)."
+        None,
+        min=BMI_KG_M2.low,
+        max=BMI_KG_M2.high,
+        help=f"Choose the force from the BMI presets instead ({BMI_KG_M2.describe()}; default: the phantom's BMI).",
     ),
     gains: Path | None = typer.Option(None, help="Approved gains file (sonospine.gains/1); default gains if omitted."),
     speed: float = typer.Option(3.0, "--speed", help="Sweep speed [mm/s] (≤ 10, the speed cap near the patient)."),

@@ -8,11 +8,11 @@ from pydantic import Field, StringConstraints, model_validator
 from backend.db.tables import Sex
 from backend.schemas.common import Name128, PublicSchema, Schema
 from backend.schemas.presets import PresetPublic
+from controller.limits import BMI_RANGE
 
-# Physiological limits: outside these the numbers are a typing error, not a patient.
+# Physiological limits: outside these the numbers are a typing error, not a patient. (BMI: controller.limits.)
 HEIGHT_CM = (40.0, 250.0)
 WEIGHT_KG = (2.0, 400.0)
-BMI_RANGE = (10.0, 70.0)  # [kg/m²]
 EARLIEST_BIRTH = dt.date(1900, 1, 1)
 
 Mrn = Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9][A-Za-z0-9._/-]{0,63}$")]

@@ -6,10 +6,22 @@ from typing import Annotated, Self
 from pydantic import Field, model_validator
 
 from backend.schemas.common import Name64, PublicSchema, Schema, Text500
-from backend.settings import HARD_FORCE_CEILING_N
+from controller.limits import BMI_KG_M2, SCAN_FORCE_N
 
-BmiBound = Annotated[float, Field(ge=0, le=100, allow_inf_nan=False, description="[kg/m²]")]
-ForceN = Annotated[float, Field(gt=0, le=HARD_FORCE_CEILING_N, allow_inf_nan=False, description="[N]")]
+# The one definition of the clinical ranges (controller.limits), shared with the worker's scan plan and the CLI.
+BmiBound = Annotated[
+    float,
+    Field(ge=BMI_KG_M2.low, le=BMI_KG_M2.high, allow_inf_nan=False, description=f"[kg/m²] {BMI_KG_M2.describe()}"),
+]
+ForceN = Annotated[
+    float,
+    Field(
+        ge=SCAN_FORCE_N.low,
+        le=SCAN_FORCE_N.high,
+        allow_inf_nan=False,
+        description=f"[N] {SCAN_FORCE_N.describe()} (and at most the configured ceiling)",
+    ),
+]
 
 
 class PresetCreate(Schema):

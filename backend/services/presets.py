@@ -11,6 +11,7 @@ from backend.errors import Conflict, ForceAboveCeiling, InUse, InvalidInput, Not
 from backend.schemas.common import Page
 from backend.schemas.presets import PresetCreate, PresetPublic, PresetUpdate
 from backend.services import audit
+from controller.limits import PRESET_FORCE_N
 
 
 def load(db: Session, preset_id: int) -> ForcePreset:
@@ -21,9 +22,14 @@ def load(db: Session, preset_id: int) -> ForcePreset:
 
 
 def check_force(force_n: float, ceiling_n: float, field: str = "target_force_n") -> None:
+    """The clinical range (``controller.limits``, also checked by the schema) and the configured ceiling."""
+    if force_n not in PRESET_FORCE_N:
+        raise InvalidInput(field, force_n, f"scan and preset forces lie in {PRESET_FORCE_N.describe()}")
     if force_n > ceiling_n:
         raise ForceAboveCeiling(
-            field, force_n, f"the configured safety ceiling is {ceiling_n:g} N (hard limit 30 N); use at most that"
+            field,
+            force_n,
+            f"the configured safety ceiling is {ceiling_n:g} N (range {PRESET_FORCE_N.describe()}); use at most that",
         )
 
 

@@ -12,21 +12,17 @@ from pathlib import Path
 from typing import Literal
 
 from controller.errors import ConfigError
+from controller.limits import BMI_RANGE, FORCE_RANGE_N  # the one definition, shared with the API and the CLI
 
 SPEED_CAP_MM_S = 10.0  # the safety layer's default speed limit near the patient
-FORCE_RANGE_N = (
-    2.0,
-    20.0,
-)  # scan forces allowed (below: no acoustic coupling; above: discomfort, and the stop is 25 N)
-BMI_RANGE = (12.0, 60.0)
 
 # Default force presets [N] by BMI (the paper used 7–15 N on a phantom and 10 N on a volunteer of normal BMI):
 # thicker soft tissue needs more pressure for the same coupling and image depth.
 DEFAULT_FORCE_PRESETS: tuple[tuple[float, float, float], ...] = (
-    (12.0, 18.5, 7.0),
+    (BMI_RANGE[0], 18.5, 7.0),
     (18.5, 25.0, 9.0),
     (25.0, 30.0, 11.0),
-    (30.0, 60.0, 13.0),
+    (30.0, BMI_RANGE[1], 13.0),
 )
 
 
