@@ -13,6 +13,7 @@ class BackendError(Exception):
 
     status_code = 400
     code = "bad_request"
+    headers: dict[str, str] | None = None  # sent with the error response (e.g. ``Retry-After``)
 
     def __init__(self, message: str) -> None:
         super().__init__(message)
@@ -34,6 +35,39 @@ class Unauthorized(BackendError):
 class Forbidden(BackendError):
     status_code = 403
     code = "forbidden"
+
+
+class InvalidGrant(Unauthorized):
+    """A token request whose credentials (password, refresh token, client secret) do not hold; OAuth2's codes
+    (``invalid_grant``, ``invalid_client``, ``invalid_scope``, ``unsupported_grant_type``) are the ``code``."""
+
+    def __init__(self, message: str, code: str = "invalid_grant", status_code: int = 401) -> None:
+        super().__init__(message)
+        self.code, self.status_code = code, status_code
+
+
+class TooManyRequests(BackendError):
+    """Throttled: too many attempts from this source or on this account; ``Retry-After`` says when to retry."""
+
+    status_code = 429
+    code = "too_many_requests"
+
+    def __init__(self, message: str, retry_after_s: int) -> None:
+        super().__init__(message)
+        self.retry_after_s = retry_after_s
+        self.headers = {"Retry-After": str(retry_after_s)}
+
+
+class AccountLocked(BackendError):
+    """The account is locked after repeated failed sign-ins; an administrator unlocks it."""
+
+    status_code = 423
+    code = "account_locked"
+
+
+class PayloadTooLarge(BackendError):
+    status_code = 413
+    code = "body_too_large"
 
 
 class NotFound(BackendError):
@@ -71,6 +105,20 @@ class ForceAboveCeiling(InvalidInput):
     code = "force_above_ceiling"
 
 
+class WeakPassword(InvalidInput):
+    """A password the policy refuses; the message says why and never contains the password."""
+
+    code = "weak_password"
+
+    def __init__(self, allowed: str) -> None:
+        BackendError.__init__(self, f"password is not allowed: {allowed}")
+        self.field, self.value, self.allowed = "password", "(not shown)", allowed
+
+
+class AddressNotAllowed(InvalidInput):
+    code = "address_not_allowed"
+
+
 class RobotBusy(Conflict):
     code = "robot_busy"
 
@@ -98,6 +146,16 @@ class Unavailable(BackendError):
 
     status_code = 503
     code = "unavailable"
+
+
+class Busy(Unavailable):
+    """The server is at its limit for this kind of work (e.g. password hashing); retry after ``Retry-After``."""
+
+    code = "busy"
+
+    def __init__(self, message: str, retry_after_s: int = 1) -> None:
+        super().__init__(message)
+        self.headers = {"Retry-After": str(retry_after_s)}
 
 
 class WorkerError(BackendError):

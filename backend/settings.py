@@ -7,10 +7,12 @@ Precedence (highest first): values passed to ``Settings(...)``, environment vari
 
 from __future__ import annotations
 
+import ipaddress
 import os
 import secrets
 from pathlib import Path
 from typing import Any
+from urllib.parse import urlsplit
 
 import platformdirs
 from pydantic import BaseModel, Field, SecretStr, field_validator
@@ -21,9 +23,16 @@ from pydantic_settings import (
     TomlConfigSettingsSource,
 )
 
+from controller.limits import SCAN_FORCE_N
+
 # The safety layer's hard limit on the pressing force (controller.safety.config; a test keeps the two equal).
-# Settings may lower it, never raise it.
+# No scan comes near it: scan and preset forces lie in controller.limits.SCAN_FORCE_N (2–20 N), and the
+# configurable ceiling below may only lower that range's top.
 HARD_FORCE_CEILING_N = 30.0
+
+IpNetwork = ipaddress.IPv4Network | ipaddress.IPv6Network
+# RFC 1918 and IPv6 unique-local: where a hospital puts the controller boxes of its arms.
+DEFAULT_XARM_NETWORKS = ("10.0.0.0/8", "172.16.0.0/12", "192.168.0.0/16", "fc00::/7")
 
 SETTINGS_FILE_ENV = "SONOSPINE_SETTINGS_FILE"
 
@@ -55,6 +64,41 @@ class WorkerSettings(BaseModel):
     python: str | None = Field(None, description="interpreter for workers (default: the one running the backend)")
 
 
+class AuthSettings(BaseModel):
+    """Sign-in sessions, machine clients, throttling and the password policy (see docs/security.md)."""
+
+    session_idle_s: int = Field(
+        1800, ge=60, le=86_400, description="a refresh token unused this long expires (sign in again)"
+    )
+    session_max_s: int = Field(
+        43_200, ge=300, le=7 * 86_400, description="a sign-in session ends this long after the password was given"
+    )
+    client_token_ttl_s: int = Field(900, ge=60, le=3600, description="lifetime of a machine client's access token")
+    client_secret_grace_s: int = Field(
+        86_400, ge=0, le=30 * 86_400, description="after a rotation the previous client secret works this long"
+    )
+    ws_ticket_ttl_s: int = Field(30, ge=5, le=300, description="a WebSocket ticket must be used within this time")
+    login_attempts_per_source: int = Field(
+        30, ge=1, le=10_000, description="sign-in attempts one address may make per source_window_s"
+    )
+    source_window_s: int = Field(60, ge=1, le=3600)
+    login_failures_per_account: int = Field(
+        5, ge=1, le=100, description="failed sign-ins on one user name per account_window_s before it is throttled"
+    )
+    account_window_s: int = Field(300, ge=1, le=86_400)
+    lockout_after_failures: int = Field(
+        10, ge=3, le=1000, description="consecutive failed sign-ins that lock an account until an admin unlocks it"
+    )
+    hash_concurrency: int = Field(
+        1, ge=1, le=8, description="password hashes computed at once (argon2 takes ~64 MiB and a core each)"
+    )
+    hash_queue: int = Field(
+        8, ge=0, le=256, description="password checks that may wait for a hashing slot; more are refused (503)"
+    )
+    password_min_length: int = Field(12, ge=8, le=64)
+    password_min_score: int = Field(3, ge=2, le=4, description="zxcvbn strength score a new password needs (0–4)")
+
+
 class Settings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="SONOSPINE_", env_nested_delimiter="__", extra="ignore")
 
@@ -70,9 +114,46 @@ class Settings(BaseSettings):
         8, ge=1, le=200, description="threads serving request handlers (they are CPU-bound; more only contend)"
     )
     force_ceiling_n: float = Field(
-        HARD_FORCE_CEILING_N, gt=0, le=HARD_FORCE_CEILING_N, description="highest pressing force any scan may use"
+        SCAN_FORCE_N.high,
+        ge=SCAN_FORCE_N.low,
+        le=SCAN_FORCE_N.high,
+        description=f"highest pressing force any scan may use; may lower, never raise, {SCAN_FORCE_N.describe()}",
     )
+    public_url: str = Field(
+        "http://127.0.0.1:8000",
+        description="the address people and hospital systems reach the console at; links in exports use it",
+    )
+    xarm_networks: list[IpNetwork] = Field(
+        default_factory=lambda: [ipaddress.ip_network(n) for n in DEFAULT_XARM_NETWORKS],
+        description="private networks an xArm controller's address must lie in",
+    )
+    auth: AuthSettings = Field(default_factory=AuthSettings)
     worker: WorkerSettings = Field(default_factory=WorkerSettings)
+
+    @field_validator("public_url")
+    @classmethod
+    def _absolute_url(cls, url: str) -> str:
+        parts = urlsplit(url)
+        if parts.scheme not in ("http", "https") or not parts.netloc or parts.query or parts.fragment:
+            raise ValueError(
+                f"public_url={url!r}: give the console's absolute http(s) address without query or fragment, "
+                "e.g. https://sonospine.hospital.example"
+            )
+        return url.rstrip("/")
+
+    @field_validator("xarm_networks")
+    @classmethod
+    def _private_networks(cls, networks: list[IpNetwork]) -> list[IpNetwork]:
+        for net in networks:
+            if not net.is_private or net.is_link_local or net.is_loopback or net.is_multicast or net.is_unspecified:
+                raise ValueError(
+                    f"xarm_networks: {net} is not a private range a robot can be in; allowed: subnets of "
+                    f"{', '.join(DEFAULT_XARM_NETWORKS)} (never link-local 169.254.0.0/16, loopback or multicast)"
+                )
+            overlap = [r for r in ("169.254.0.0/16", "fe80::/10") if _overlaps(net, ipaddress.ip_network(r))]
+            if overlap:
+                raise ValueError(f"xarm_networks: {net} overlaps the link-local range {overlap[0]}")
+        return networks
 
     @field_validator("database_url")
     @classmethod
@@ -123,6 +204,10 @@ class Settings(BaseSettings):
                 with os.fdopen(fd, "w") as f:
                     f.write(secrets.token_urlsafe(48))
         return path.read_text().strip()
+
+
+def _overlaps(a: IpNetwork, b: IpNetwork) -> bool:
+    return a.version == b.version and a.overlaps(b)  # type: ignore[arg-type]
 
 
 def load_settings(**overrides: Any) -> Settings:

@@ -24,13 +24,16 @@ def _create(username: str, role: str, full_name: str, password: str, *, first_ad
     from backend.errors import BackendError
     from backend.schemas.users import UserCreate
     from backend.services import users
+    from backend.services.password_policy import PasswordPolicy
     from backend.settings import Settings
 
     try:
         body = UserCreate(username=username, password=password, full_name=full_name, role=Role(role))
     except (ValidationError, ValueError) as e:
         raise typer.BadParameter(str(e)) from e
-    sessions = make_session_factory(make_engine(Settings().resolved_database_url))
+    settings = Settings()
+    sessions = make_session_factory(make_engine(settings.resolved_database_url))
+    policy = PasswordPolicy(settings.auth.password_min_length, settings.auth.password_min_score)
     with sessions() as db:
         try:
             if first_admin:
@@ -38,7 +41,7 @@ def _create(username: str, role: str, full_name: str, password: str, *, first_ad
                 if users.count(db, people_only=True) > 0:
                     typer.echo("users exist already; sign in as an admin and create accounts there", err=True)
                     raise typer.Exit(1)
-            user = users.create(db, body, by=None)
+            user = users.create(db, body, by=None, policy=policy)
         except BackendError as e:
             typer.echo(e.message, err=True)
             raise typer.Exit(1) from e

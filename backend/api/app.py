@@ -11,11 +11,14 @@ from typing import Any
 
 import anyio.to_thread
 from fastapi import APIRouter, FastAPI
+from fastapi.responses import JSONResponse
 
-from backend.api import errors, extensions, frontend
+from backend.api import errors, extensions, frontend, middleware
+from backend.api.deps import AnyUser
 from backend.api.routers import (
     audit,
     auth,
+    clients,
     demonstrations,
     fhir,
     gain_models,
@@ -37,9 +40,13 @@ from backend.services import scans as scan_service
 from backend.services import users as user_service
 from backend.services.audit_sink import SINK_KEY, AuditSink
 from backend.services.gain_models import GainFitter
+from backend.services.login_throttle import LoginThrottle
+from backend.services.password_hashing import HashingPool
+from backend.services.password_policy import PasswordPolicy
+from backend.services.principals import PrincipalCache
 from backend.services.supervisor import Supervisor
 from backend.services.telemetry import TelemetryHub
-from backend.services.user_cache import UserCache
+from backend.services.ws_tickets import TicketBook
 from backend.settings import Settings
 
 log = logging.getLogger(__name__)
@@ -53,6 +60,7 @@ ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
         (403, "the role may not do this"),
         (404, "a named record does not exist"),
         (409, "the request clashes with the records' current state"),
+        (413, "the request body is larger than this route accepts"),
         (422, "a value is outside what is allowed"),
         (503, "a part the request needs is busy or unavailable"),
     )
@@ -75,8 +83,12 @@ def build_state(settings: Settings) -> AppState:
         supervisor=Supervisor(settings.worker, sessions, store, hub),
         fitter=GainFitter(sessions, store),
         audit_sink=audit_sink,
-        users=UserCache(),
+        principals=PrincipalCache(),
         signing_key=settings.signing_key(),
+        throttle=LoginThrottle(settings.auth),
+        hasher=HashingPool(settings.auth.hash_concurrency, settings.auth.hash_queue),
+        tickets=TicketBook(settings.auth.ws_ticket_ttl_s),
+        password_policy=PasswordPolicy(settings.auth.password_min_length, settings.auth.password_min_score),
     )
     if settings.setup_token is not None:
         state.setup_token = settings.setup_token.get_secret_value()
@@ -116,6 +128,7 @@ def create_app(settings: Settings | None = None, state: AppState | None = None) 
         # collector's full passes, which would otherwise walk it all every few hundred requests (latency spikes).
         gc.collect()
         gc.freeze()
+        middleware.install_log_redaction()  # again: uvicorn configures its loggers after the app is made
         try:
             yield
         finally:
@@ -128,13 +141,42 @@ def create_app(settings: Settings | None = None, state: AppState | None = None) 
         version="1.0.0",
         summary="Clinical console for robotic ultrasound scoliosis assessment",
         lifespan=lifespan,
+        # The OpenAPI document and its page are for signed-in users (below and in backend.api.frontend).
+        openapi_url=None,
+        docs_url=None,
+        redoc_url=None,
     )
     app.state.sonospine = state
     errors.install(app)
     api = APIRouter(prefix=API_PREFIX, responses=ERROR_RESPONSES)
-    for module in (auth, health, users, patients, presets, robots, demonstrations, gain_models, scans, fhir, audit):
+    for module in (
+        auth,
+        health,
+        users,
+        clients,
+        patients,
+        presets,
+        robots,
+        demonstrations,
+        gain_models,
+        scans,
+        fhir,
+        audit,
+    ):
         api.include_router(module.router)
     app.include_router(api)
+
+    @app.get("/openapi.json", include_in_schema=False)
+    async def openapi(_: AnyUser) -> JSONResponse:
+        """The OpenAPI document, for signed-in users and clients (the page at /docs fetches it with the token)."""
+        return JSONResponse(app.openapi())
+
     extensions.apply(app)
     frontend.install(app)  # the browser console and its 3D scene, when the frontend package is installed
+    public_url = state.settings.public_url
+    app.add_middleware(
+        middleware.SecurityMiddleware,
+        policy=lambda: middleware.header_policy(public_url, frontend.scene_script_hashes),
+    )
+    middleware.install_log_redaction()
     return app

@@ -1,4 +1,13 @@
-"""Every error becomes JSON a person can act on: ``{"detail": "...", "code": "..."}`` (plus ``errors`` for 422)."""
+"""Every error becomes JSON a person can act on: ``{"detail": "...", "code": "..."}`` (plus ``errors`` for 422).
+
+On a WebSocket the same errors close the socket with a code of its own: 4000 + the HTTP status (4401 not signed
+in, 4403 role, 4404 unknown record, 4422 bad parameter, 4429 throttled) and the message as the close reason. The
+socket is accepted first so that the code reaches the browser (a refusal before the handshake completes arrives
+as a bare HTTP 403, whatever the reason).
+
+Validation errors never repeat a password, secret or token, and those on account routes (users, set-up,
+sign-in) are audited.
+"""
 
 from __future__ import annotations
 
@@ -6,12 +15,15 @@ import logging
 from typing import Any
 
 from fastapi import FastAPI, Request
-from fastapi.exceptions import RequestValidationError
+from fastapi.exceptions import RequestValidationError, WebSocketRequestValidationError
 from fastapi.responses import JSONResponse
 from sqlalchemy.exc import IntegrityError, OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.requests import HTTPConnection
+from starlette.websockets import WebSocket, WebSocketState
 
 from backend.errors import BackendError
+from backend.services import audit
 
 log = logging.getLogger(__name__)
 
@@ -30,28 +42,71 @@ def _location(loc: tuple[Any, ...]) -> str:
     return ".".join(str(p) for p in loc if p not in ("body",)) or "body"
 
 
+# Fields whose values are never shown in a message or a log (the value itself is the secret).
+SECRET_FIELDS = ("password", "secret", "token", "ticket")
+ACCOUNT_ROUTES = ("/api/v1/users", "/api/v1/setup", "/api/v1/auth", "/api/v1/clients")
+
+
+def _is_secret(loc: tuple[Any, ...]) -> bool:
+    return any(isinstance(p, str) and any(word in p.lower() for word in SECRET_FIELDS) for p in loc)
+
+
 def _validation_message(errors: list[dict[str, Any]]) -> str:
     parts = []
     for error in errors[:5]:
         message = str(error.get("msg", "invalid")).removeprefix("Value error, ")
         value = error.get("input")
-        shown = "" if isinstance(value, dict | list) or value is None else f" (got {str(value)[:60]!r})"
+        loc = tuple(error.get("loc", ()))
+        hidden = isinstance(value, dict | list) or value is None or _is_secret(loc)
+        shown = "" if hidden else f" (got {str(value)[:60]!r})"
         parts.append(f"{_location(tuple(error.get('loc', ())))}: {message}{shown}")
     more = f"; and {len(errors) - 5} more" if len(errors) > 5 else ""
     return "; ".join(parts) + more
 
 
+def ws_close_code(status_code: int) -> int:
+    return 4000 + status_code if 400 <= status_code < 500 else 1011
+
+
+async def close_websocket(websocket: WebSocket, status_code: int, message: str) -> None:
+    """Refuse a WebSocket with its close code (accepting it first, so the code is what the client sees)."""
+    if websocket.application_state == WebSocketState.CONNECTING:
+        await websocket.accept()
+    if websocket.application_state != WebSocketState.DISCONNECTED:
+        reason = message.encode()[:120].decode(errors="ignore")  # a close reason is at most 123 bytes
+        await websocket.close(code=ws_close_code(status_code), reason=reason)
+
+
+def _audit_refused_input(connection: HTTPConnection, errors: list[dict[str, Any]]) -> None:
+    path = connection.url.path
+    if not path.startswith(ACCOUNT_ROUTES):
+        return
+    state = connection.app.state.sonospine
+    fields = [{"loc": ".".join(str(p) for p in e.get("loc", ())), "type": str(e.get("type", ""))} for e in errors]
+    method = connection.scope.get("method", "WEBSOCKET")
+    entry = audit.entry(None, "refused", "request", None, method=method, path=path, errors=fields[:10])
+    state.audit_sink.put(entry)
+
+
 def install(app: FastAPI) -> None:
     @app.exception_handler(BackendError)
-    async def backend_error(_request: Request, exc: BackendError) -> JSONResponse:
-        return JSONResponse({"detail": exc.message, "code": exc.code}, status_code=exc.status_code)
+    async def backend_error(connection: HTTPConnection, exc: BackendError) -> JSONResponse | None:
+        if isinstance(connection, WebSocket):
+            await close_websocket(connection, exc.status_code, exc.message)
+            return None
+        return JSONResponse({"detail": exc.message, "code": exc.code}, status_code=exc.status_code, headers=exc.headers)
+
+    @app.exception_handler(WebSocketRequestValidationError)
+    async def websocket_validation_error(websocket: WebSocket, exc: WebSocketRequestValidationError) -> None:
+        await close_websocket(websocket, 422, _validation_message(list(exc.errors())))
 
     @app.exception_handler(RequestValidationError)
-    async def validation_error(_request: Request, exc: RequestValidationError) -> JSONResponse:
+    async def validation_error(request: Request, exc: RequestValidationError) -> JSONResponse:
         errors = [
             {"loc": list(e.get("loc", ())), "msg": str(e.get("msg", "")), "type": str(e.get("type", ""))}
             for e in exc.errors()
         ]
+        _audit_refused_input(request, list(exc.errors()))
         return JSONResponse(
             {"detail": _validation_message(list(exc.errors())), "code": "invalid_input", "errors": errors},
             status_code=422,

@@ -6,8 +6,13 @@ Every console path (``/patients/7``, ``/scans/3/live``, ...) returns the same pa
 The 3D scene is a viser server in its own process (``python -m frontend.scene``) on a private loopback port,
 started the first time a signed-in browser connects to ``/scene/ws`` (so the API's own tests never start one),
 and fed from the telemetry hub. The browser reaches it through ``/scene/ws``, a same-origin WebSocket relay that
-checks the user's token first; the viser port itself is never exposed. Its own process, because loading meshes,
-IK and viser's encoding must never hold this interpreter while a worker waits for its heartbeat.
+authenticates like every other route (``backend.api.deps``: a single-use ticket, never a token in the URL); the
+viser port itself is never exposed. Its own process, because loading meshes, IK and viser's encoding must never
+hold this interpreter while a worker waits for its heartbeat.
+
+Teaching is for technicians and admins: the relay opens their connections on the scene's ``/teach`` path (the
+scene gives those, and only those, the teach controls) and everyone else's on ``/view``, and from a viewer it
+passes on only what viewing needs (camera moves), dropping any button press, slider or handle drag.
 
 Imports point backend ← frontend: this module finds the console's files by path and starts the scene by module
 name; it imports no frontend code.
@@ -16,10 +21,15 @@ name; it imports no frontend code.
 from __future__ import annotations
 
 import asyncio
+import base64
 import contextlib
+import functools
+import hashlib
+import html
 import importlib.util
 import json
 import logging
+import re
 import socket
 import sys
 from collections.abc import AsyncIterator
@@ -33,10 +43,10 @@ from sqlalchemy import select
 from starlette.concurrency import run_in_threadpool
 from starlette.websockets import WebSocketDisconnect
 
+from backend.api.deps import SceneViewer
 from backend.api.state import AppState
 from backend.db.tables import DemonstrationSession, Robot, RobotKind, Role, SessionState, User
-from backend.errors import BackendError, Forbidden, Unauthorized, Unavailable
-from backend.security import read_token
+from backend.errors import BackendError, Unavailable
 from backend.services import demonstrations
 
 log = logging.getLogger(__name__)
@@ -56,8 +66,11 @@ PAGE_PATHS = (
     "/gain-models/{rest:path}",
     "/users",
 )
-SCENE_ROLES = (Role.admin, Role.clinician, Role.technician)
 SCENE_MODULE = "frontend.scene"
+TEACH_ROLES = (Role.admin, Role.technician)
+# What a viewer's browser may send the scene (viser's message types): its camera, and answers to the scene's own
+# requests. Button presses, sliders, form input and handle drags are the teachers' only.
+VIEWER_MESSAGES = frozenset({"ViewerCameraMessage", "GetRenderResponseMessage", "LocalStorageGetItemResponseMessage"})
 
 
 def console_dir() -> Path | None:
@@ -300,26 +313,25 @@ async def _prestart(app: Any, slot: _SceneSlot) -> None:
         log.warning("3D scene not started: %s", e)
 
 
-def _authorize_scene(app: AppState, token: str | None) -> None:
-    if not token:
-        raise Unauthorized("sign in first: pass ?token=<access token>")
-    claims = read_token(token, app.signing_key)
-    with app.sessions() as db:
-        user = db.get(User, claims.user_id)
-        if user is None or not user.is_active:
-            raise Unauthorized("this account no longer exists or is deactivated")
-        if user.role not in SCENE_ROLES:
-            allowed = ", ".join(r.value for r in SCENE_ROLES)
-            raise Forbidden(f"role {user.role.value!r} may not watch the robot's scene; allowed roles: {allowed}")
+def viewer_may_send(frame: bytes) -> bool:
+    """Whether a frame from a viewer's browser is one viewing needs (viser's client frames are msgpack maps)."""
+    import msgspec
+
+    try:
+        message = msgspec.msgpack.decode(frame)
+    except msgspec.DecodeError:
+        return False
+    return isinstance(message, dict) and message.get("type") in VIEWER_MESSAGES
 
 
-async def _relay_scene(websocket: WebSocket, port: int) -> None:
+async def _relay_scene(websocket: WebSocket, port: int, teacher: bool) -> None:
     """Copy frames both ways between the browser and the local viser server until either side closes."""
     import websockets
 
     protocols = list(websocket.scope.get("subprotocols") or [])
+    path = "/teach" if teacher else "/view"
     async with websockets.connect(
-        f"ws://127.0.0.1:{port}",
+        f"ws://127.0.0.1:{port}{path}",
         subprotocols=protocols or None,
         max_size=None,
         open_timeout=10,
@@ -339,10 +351,9 @@ async def _relay_scene(websocket: WebSocket, port: int) -> None:
                 message = await websocket.receive()
                 if message["type"] == "websocket.disconnect":
                     return
-                if message.get("bytes") is not None:
-                    await upstream.send(message["bytes"])
-                elif message.get("text") is not None:
-                    await upstream.send(message["text"])
+                frame = message.get("bytes")
+                if frame is not None and (teacher or viewer_may_send(frame)):
+                    await upstream.send(frame)
 
         tasks = [asyncio.create_task(down()), asyncio.create_task(up())]
         try:
@@ -378,27 +389,67 @@ def _router(static: Path) -> APIRouter:
         """What browsers ask for on pages that name no icon (the API's JSON, the docs)."""
         return FileResponse(static / "favicon.svg", media_type="image/svg+xml")
 
+    @router.get("/docs", response_class=FileResponse)
+    async def api_docs() -> FileResponse:
+        """The API documentation (Swagger UI from the package); the page fetches /openapi.json with the user's
+        token, and sends a visitor who is not signed in to the sign-in page."""
+        return FileResponse(static / "docs.html", media_type="text/html", headers={"Cache-Control": "no-cache"})
+
     @router.get("/scene/", response_class=HTMLResponse)
     async def scene_client(request: Request) -> Response:
         """viser's own browser client (one self-contained page), served from this origin. Public, like the console's
-        files: the scene itself is started and reached only through the token-checked ``/scene/ws``."""
+        files: the scene itself is started and reached only through the authenticated ``/scene/ws``."""
         return HTMLResponse(viser_client_html(), headers={"Cache-Control": "no-cache"})
 
     @router.websocket("/scene/ws")
-    async def scene_socket(websocket: WebSocket, token: str | None = None) -> None:
-        app: AppState = websocket.app.state.sonospine
-        try:
-            await run_in_threadpool(_authorize_scene, app, token)
-        except BackendError as e:
-            await websocket.close(code=4401 if e.status_code == 401 else 4403)
-            return
+    async def scene_socket(websocket: WebSocket, user: SceneViewer) -> None:
         process = await _slot(websocket.app).get(websocket.app)
         try:
-            await _relay_scene(websocket, process.port)
+            await _relay_scene(websocket, process.port, teacher=user.role in TEACH_ROLES)
         except (WebSocketDisconnect, OSError) as e:
             log.info("scene relay closed: %s", e)
 
     return router
+
+
+@functools.cache
+def scene_script_hashes() -> tuple[str, ...]:
+    """SHA-256 (base64) of the scripts viser's client page runs: its inline bootstrap and the application it
+    unpacks and inserts as an inline module. The scene page's Content-Security-Policy allows exactly these."""
+    if importlib.util.find_spec("viser") is None:
+        return ()
+    page = viser_client_html()
+    match = re.search(r'<script data-p="([^"]*)" data-ss="(\d+)" data-cs="(\d+)">(.*?)</script>', page, re.S)
+    if match is None:
+        log.error("viser's client page has an unexpected layout; the 3D scene will be blocked by its CSP")
+        return ()
+    payload, style_len, code_len, bootstrap = html.unescape(match[1]), int(match[2]), int(match[3]), match[4]
+    code = _viser_unpack(payload)[style_len : style_len + code_len]
+    return tuple(base64.b64encode(hashlib.sha256(b).digest()).decode() for b in (bootstrap.encode(), code))
+
+
+_VISER_ALPHABET = "!#$%()*+,-./0123456789:;=?@ABCDEFGHIJKLMNOPQRSTUVWXYZ[\\]^_abcdefghijklmnopqrstuvwxyz{|}~"
+
+
+def _viser_unpack(payload: str) -> bytes:
+    """The bootstrap's own decoding: base-88 text (5 characters → 4 bytes), then zstd."""
+    import zstandard  # viser's own dependency
+
+    value_of = {c: i for i, c in enumerate(_VISER_ALPHABET)}
+    out = bytearray()
+    whole = len(payload) - len(payload) % 5
+    for i in range(0, whole, 5):
+        v = 0
+        for c in payload[i : i + 5]:
+            v = v * 88 + value_of[c]
+        out += v.to_bytes(4, "big")
+    rest = payload[whole:]
+    if rest:
+        v = 0
+        for c in rest:
+            v = v * 88 + value_of[c]
+        out += v.to_bytes(len(rest) - 1, "big")
+    return zstandard.ZstdDecompressor().decompress(bytes(out), max_output_size=64 << 20)
 
 
 def install(app: FastAPI) -> None:

@@ -11,9 +11,13 @@ from sqlalchemy.orm import Session, sessionmaker
 from backend.artifacts import ArtifactStore
 from backend.services.audit_sink import AuditSink
 from backend.services.gain_models import GainFitter
+from backend.services.login_throttle import LoginThrottle
+from backend.services.password_hashing import HashingPool
+from backend.services.password_policy import PasswordPolicy
+from backend.services.principals import PrincipalCache
 from backend.services.supervisor import Supervisor
 from backend.services.telemetry import TelemetryHub
-from backend.services.user_cache import UserCache
+from backend.services.ws_tickets import TicketBook
 from backend.settings import Settings
 
 
@@ -27,6 +31,10 @@ class AppState:
     supervisor: Supervisor
     fitter: GainFitter
     audit_sink: AuditSink
-    users: UserCache
+    principals: PrincipalCache
     signing_key: str
+    throttle: LoginThrottle
+    hasher: HashingPool
+    tickets: TicketBook
+    password_policy: PasswordPolicy
     setup_token: str = field(default_factory=lambda: secrets.token_urlsafe(16))

@@ -1,12 +1,17 @@
 from __future__ import annotations
 
 import datetime as dt
+import ipaddress
+from collections.abc import Sequence
 from typing import Annotated, Literal, Self
 
+import numpy as np
 from pydantic import Field, StringConstraints, model_validator
 
 from backend.db.tables import RobotKind
+from backend.errors import AddressNotAllowed
 from backend.schemas.common import Finite, Name64, PublicSchema, Schema, Text500
+from controller import limits
 
 Address = Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9]([A-Za-z0-9.-]{0,252}[A-Za-z0-9])?$")]
 Row4 = Annotated[list[Finite], Field(min_length=4, max_length=4)]
@@ -25,10 +30,47 @@ class Calibration(Schema):
     notes: Text500 = ""
 
     @model_validator(mode="after")
-    def _homogeneous(self) -> Self:
-        if self.T_flange_probe is not None and self.T_flange_probe[3] != [0.0, 0.0, 0.0, 1.0]:
-            raise ValueError(f"T_flange_probe's last row must be [0, 0, 0, 1], got {self.T_flange_probe[3]}")
+    def _physical(self) -> Self:
+        if self.T_flange_probe is not None:
+            if self.T_flange_probe[3] != [0.0, 0.0, 0.0, 1.0]:
+                raise ValueError(f"T_flange_probe's last row must be [0, 0, 0, 1], got {self.T_flange_probe[3]}")
+            T = np.asarray(self.T_flange_probe)
+            error = float(np.abs(T[:3, :3].T @ T[:3, :3] - np.eye(3)).max())
+            if error > limits.CALIBRATION_ROTATION_TOLERANCE or np.linalg.det(T[:3, :3]) <= 0:
+                raise ValueError(
+                    f"T_flange_probe's upper-left 3×3 is not a rotation (|RᵀR − I| = {error:.2g}); it must be "
+                    f"orthonormal with determinant +1 within {limits.CALIBRATION_ROTATION_TOLERANCE:g}"
+                )
+            offset_m = float(np.linalg.norm(T[:3, 3]))
+            if offset_m > limits.CALIBRATION_MAX_OFFSET_M:
+                raise ValueError(
+                    f"T_flange_probe puts the probe tip {offset_m:.4g} m from the flange; at most "
+                    f"{limits.CALIBRATION_MAX_OFFSET_M:g} m"
+                )
+        if self.ft_bias is not None:
+            force_n, torque_nm = float(np.linalg.norm(self.ft_bias[:3])), float(np.linalg.norm(self.ft_bias[3:]))
+            if force_n > limits.CALIBRATION_MAX_BIAS_FORCE_N or torque_nm > limits.CALIBRATION_MAX_BIAS_TORQUE_NM:
+                raise ValueError(
+                    f"ft_bias is {force_n:.4g} N and {torque_nm:.4g} N·m; a sensor offset is at most "
+                    f"{limits.CALIBRATION_MAX_BIAS_FORCE_N:g} N and {limits.CALIBRATION_MAX_BIAS_TORQUE_NM:g} N·m"
+                )
         return self
+
+
+def check_address(address: str, networks: Sequence[ipaddress.IPv4Network | ipaddress.IPv6Network]) -> None:
+    """An xArm controller's address: an IP address inside the private networks the deployment allows
+    (``xarm_networks``). Host names are refused: what they resolve to can change after the check."""
+    allowed = ", ".join(str(n) for n in networks) or "(none configured)"
+    try:
+        ip = ipaddress.ip_address(address)
+    except ValueError:
+        raise AddressNotAllowed(
+            "address", address, f"give the controller's IP address (host names are not accepted); allowed: {allowed}"
+        ) from None
+    if not any(ip.version == net.version and ip in net for net in networks):
+        raise AddressNotAllowed(
+            "address", address, f"it lies outside the robot networks this site allows ({allowed}; xarm_networks)"
+        )
 
 
 def _address_rule(kind: RobotKind | None, address: str | None) -> None:

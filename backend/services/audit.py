@@ -61,6 +61,28 @@ def record_read(db: Session, by: User, resource: str, resource_id: object = None
     )
 
 
+def entry(
+    by: User | None,
+    action: str,
+    resource: str,
+    resource_id: object = None,
+    *,
+    username: str | None = None,
+    **detail: Any,
+) -> dict[str, Any]:
+    """An audit row for the group-commit sink (``AuditSink.put``), for events that must not wait for a disk sync:
+    reads, refused requests, throttled sign-ins."""
+    return {
+        "at": utcnow(),
+        "user_id": by.id if by is not None else None,
+        "username": by.username if by is not None else (username or "anonymous")[:64],
+        "action": action,
+        "resource": resource,
+        "resource_id": None if resource_id is None else str(resource_id)[:64],
+        "detail": detail,
+    }
+
+
 def list_events(
     db: Session,
     *,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from typing import Any
 
+from pydantic import ValidationError
 from sqlalchemy import func, select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
@@ -16,14 +17,15 @@ from backend.db.tables import (
 )
 from backend.db.tables import (
     DemonstrationSession,
+    Patient,
     RobotKind,
     SessionState,
     User,
 )
 from backend.errors import InvalidInput, InvalidTransition, NotFound, RobotBusy, RobotStopped
 from backend.schemas.common import Page
-from backend.schemas.demonstrations import DemonstrationPublic, SessionCreate, SessionPublic
-from backend.services import audit, patients, robots, stop_latch
+from backend.schemas.demonstrations import DemonstrationDocument, DemonstrationPublic, SessionCreate, SessionPublic
+from backend.services import audit, robots, stop_latch
 from controller.impedance.demonstration import DEMO_SCHEMA, Demonstration, from_document, to_document
 from controller.impedance.errors import DemonstrationError
 
@@ -49,7 +51,7 @@ def session_public(db: Session, session: DemonstrationSession) -> SessionPublic:
 def start_session(db: Session, body: SessionCreate, by: User) -> SessionPublic:
     robot = robots.load(db, body.robot_id)
     if body.patient_id is not None:
-        patients.load(db, body.patient_id)
+        _check_patient(db, body.patient_id, body.patient_mrn or "", by)
     scan_id = robots.active_scan_id(db, robot.id)
     if scan_id is not None:
         raise RobotBusy(f"robot {robot.name!r} is running scan {scan_id}; teach mode needs an idle robot")
@@ -77,6 +79,21 @@ def start_session(db: Session, body: SessionCreate, by: User) -> SessionPublic:
     return session_public(db, session)
 
 
+def _check_patient(db: Session, patient_id: int, mrn: str, by: User) -> None:
+    """Both identifiers must name one patient. An unknown id and a wrong MRN get the same answer (audited), so a
+    technician, who sees no patient records, cannot learn from it which patient ids exist."""
+    patient = db.get(Patient, patient_id)
+    if patient is None or patient.mrn != mrn:
+        audit.record(db, by, "refused", "teach_session", None, {"reason": "patient identifiers do not match"})
+        db.commit()
+        raise InvalidInput(
+            "patient_mrn",
+            "(not shown)",
+            "patient_id and patient_mrn must name the same patient; check both on the patient's wristband or with "
+            "the clinician",
+        )
+
+
 def stop_session(db: Session, session_id: int, by: User | None, reason: str = "stopped") -> SessionPublic:
     session = load_session(db, session_id)
     if session.state != SessionState.recording:
@@ -97,7 +114,15 @@ def list_sessions(db: Session, *, limit: int, offset: int, robot_id: int | None)
 
 
 def parse(document: dict[str, Any]) -> Demonstration:
-    """Validate a ``sonospine.demo/1`` document as the recorder wrote it; ``InvalidInput`` says what is wrong."""
+    """Validate a ``sonospine.demo/1`` document as the recorder wrote it, within the physical bounds of a
+    demonstration (``DemonstrationDocument``); ``InvalidInput`` says what is wrong."""
+    try:
+        DemonstrationDocument.model_validate(document)
+    except ValidationError as e:
+        first = e.errors()[0]
+        where = ".".join(str(p) for p in first.get("loc", ()))
+        message = str(first.get("msg", "invalid")).removeprefix("Value error, ")
+        raise InvalidInput("document", document.get("schema"), f"{where + ': ' if where else ''}{message}") from e
     try:
         demo = from_document(document, where="demonstration")
         demo.validate(where="demonstration")

@@ -3,7 +3,8 @@ recorder samples it at 20 Hz.
 
 While a teach session records on a simulated robot, the scene runs ``SimTeachSession`` (gravity-compensated arm
 guided by a hand spring towards the handle's pose, pressing with the force set on the slider) over the session's
-back, in its own thread, paced to real time, and only while a browser shows the scene. "Start recording" starts
+back, in its own thread, paced to real time, and only while a teacher's browser shows the scene: the controls go to
+technicians and admins only (``TeachPanel``), never to a clinician watching a scan. "Start recording" starts
 a ``DemoRecorder``; "Stop and save" finishes it and hands the ``sonospine.demo/1`` document to
 ``on_demonstration`` (the scene process passes it to the backend, which stores it in the session like any
 recording).
@@ -15,7 +16,9 @@ import logging
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
+from urllib.parse import urlsplit
 
 import numpy as np
 import numpy.typing as npt
@@ -40,24 +43,115 @@ def _wxyz(R: FloatArray) -> FloatArray:
     return np.asarray(Rotation.from_matrix(R).as_quat(scalar_first=True))
 
 
-class TeachPanel:
-    """The teach controls, made once when the scene starts and shown while a session records.
+TEACH_PATH = "/teach"
+"""The backend's relay opens a technician's or admin's connection to the scene on this path, anyone else's on
+``/view`` (``backend.api.frontend``); only the former get the teach controls."""
 
-    Made once, not per session: viser clients that connect while GUI elements are being added can receive an
-    element's first update before the element itself (and log an error); showing and hiding existing elements
-    has no such race. The buttons call whichever driver is current.
+
+def opened_as_teacher(server: viser.ViserServer, client: viser.ClientHandle) -> bool:
+    """Whether the relay opened this client's connection as a teacher's (the path of its WebSocket request).
+
+    viser does not hand the request to its client handles, so this reads its connection table (an internal of the
+    pinned viser 1.1.1). Should that change, nobody gets the controls (fail closed), and a test says so. The relay
+    also drops every control message a non-teacher's browser sends, so hiding is not the only guard."""
+    try:
+        connection = server._websock_server._live_connections[client.client_id]
+        request = connection.request
+        return request is not None and urlsplit(str(request.path)).path == TEACH_PATH
+    except (AttributeError, KeyError, TypeError):
+        return False
+
+
+@dataclass
+class _Controls:
+    folder: Any
+    press: Any
+    record: Any
+    save: Any
+    status: Any
+
+
+class TeachPanel:
+    """The teach controls, one set per teaching client and none for anyone else (a clinician watching a scan sees
+    the scene, not the Record buttons), shown while a session records.
+
+    Each set is made in the client's connect callback, before viser sends that client anything, so it never
+    receives an element's update before the element (the race a shared set made at run time would have). The
+    panel keeps the state every set shows (visible, press, recording, status) and the buttons call whichever
+    driver is current.
     """
 
-    def __init__(self, server: viser.ViserServer) -> None:
-        self.folder = server.gui.add_folder("Teach mode", visible=False)
-        with self.folder:
-            self.press = server.gui.add_slider("Press (N)", 0.0, MAX_PRESS_N, 0.5, 10.0)
-            self.record = server.gui.add_button("Start recording")
-            self.save = server.gui.add_button("Stop and save", disabled=True)
-            self.status = server.gui.add_markdown("Drag the handle: the arm follows in teach mode.")
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        is_teacher: Callable[[viser.ViserServer, viser.ClientHandle], bool] = opened_as_teacher,
+    ) -> None:
+        self._server = server
+        self._is_teacher = is_teacher
+        self._lock = threading.Lock()
+        self._controls: dict[int, _Controls] = {}
         self.driver: TeachDriver | None = None
-        self.record.on_click(lambda _: self.driver.start_recording() if self.driver else None)
-        self.save.on_click(lambda _: self.driver.stop_and_save() if self.driver else None)
+        self.visible = False
+        self.press_n = 10.0
+        self.recording = False
+        self.status = "Drag the handle: the arm follows in teach mode."
+        server.on_client_connect(self._connect)
+        server.on_client_disconnect(self._disconnect)
+
+    @property
+    def teacher_clients(self) -> list[int]:
+        with self._lock:
+            return sorted(self._controls)
+
+    def _connect(self, client: viser.ClientHandle) -> None:
+        if not self._is_teacher(self._server, client):
+            return
+        gui = client.gui
+        folder = gui.add_folder("Teach mode", visible=self.visible)
+        with folder:
+            press = gui.add_slider("Press (N)", 0.0, MAX_PRESS_N, 0.5, self.press_n)
+            record = gui.add_button("Start recording", disabled=self.recording)
+            save = gui.add_button("Stop and save", disabled=not self.recording)
+            status = gui.add_markdown(self.status)
+        press.on_update(lambda _: self._pressed(float(press.value)))
+        record.on_click(lambda _: self.driver.start_recording() if self.driver else None)
+        save.on_click(lambda _: self.driver.stop_and_save() if self.driver else None)
+        with self._lock:
+            self._controls[client.client_id] = _Controls(folder, press, record, save, status)
+
+    def _disconnect(self, client: viser.ClientHandle) -> None:
+        with self._lock:
+            self._controls.pop(client.client_id, None)
+
+    def _each(self) -> list[_Controls]:
+        with self._lock:
+            return list(self._controls.values())
+
+    def _pressed(self, value_n: float) -> None:
+        self.press_n = value_n
+        for c in self._each():
+            if float(c.press.value) != value_n:
+                c.press.value = value_n
+
+    def show(self, visible: bool) -> None:
+        self.visible = visible
+        for c in self._each():
+            c.folder.visible = visible
+
+    def set_press(self, value_n: float) -> None:
+        self.press_n = value_n
+        for c in self._each():
+            c.press.value = value_n
+
+    def set_recording(self, recording: bool) -> None:
+        self.recording = recording
+        for c in self._each():
+            c.record.disabled, c.save.disabled = recording, not recording
+
+    def set_status(self, text: str) -> None:
+        self.status = text
+        for c in self._each():
+            c.status.content = text
 
 
 class TeachDriver:
@@ -98,11 +192,10 @@ class TeachDriver:
         self._handle.on_update(self._moved)
         self._panel = panel
         panel.driver = self
-        panel.press.value = float(round(press_n))  # type: ignore[misc]  # settable at run time; viser types it read-only
-        panel.record.disabled, panel.save.disabled = False, True
-        panel.status.content = f"Session {session_id}: drag the handle, the arm follows in teach mode."
-        panel.folder.visible = True
-        self._press, self._record, self._save, self._status = panel.press, panel.record, panel.save, panel.status
+        panel.set_press(float(round(press_n)))
+        panel.set_recording(False)
+        panel.set_status(f"Session {session_id}: drag the handle, the arm follows in teach mode.")
+        panel.show(True)
         self.skin_obj, self.T_world_patient = self._scene.skin_obj, self._scene.T_world_patient
         self._thread = threading.Thread(target=self._run, name=f"teach-{session_id}", daemon=True)
 
@@ -119,13 +212,13 @@ class TeachDriver:
     def start_recording(self) -> None:
         with self._lock:
             self._recorder = DemoRecorder(model=self._scene.model)
-        self._record.disabled, self._save.disabled = True, False
-        self._status.content = "**Recording** at 20 Hz…"
+        self._panel.set_recording(True)
+        self._panel.set_status("**Recording** at 20 Hz…")
 
     def stop_and_save(self) -> None:
         with self._lock:
             recorder, self._recorder = self._recorder, None
-        self._record.disabled, self._save.disabled = False, True
+        self._panel.set_recording(False)
         if recorder is None:
             return
         self._recorded += 1
@@ -139,10 +232,10 @@ class TeachDriver:
         try:
             demo = recorder.finish(f"teach-{self.session_id}-{self._recorded:03d}", provenance)
         except Exception as e:  # too short, or not a valid demonstration: say so, record again
-            self._status.content = f"Not saved: {e}"
+            self._panel.set_status(f"Not saved: {e}")
             return
         self._on_demonstration({"type": "demonstration", "session_id": self.session_id, "document": to_document(demo)})
-        self._status.content = (
+        self._panel.set_status(
             f"Saved demonstration {self._recorded} ({demo.duration_s:.1f} s, {demo.n_samples} samples)."
         )
 
@@ -150,7 +243,7 @@ class TeachDriver:
         """One teach-mode tick: the hand pulls the probe towards the handle and presses; the recorder samples."""
         with self._lock:
             T, recorder = self._T_target, self._recorder
-        self._session.set_guide_target(T, float(self._press.value))
+        self._session.set_guide_target(T, self._panel.press_n)
         obs = self._session.teach_step()
         if recorder is not None:
             recorder.observe(obs)
@@ -161,7 +254,7 @@ class TeachDriver:
         next_tick, next_draw = time.monotonic(), 0.0
         try:
             while not self._stop.is_set():
-                if not self._server.get_clients():  # nobody is guiding: don't spend a core on the simulation
+                if not self._panel.teacher_clients:  # nobody can guide: don't spend a core on the simulation
                     self._stop.wait(0.2)
                     next_tick = time.monotonic()
                     continue
@@ -178,7 +271,7 @@ class TeachDriver:
                     next_tick = time.monotonic()  # fell behind (the scene process is niced): don't catch up
         except Exception:
             log.exception("teach simulation of session %s failed", self.session_id)
-            self._status.content = "The teach simulation stopped on an error; see scene.log."
+            self._panel.set_status("The teach simulation stopped on an error; see scene.log.")
 
     def close(self) -> None:
         self._stop.set()
@@ -187,5 +280,5 @@ class TeachDriver:
         self._handle.remove()
         if self._panel.driver is self:
             self._panel.driver = None
-            self._panel.folder.visible = False
+            self._panel.show(False)
         self._scene.robot.disconnect()

@@ -26,7 +26,8 @@ from backend.db.base import Base
 from backend.db.engine import make_engine
 from backend.db.tables import Role, User
 from backend.security import hash_password, issue_token
-from backend.settings import Settings, WorkerSettings
+from backend.services import auth_sessions
+from backend.settings import AuthSettings, Settings, WorkerSettings
 
 PG_HOST = os.environ.get("SONOSPINE_TEST_PG_HOST", "127.0.0.1")
 PG_ADMIN_DSN = f"host={PG_HOST} port=5432 user=postgres dbname=postgres connect_timeout=3"
@@ -160,6 +161,19 @@ class Actor:
     user_id: int
     role: Role
     headers: dict[str, str]
+    session_id: str = ""
+
+
+def bearer(user_id: int, role: Role, session_id: str) -> dict[str, str]:
+    return {"Authorization": f"Bearer {issue_token(user_id, role, SECRET, 900, session_id=session_id)}"}
+
+
+def signed_in_headers(state: AppState, user: User) -> dict[str, str]:
+    """A new sign-in session for ``user`` (as a password sign-in would start) and its bearer header."""
+    with state.sessions() as db:
+        issued = auth_sessions.start(db, user, "test", AuthSettings())
+        db.commit()
+    return bearer(user.id, user.role, issued.session_id)
 
 
 def _insert_users(state: AppState, specs: list[tuple[Role, str | None, bool]]) -> list[Actor]:
@@ -175,9 +189,13 @@ def _insert_users(state: AppState, specs: list[tuple[Role, str | None, bool]]) -
             for role, username, active in specs
         ]
         db.add_all(users)
+        db.flush()
+        # Each a signed-in session, as after POST /auth/token (tokens name their session, for revocation).
+        issued = [auth_sessions.start(db, u, "test", AuthSettings()) for u in users]
         db.commit()  # one commit (one fsync) for all of them
         return [
-            Actor(u.id, u.role, {"Authorization": f"Bearer {issue_token(u.id, u.role, SECRET, 900)}"}) for u in users
+            Actor(u.id, u.role, bearer(u.id, u.role, i.session_id), i.session_id)
+            for u, i in zip(users, issued, strict=True)
         ]
 
 

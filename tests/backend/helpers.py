@@ -65,3 +65,10 @@ def add_running_scan(db: Session, seeded: dict[str, int], created_by_id: int) ->
     db.add(scan)
     db.commit()
     return scan.id
+
+
+def ws_ticket(client: TestClient, headers: dict[str, str]) -> str:
+    """A single-use WebSocket ticket for the signed-in user of ``headers`` (tokens never go into URLs)."""
+    response = client.post("/api/v1/auth/ws-ticket", headers=headers)
+    assert response.status_code == 200, response.text
+    return str(response.json()["ticket"])

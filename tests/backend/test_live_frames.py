@@ -22,7 +22,7 @@ from controller.worker.link import Link
 from controller.worker.outbox import LIVE_FRAME_MAX_WIDTH_PX, Outbox, live_frame_message
 from controller.worker.protocol import COMMANDS, EVENTS, LiveFrame, decode, encode
 from tests.backend.conftest import Actor
-from tests.backend.helpers import create_scan
+from tests.backend.helpers import create_scan, ws_ticket
 
 
 def _frame(time_s: float, shape: tuple[int, int] = (48, 64), detection: dict[str, float] | None = None) -> Frame:
@@ -91,11 +91,11 @@ def test_the_telemetry_websocket_carries_live_frames(
     clinician = actors[Role.clinician]
     scan_id = create_scan(client, seeded, clinician.headers)
     assert client.post(f"/api/v1/scans/{scan_id}/start", headers=clinician.headers).status_code == 200
-    token = clinician.headers["Authorization"].removeprefix("Bearer ")
+    ticket = ws_ticket(client, clinician.headers)
     frames: list[dict[str, Any]] = []
     samples = 0
     deadline = time.monotonic() + 60.0
-    with client.websocket_connect(f"/api/v1/scans/{scan_id}/telemetry?token={token}") as ws:
+    with client.websocket_connect(f"/api/v1/scans/{scan_id}/telemetry?ticket={ticket}") as ws:
         while len(frames) < 3 and time.monotonic() < deadline:
             message = ws.receive_json()
             if message["type"] == "frame":

@@ -53,14 +53,13 @@ def test_force_above_a_lowered_ceiling_is_refused(database_url: str, tmp_path: P
     settings = make_settings(database_url, tmp_path).model_copy(update={"force_ceiling_n": 12.0})
     state = build_state(settings)
     from backend.db.tables import Role, User
-    from backend.security import issue_token
-    from tests.backend.conftest import PASSWORD_HASH, SECRET
+    from tests.backend.conftest import PASSWORD_HASH, signed_in_headers
 
     with state.sessions() as db:
         user = User(username="tech", role=Role.technician, password_hash=PASSWORD_HASH)
         db.add(user)
         db.commit()
-        headers = {"Authorization": f"Bearer {issue_token(user.id, Role.technician, SECRET, 900)}"}
+    headers = signed_in_headers(state, user)
     with TestClient(create_app(state=state)) as client:
         response = client.post("/api/v1/presets", json={**NORMAL, "target_force_n": 15.0}, headers=headers)
         assert response.status_code == 422

@@ -11,8 +11,9 @@ from __future__ import annotations
 import pytest
 from fastapi.testclient import TestClient
 
-from backend.db.tables import Role
-from tests.backend.conftest import Actor
+from backend.api.state import AppState
+from backend.db.tables import Role, User
+from tests.backend.conftest import Actor, signed_in_headers
 
 A, C, T, I = "admin", "clinician", "technician", "integration"
 PUBLIC = "public"
@@ -20,14 +21,25 @@ EVERYONE = (A, C, T, I)
 
 EXPECTED: dict[tuple[str, str], tuple[str, ...]] = {
     ("POST", "/api/v1/auth/token"): (PUBLIC,),
+    ("POST", "/api/v1/auth/logout"): EVERYONE,
+    ("POST", "/api/v1/auth/ws-ticket"): EVERYONE,
+    ("POST", "/api/v1/auth/password"): EVERYONE,
     ("GET", "/api/v1/auth/me"): EVERYONE,
     ("GET", "/api/v1/setup"): (PUBLIC,),
     ("POST", "/api/v1/setup/admin"): (PUBLIC,),
-    ("GET", "/api/v1/health"): (PUBLIC,),
+    ("GET", "/api/v1/health"): (PUBLIC,),  # the bare liveness probe
+    ("GET", "/api/v1/health/details"): EVERYONE,
     ("GET", "/api/v1/users"): (A,),
     ("POST", "/api/v1/users"): (A,),
     ("GET", "/api/v1/users/{user_id}"): (A,),
     ("PATCH", "/api/v1/users/{user_id}"): (A,),
+    ("POST", "/api/v1/users/{user_id}/unlock"): (A,),
+    ("POST", "/api/v1/users/{user_id}/revoke-sessions"): (A,),
+    ("GET", "/api/v1/clients"): (A,),
+    ("POST", "/api/v1/clients"): (A,),
+    ("GET", "/api/v1/clients/{client_pk}"): (A,),
+    ("PATCH", "/api/v1/clients/{client_pk}"): (A,),
+    ("POST", "/api/v1/clients/{client_pk}/rotate-secret"): (A,),
     ("GET", "/api/v1/patients"): (A, C, I),
     ("POST", "/api/v1/patients"): (A, C, I),
     ("GET", "/api/v1/patients/{patient_id}"): (A, C, I),
@@ -77,8 +89,18 @@ EXPECTED: dict[tuple[str, str], tuple[str, ...]] = {
     ("GET", "/api/v1/audit"): (A,),
 }
 
+# Calls that end the caller's own session: each gets a session of its own, so the later rows still sign in.
+OWN_SESSION_ENDED = {("POST", "/api/v1/auth/logout")}
+
 # Ids that name nothing: an allowed role then gets 404/422, never a side effect.
 _PARAMS = {"name": "telemetry.csv", "observation_id": "scan-999999-curve-1-spa"}
+
+
+def _user(state: AppState, user_id: int) -> User:
+    with state.sessions() as db:
+        user = db.get(User, user_id)
+        assert user is not None
+        return user
 
 
 def _url(path: str) -> str:
@@ -90,22 +112,30 @@ def _url(path: str) -> str:
     return path
 
 
-def _operations(client: TestClient) -> set[tuple[str, str]]:
-    paths = client.get("/openapi.json").json()["paths"]
+def _operations(client: TestClient, headers: dict[str, str]) -> set[tuple[str, str]]:
+    paths = client.get("/openapi.json", headers=headers).json()["paths"]
     return {(method.upper(), path) for path, ops in paths.items() for method in ops}
 
 
-def test_the_table_covers_every_operation(client: TestClient) -> None:
-    operations = _operations(client)
+def test_the_table_covers_every_operation(client: TestClient, admin: dict[str, str]) -> None:
+    operations = _operations(client, admin)
     assert operations - EXPECTED.keys() == set(), "new endpoints need a row in EXPECTED"
     assert EXPECTED.keys() - operations == set(), "EXPECTED lists endpoints that no longer exist"
 
 
-def test_every_endpoint_for_every_role(client: TestClient, actors: dict[Role, Actor]) -> None:
+def test_the_api_document_is_for_signed_in_users(client: TestClient, actors: dict[Role, Actor]) -> None:
+    assert client.get("/openapi.json").status_code == 401
+    for actor in actors.values():
+        assert client.get("/openapi.json", headers=actor.headers).status_code == 200
+
+
+def test_every_endpoint_for_every_role(client: TestClient, state: AppState, actors: dict[Role, Actor]) -> None:
     failures = []
     for (method, path), allowed in sorted(EXPECTED.items()):
         for who in (None, *Role):
             headers = actors[who].headers if who is not None else {}
+            if who is not None and (method, path) in OWN_SESSION_ENDED:
+                headers = signed_in_headers(state, _user(state, actors[who].user_id))
             response = client.request(method, _url(path), headers=headers, json={} if method != "GET" else None)
             status = response.status_code
             if status >= 500:

@@ -18,7 +18,7 @@ from backend.db.tables import Role
 from controller.worker.artifacts import FRAMES_FILE, PARTIAL_SUFFIX
 from controller.worker.frames import read_frames
 from tests.backend.conftest import Actor, make_settings
-from tests.backend.helpers import add_running_scan, create_scan, scan_state, wait_for, wait_for_state
+from tests.backend.helpers import add_running_scan, create_scan, scan_state, wait_for, wait_for_state, ws_ticket
 
 
 @pytest.fixture
@@ -146,8 +146,8 @@ def test_telemetry_streams_over_the_websocket(
 ) -> None:
     clinician = actors[Role.clinician]
     scan_id = _start(client, seeded, clinician.headers)
-    token = clinician.headers["Authorization"].removeprefix("Bearer ")
-    with client.websocket_connect(f"/api/v1/scans/{scan_id}/telemetry?token={token}") as ws:
+    ticket = ws_ticket(client, clinician.headers)
+    with client.websocket_connect(f"/api/v1/scans/{scan_id}/telemetry?ticket={ticket}") as ws:
         samples = []
         while len(samples) < 20:
             message = ws.receive_json()
@@ -171,17 +171,18 @@ def test_telemetry_needs_a_clinician_token(
     scan_id = create_scan(client, seeded, actors[Role.clinician].headers)
     from starlette.websockets import WebSocketDisconnect
 
-    for token, code in (("", 4401), ("garbage", 4401)):
+    token = actors[Role.clinician].headers["Authorization"].removeprefix("Bearer ")
+    for query, code in (("", 4401), ("ticket=garbage", 4401), (f"token={token}", 4401)):  # never a token in a URL
         with (
             pytest.raises(WebSocketDisconnect) as info,
-            client.websocket_connect(f"/api/v1/scans/{scan_id}/telemetry?token={token}") as ws,
+            client.websocket_connect(f"/api/v1/scans/{scan_id}/telemetry?{query}") as ws,
         ):
             ws.receive_json()
         assert info.value.code == code
-    integration = actors[Role.integration].headers["Authorization"].removeprefix("Bearer ")
+    integration = ws_ticket(client, actors[Role.integration].headers)
     with (
         pytest.raises(WebSocketDisconnect) as info,
-        client.websocket_connect(f"/api/v1/scans/{scan_id}/telemetry?token={integration}") as ws,
+        client.websocket_connect(f"/api/v1/scans/{scan_id}/telemetry?ticket={integration}") as ws,
     ):
         ws.receive_json()
     assert info.value.code == 4403

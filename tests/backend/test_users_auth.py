@@ -63,8 +63,10 @@ def test_deactivated_users_are_locked_out(client: TestClient, make_user: Callabl
 def test_expired_and_forged_tokens_are_refused(client: TestClient, make_user: Callable[..., Actor]) -> None:
     user = make_user(Role.admin)
     past = dt.datetime.now(dt.UTC) - dt.timedelta(hours=2)
-    expired = issue_token(user.user_id, Role.admin, SECRET, 60, now=past)
-    forged = issue_token(user.user_id, Role.admin, "some-other-key-that-is-long-enough-000", 900)
+    expired = issue_token(user.user_id, Role.admin, SECRET, 60, now=past, session_id=user.session_id)
+    forged = issue_token(
+        user.user_id, Role.admin, "some-other-key-that-is-long-enough-000", 900, session_id=user.session_id
+    )
     for token, needle in ((expired, "expired"), (forged, "not valid"), ("garbage", "not valid")):
         response = client.get("/api/v1/auth/me", headers={"Authorization": f"Bearer {token}"})
         assert response.status_code == 401 and needle in response.json()["detail"]
@@ -72,7 +74,8 @@ def test_expired_and_forged_tokens_are_refused(client: TestClient, make_user: Ca
 
 def test_the_role_comes_from_the_database_not_the_token(client: TestClient, make_user: Callable[..., Actor]) -> None:
     clinician = make_user(Role.clinician)
-    claims_admin = issue_token(clinician.user_id, Role.admin, SECRET, 900)  # a token claiming more than the user has
+    # a token claiming more than the user has
+    claims_admin = issue_token(clinician.user_id, Role.admin, SECRET, 900, session_id=clinician.session_id)
     response = client.get("/api/v1/users", headers={"Authorization": f"Bearer {claims_admin}"})
     assert response.status_code == 403
 

@@ -38,7 +38,7 @@ CHROMIUM_ARGS = [
     "--no-first-run",
 ]
 SETUP_TOKEN = "e2e-setup-token"
-ADMIN = ("admin", "e2e admin password")
+ADMIN = ("admin", "e2e harbour lantern quartz")  # the password policy refuses one containing the user name
 # Every scan's board run: long enough to watch and stop, short enough to wait for. The slide must stay on the
 # board (its face spans z 0.45–1.05 m, the slide starts at 0.6 m): 20 s at 2 cm/s ends at 1.0 m. (At the default
 # 5 cm/s a run this long slides off the top edge, and the arm then flails until it is stopped.)

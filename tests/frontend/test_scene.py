@@ -116,7 +116,7 @@ def test_in_teach_mode_the_arm_follows_the_handle_and_recordings_are_handed_over
     handed: list[dict[str, object]] = []
     panel = TeachPanel(server)
     driver = TeachDriver(server, panel, lambda q, T: drawn.append(T), 7, "parametric-back", handed.append)
-    assert panel.folder.visible and panel.driver is driver
+    assert panel.visible and panel.driver is driver
     try:
         start = driver.step().p_world_probe_m.copy()
         for _ in range(300):  # settle on the skin, pressing
@@ -140,4 +140,55 @@ def test_in_teach_mode_the_arm_follows_the_handle_and_recordings_are_handed_over
     finally:
         driver.close()
         server.stop()
-    assert not panel.folder.visible and panel.driver is None  # hidden again for the next session
+    assert not panel.visible and panel.driver is None  # hidden again for the next session
+
+
+def test_only_connections_the_relay_opened_as_a_teachers_get_the_teach_controls() -> None:
+    """The backend's relay opens technicians' and admins' scene connections on /teach, everyone else's on /view;
+    the scene gives the Record controls to the former only (a clinician watching a scan never sees them)."""
+    import socket
+    import time
+
+    import msgspec
+    import viser
+    from viser import _messages
+    from websockets.sync.client import connect
+
+    from frontend.scene.teach import TeachPanel
+
+    # viser counts a browser as a client from its first camera message.
+    camera = _messages.ViewerCameraMessage(
+        wxyz=(1.0, 0.0, 0.0, 0.0),
+        position=(0.0, 0.0, 1.0),
+        fov=1.0,
+        near=0.01,
+        far=10.0,
+        image_height=480,
+        image_width=640,
+        look_at=(0.0, 0.0, 0.0),
+        up_direction=(0.0, 0.0, 1.0),
+    )
+    hello = msgspec.msgpack.encode(camera.as_serializable_dict())
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
+    panel = TeachPanel(server)
+    protocol = f"viser-v{viser.__version__}"
+    try:
+        with (
+            connect(f"ws://127.0.0.1:{port}/view", subprotocols=[protocol]) as viewer,  # type: ignore[list-item]
+            connect(f"ws://127.0.0.1:{port}/teach", subprotocols=[protocol]) as teacher,  # type: ignore[list-item]
+        ):
+            viewer.send(hello)
+            teacher.send(hello)
+            deadline = time.monotonic() + 10.0
+            while (len(server.get_clients()) < 2 or not panel.teacher_clients) and time.monotonic() < deadline:
+                time.sleep(0.05)  # (connect callbacks run just after a client is registered)
+            time.sleep(0.5)
+            assert len(server.get_clients()) == 2, "both connections should be viser clients"
+            assert len(panel.teacher_clients) == 1  # the /teach one only
+            assert viewer.protocol.state.name == "OPEN" and teacher.protocol.state.name == "OPEN"
+    finally:
+        server.stop()

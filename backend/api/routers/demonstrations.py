@@ -1,13 +1,19 @@
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated
 
-from fastapi import APIRouter, Body, Query
+from fastapi import APIRouter, Query
 from fastapi.responses import FileResponse
 
 from backend.api.deps import IdPath, Limit, Offset, SessionDep, StateDep, Teacher
 from backend.schemas.common import MAX_ID, Page
-from backend.schemas.demonstrations import DemonstrationPublic, SessionCreate, SessionPublic, SimulateDemonstrations
+from backend.schemas.demonstrations import (
+    DemonstrationDocument,
+    DemonstrationPublic,
+    SessionCreate,
+    SessionPublic,
+    SimulateDemonstrations,
+)
 from backend.services import demonstrations
 
 router = APIRouter(prefix="/demonstrations", tags=["demonstrations"])
@@ -48,14 +54,14 @@ def list_demonstrations(session_id: IdPath, db: SessionDep, _: Teacher) -> list[
 @router.post("/sessions/{session_id}/demonstrations", response_model=DemonstrationPublic, status_code=201)
 def add_demonstration(
     session_id: IdPath,
-    document: Annotated[
-        dict[str, Any], Body(description="one demonstration in the recorder's format, sonospine.demo/1")
-    ],
+    document: DemonstrationDocument,
     db: SessionDep,
     by: Teacher,
     app: StateDep,
 ) -> DemonstrationPublic:
-    return demonstrations.add(db, app.store, session_id, demonstrations.parse(document), by)
+    """One demonstration in the recorder's format, sonospine.demo/1, within physical bounds (force below the
+    safety stop, the probe within reach at hand-guiding speed, at most 300 s); the body may be up to 6 MiB."""
+    return demonstrations.add(db, app.store, session_id, demonstrations.parse(document.document()), by)
 
 
 @router.post("/sessions/{session_id}/simulate", response_model=list[DemonstrationPublic], status_code=201)

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Path, Request
+from fastapi import APIRouter, Path
 from fastapi.responses import JSONResponse
 
-from backend.api.deps import IdPath, ReportReader, SessionDep
+from backend.api.deps import IdPath, ReportReader, SessionDep, StateDep
 from backend.db.tables import Patient
 from backend.exports import fhir
 from backend.services import audit, patients
@@ -23,9 +23,10 @@ def _fhir(body: dict[str, Any]) -> JSONResponse:
 
 
 @router.get("/DiagnosticReport/{scan_id}", response_class=JSONResponse, responses=_RESPONSES)
-def get_diagnostic_report(scan_id: IdPath, request: Request, db: SessionDep, by: ReportReader) -> JSONResponse:
+def get_diagnostic_report(scan_id: IdPath, db: SessionDep, by: ReportReader, state: StateDep) -> JSONResponse:
     """The scan's report; ``result`` references one Observation per angle, ``subject`` the Patient."""
-    body = fhir.diagnostic_report(db, scan_id, str(request.base_url).rstrip("/"))
+    # Links are built from the configured public URL, never from the request's Host header (which a client sets).
+    body = fhir.diagnostic_report(db, scan_id, state.settings.public_url)
     audit.record_read(db, by, "scan_export", scan_id, format="fhir")
     return _fhir(body)
 

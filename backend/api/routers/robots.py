@@ -15,7 +15,14 @@ from backend.api.deps import (
     StateDep,
 )
 from backend.schemas.common import Page
-from backend.schemas.robots import RobotAcknowledge, RobotCreate, RobotPublic, RobotStopResult, RobotUpdate
+from backend.schemas.robots import (
+    RobotAcknowledge,
+    RobotCreate,
+    RobotPublic,
+    RobotStopResult,
+    RobotUpdate,
+    check_address,
+)
 from backend.services import robot_stop, robots, stop_latch
 
 router = APIRouter(prefix="/robots", tags=["robots"])
@@ -27,7 +34,9 @@ def list_robots(db: SessionDep, _: RobotReader, limit: Limit = 100, offset: Offs
 
 
 @router.post("", response_model=RobotPublic, status_code=201)
-def create_robot(body: RobotCreate, db: SessionDep, by: RobotEditor) -> RobotPublic:
+def create_robot(body: RobotCreate, db: SessionDep, by: RobotEditor, state: StateDep) -> RobotPublic:
+    if body.address is not None:
+        check_address(body.address, state.settings.xarm_networks)
     return robots.create(db, body, by)
 
 
@@ -37,7 +46,9 @@ def get_robot(robot_id: IdPath, db: SessionDep, _: RobotReader) -> RobotPublic:
 
 
 @router.patch("/{robot_id}", response_model=RobotPublic)
-def update_robot(robot_id: IdPath, body: RobotUpdate, db: SessionDep, by: RobotEditor) -> RobotPublic:
+def update_robot(robot_id: IdPath, body: RobotUpdate, db: SessionDep, by: RobotEditor, state: StateDep) -> RobotPublic:
+    if body.address is not None:
+        check_address(body.address, state.settings.xarm_networks)
     return robots.update(db, robot_id, body, by)
 
 

@@ -11,6 +11,7 @@ from starlette.concurrency import run_in_threadpool
 from backend.api.deps import (
     IdPath,
     Limit,
+    LiveWatcher,
     Offset,
     ReportReader,
     ScanOperator,
@@ -19,14 +20,12 @@ from backend.api.deps import (
     StateDep,
 )
 from backend.api.state import AppState
-from backend.db.tables import Role, ScanState, User
-from backend.errors import BackendError, Forbidden, Unauthorized
+from backend.db.tables import FINAL_SCAN_STATES, ScanState, User
 from backend.exports import dicom, pdf
 from backend.schemas.common import MAX_ID, Page, UtcTimestamp
 from backend.schemas.scans import ScanArtifactPublic, ScanCommand, ScanCreate, ScanPublic, ScanSummary
-from backend.security import read_token
 from backend.services import audit, scan_runner, scans
-from backend.services.telemetry import END
+from backend.services.telemetry import END, Subscription
 
 router = APIRouter(prefix="/scans", tags=["scans"])
 
@@ -143,18 +142,36 @@ def export_pdf(scan_id: IdPath, db: SessionDep, by: ReportReader, app: StateDep)
 
 
 @router.websocket("/{scan_id}/telemetry")
-async def telemetry(websocket: WebSocket, scan_id: int, token: str | None = None) -> None:
-    """Live telemetry (JSON messages: ``telemetry``, ``state``, ``safety``, finally ``end``). Auth: ``?token=``."""
-    app: AppState = websocket.app.state.sonospine
+async def telemetry(websocket: WebSocket, scan_id: IdPath, user: LiveWatcher, app: StateDep) -> None:
+    """Live telemetry (JSON messages: ``telemetry``, ``state``, ``safety``, ``frame``, finally ``end``).
+
+    Authentication as for every route (``backend.api.deps``): ``?ticket=`` from ``POST /auth/ws-ticket`` (browsers)
+    or a bearer header. Refusals close the socket with 4401 (not signed in), 4403 (role), 4404 (unknown scan),
+    4422 (bad id). A scan that has already ended gets its ``end`` message at once."""
+    sub = app.hub.subscribe(scan_id)  # before reading the state: an end between the two is then not missed
     try:
-        if not 1 <= scan_id <= MAX_ID:
-            raise Forbidden(f"scan id {scan_id} is out of range")
-        await run_in_threadpool(_authorize_watch, app, token, scan_id)
-    except BackendError as e:
-        await websocket.close(code=4401 if e.status_code == 401 else 4403 if e.status_code == 403 else 4404)
-        return
-    await websocket.accept()
-    sub = app.hub.subscribe(scan_id)
+        ended = await run_in_threadpool(_open_watch, app, user, scan_id)
+        await websocket.accept()
+        if ended is not None:
+            await websocket.send_json(ended)
+            await websocket.close()
+            return
+        await _stream(websocket, sub)
+    finally:
+        app.hub.unsubscribe(sub)
+
+
+def _open_watch(app: AppState, user: User, scan_id: int) -> dict[str, object] | None:
+    """Audit the watch; the scan's ``end`` message when it is already over (404 when it does not exist)."""
+    with app.sessions() as db:
+        scan = scans.load(db, scan_id)
+        audit.record_read(db, user, "scan_telemetry", scan_id)
+        if scan.state in FINAL_SCAN_STATES:
+            return {"type": END, "scan_id": scan_id, "state": scan.state.value, "reason": scan.abort_reason}
+    return None
+
+
+async def _stream(websocket: WebSocket, sub: Subscription) -> None:
     receiver = asyncio.create_task(_drain(websocket))
     try:
         while True:
@@ -171,7 +188,6 @@ async def telemetry(websocket: WebSocket, scan_id: int, token: str | None = None
     except WebSocketDisconnect:
         return
     finally:
-        app.hub.unsubscribe(sub)
         receiver.cancel()
         with contextlib.suppress(asyncio.CancelledError, Exception):
             await receiver
@@ -198,17 +214,3 @@ def export_dicom_sr(scan_id: IdPath, db: SessionDep, by: ReportReader, app: Stat
         media_type="application/dicom",
         headers={"Content-Disposition": f'attachment; filename="scan-{scan_id}-sr.dcm"'},
     )
-
-
-def _authorize_watch(app: AppState, token: str | None, scan_id: int) -> None:
-    if not token:
-        raise Unauthorized("sign in first: pass ?token=<access token>")
-    claims = read_token(token, app.signing_key)
-    with app.sessions() as db:
-        user = db.get(User, claims.user_id)
-        if user is None or not user.is_active:
-            raise Unauthorized("this account no longer exists or is deactivated")
-        if user.role not in (Role.admin, Role.clinician):
-            raise Forbidden(f"role {user.role.value!r} may not watch live scans; allowed roles: admin, clinician")
-        scans.load(db, scan_id)
-        audit.record_read(db, user, "scan_telemetry", scan_id)

@@ -1,6 +1,7 @@
 """All tables; importing this module registers them on ``Base.metadata`` (alembic's target)."""
 
 from backend.db.tables.audit import AuditEvent
+from backend.db.tables.auth import AuthSession, OAuthClient
 from backend.db.tables.demonstrations import Demonstration, DemonstrationSession
 from backend.db.tables.enums import (
     ACTIVE_SCAN_STATES,
@@ -26,12 +27,14 @@ __all__ = [
     "ACTIVE_SCAN_STATES",
     "FINAL_SCAN_STATES",
     "AuditEvent",
+    "AuthSession",
     "Demonstration",
     "DemonstrationSession",
     "ForcePreset",
     "ForceSource",
     "GainModel",
     "GainModelState",
+    "OAuthClient",
     "Patient",
     "Robot",
     "RobotKind",

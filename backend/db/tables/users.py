@@ -21,3 +21,7 @@ class User(Base):
     password_hash: Mapped[str] = mapped_column(String(255))
     is_active: Mapped[bool] = mapped_column(default=True)
     created_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
+    # Consecutive failed sign-ins since the last successful one; at the configured count the account locks.
+    failed_logins: Mapped[int] = mapped_column(default=0, server_default="0")
+    locked_at: Mapped[dt.datetime | None] = mapped_column(default=None)  # cleared only by an administrator
+    password_changed_at: Mapped[dt.datetime | None] = mapped_column(default=None)

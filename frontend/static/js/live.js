@@ -1,7 +1,7 @@
 // Live telemetry over the scan's WebSocket, decoupled from drawing: messages land in a bounded queue (oldest
 // dropped first when the page can't keep up), and the page drains it once per animation frame.
 
-import { session, wsUrl } from "./api.js";
+import { ticketedWsUrl } from "./api.js";
 
 export const MAX_PENDING = 600; // ~6 s at 100 Hz; beyond this the oldest samples are dropped
 
@@ -16,8 +16,15 @@ export class TelemetryClient {
     this.connect();
   }
 
-  connect() {
-    const url = wsUrl(`/api/v1/scans/${this.scanId}/telemetry?token=${encodeURIComponent(session.token || "")}`);
+  async connect() {
+    let url;
+    try {
+      url = await ticketedWsUrl(`/api/v1/scans/${this.scanId}/telemetry`); // a new single-use ticket each time
+    } catch (_) {
+      if (!this.closed) setTimeout(() => !this.closed && this.connect(), 1000);
+      return;
+    }
+    if (this.closed) return;
     this.ws = new WebSocket(url);
     this.ws.onmessage = (event) => this.receive(JSON.parse(event.data));
     this.ws.onclose = (event) => {

@@ -1,6 +1,6 @@
 // The console's client-side router: real paths (served the same shell by the backend), one module per page.
 
-import { onUnauthorized, session } from "./api.js";
+import { onUnauthorized, session, signOut as endSession } from "./api.js";
 import { announce, h } from "./ui.js";
 
 const A = "admin", C = "clinician", T = "technician";
@@ -57,8 +57,8 @@ function renderChrome(current) {
   );
 }
 
-function signOut() {
-  session.clear();
+async function signOut() {
+  await endSession();
   navigate("/login");
 }
 
@@ -119,7 +119,8 @@ document.addEventListener("click", (event) => {
   const a = event.target.closest("a[href]");
   if (!a || a.target || a.hasAttribute("download") || event.ctrlKey || event.metaKey || event.shiftKey) return;
   const url = new URL(a.href, location.href);
-  if (url.origin !== location.origin || url.pathname.startsWith("/api/") || url.pathname.startsWith("/static/")) return;
+  const ownPage = ["/api/", "/static/", "/docs", "/scene/"].some((p) => url.pathname.startsWith(p)); // not the app's
+  if (url.origin !== location.origin || ownPage) return;
   event.preventDefault();
   navigate(url.pathname + url.search);
 });

@@ -34,7 +34,8 @@ export async function render(main, _match, params) {
       return;
     }
     const next = params.next && params.next.startsWith("/") && !params.next.startsWith("//") ? params.next : "/";
-    navigate(next, { replace: true });
+    if (next.startsWith("/docs")) location.assign(next); // the API documentation is a page of its own
+    else navigate(next, { replace: true });
   });
   main.append(form);
   form.querySelector("input").focus();

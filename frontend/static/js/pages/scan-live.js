@@ -1,7 +1,7 @@
 // Live scan view: Stop always in reach, state and progress, force and lateral-offset plots, the live
 // ultrasound frame with the detected spinous process, and the 3D scene (viser) embedded.
 
-import { get, post, session } from "../api.js";
+import { get, post, sceneSrc, session } from "../api.js";
 import { lineChart } from "../charts.js";
 import { TelemetryClient, Window } from "../live.js";
 import { announce, fmt, h, pageTitle, stateBadge } from "../ui.js";
@@ -9,12 +9,6 @@ import { announce, fmt, h, pageTitle, stateBadge } from "../ui.js";
 const SCENE_KEY = "sonospine.scene"; // "hidden" keeps the 3D scene closed (e.g. a machine without a GPU)
 const RENDER_PERIOD_MS = 1000 / 50;
 const MAX_SAFETY_LINES = 50; // draw at most 50 times a second (telemetry arrives at 50–100 Hz)
-
-function sceneSrc() {
-  const scheme = location.protocol === "https:" ? "wss:" : "ws:";
-  const ws = `${scheme}//${location.host}/scene/ws?token=${session.token}`;
-  return `/scene/?websocket=${encodeURIComponent(ws)}`;
-}
 
 export async function render(main, [id]) {
   const scan = await get(`/scans/${id}`);
@@ -41,13 +35,18 @@ export async function render(main, [id]) {
   const usCanvas = h("canvas", { id: "us-frame", width: 320, height: 240, role: "img", "aria-label": "Live ultrasound frame", hidden: true });
   const usCaption = h("p", { id: "us-caption", class: "help" }, "No ultrasound frame yet.");
   const sceneHidden = localStorage.getItem(SCENE_KEY) === "hidden";
-  const scene = h("iframe", { id: "scene", title: "3D scene: arm, probe, back surface, probe trace and current frame", src: sceneHidden ? null : sceneSrc(), hidden: sceneHidden });
+  const scene = h("iframe", { id: "scene", title: "3D scene: arm, probe, back surface, probe trace and current frame", hidden: sceneHidden });
+  // The scene's URL carries a single-use ticket, fetched when the scene is shown (never the token itself).
+  const showScene = async () => {
+    scene.src = await sceneSrc();
+  };
+  if (!sceneHidden) showScene();
   const sceneToggle = h("button", { type: "button", class: "link", id: "scene-toggle", "aria-controls": "scene" }, sceneHidden ? "Show 3D scene" : "Hide 3D scene");
   sceneToggle.addEventListener("click", () => {
     const hide = !scene.hidden;
     scene.hidden = hide;
     if (hide) scene.removeAttribute("src"); // a hidden scene costs nothing: its connection is closed
-    else scene.src = sceneSrc();
+    else showScene();
     localStorage.setItem(SCENE_KEY, hide ? "hidden" : "shown");
     sceneToggle.textContent = hide ? "Show 3D scene" : "Hide 3D scene";
   });

@@ -1,7 +1,7 @@
 // One teach session: record demonstrations (in simulation, by the seeded simulated expert), pick some, fit a gain
 // model with a progress bar, then open it to look at the fit and approve it.
 
-import { get, post, session } from "../api.js";
+import { get, post, sceneSrc } from "../api.js";
 import { announce, clearErrors, field, fmt, fmtDateTime, h, pageTitle, showApiError, stateBadge } from "../ui.js";
 
 const POLL_MS = 400;
@@ -140,14 +140,16 @@ export async function render(main, [id]) {
   // records; its "Start recording" / "Stop and save" store demonstrations here, so the list is refreshed.
   let refresh = null;
   if (robot.kind === "sim" && s.state === "recording") {
-    const scheme = location.protocol === "https:" ? "wss:" : "ws:";
-    const ws = `${scheme}//${location.host}/scene/ws?token=${session.token}`;
+    const teachScene = h("iframe", { id: "teach-scene", class: "teach-scene", title: "3D scene with the teach handle" });
+    sceneSrc().then((src) => {
+      teachScene.src = src; // a single-use ticket in the URL, never the token
+    });
     main.append(
       h("section", { class: "card", "aria-labelledby": "guide-h" },
         h("h2", { id: "guide-h" }, "Guide the probe in the 3D view"),
         h("p", {}, "Drag the handle at the probe: the simulated arm follows in teach mode, pressing with the force set in the scene's panel. Use the panel's ",
           h("em", {}, "Start recording"), " and ", h("em", {}, "Stop and save"), "; saved demonstrations appear below."),
-        h("iframe", { id: "teach-scene", class: "teach-scene", title: "3D scene with the teach handle", src: `/scene/?websocket=${encodeURIComponent(ws)}` })),
+        teachScene),
     );
     refresh = setInterval(loadDemos, 2000);
   }
