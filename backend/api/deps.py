@@ -114,7 +114,7 @@ def _refuse(state: AppState, principal: Principal, message: str, connection: HTT
     path = getattr(route, "path", None) or connection.url.path
     method = connection.scope.get("method", "WEBSOCKET")
     detail = {"method": method, "path": path, "reason": message, "client_id": principal.claims.client_id}
-    state.audit_sink.put(audit.entry(principal.user, "refused", "request", None, **detail))
+    state.audit_sink.put(audit.entry(principal.user, "refused", "request", None, detail))
     return Forbidden(message)
 
 

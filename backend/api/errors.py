@@ -84,7 +84,7 @@ def _audit_refused_input(connection: HTTPConnection, errors: list[dict[str, Any]
     state = connection.app.state.sonospine
     fields = [{"loc": ".".join(str(p) for p in e.get("loc", ())), "type": str(e.get("type", ""))} for e in errors]
     method = connection.scope.get("method", "WEBSOCKET")
-    entry = audit.entry(None, "refused", "request", None, method=method, path=path, errors=fields[:10])
+    entry = audit.entry(None, "refused", "request", None, {"method": method, "path": path, "errors": fields[:10]})
     state.audit_sink.put(entry)
 
 

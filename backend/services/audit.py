@@ -66,9 +66,9 @@ def entry(
     action: str,
     resource: str,
     resource_id: object = None,
+    detail: dict[str, Any] | None = None,
     *,
     username: str | None = None,
-    **detail: Any,
 ) -> dict[str, Any]:
     """An audit row for the group-commit sink (``AuditSink.put``), for events that must not wait for a disk sync:
     reads, refused requests, throttled sign-ins."""
@@ -79,7 +79,7 @@ def entry(
         "action": action,
         "resource": resource,
         "resource_id": None if resource_id is None else str(resource_id)[:64],
-        "detail": detail,
+        "detail": detail or {},
     }
 
 

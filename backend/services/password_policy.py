@@ -21,6 +21,11 @@ _ESTIMATE_CHARS = 100  # zxcvbn's matching grows faster than linearly; 100 chara
 _PRODUCT_WORDS = ("sonospine", "scoliosis", "ultrasound", "hospital", "clinic")
 
 
+def _letters(text: str) -> str:
+    """Letters and digits only, case-folded: ``Ward-Nurse`` and ``wardnurse`` are the same name."""
+    return re.sub(r"[\W_]+", "", text.casefold())
+
+
 @dataclass(frozen=True)
 class PasswordPolicy:
     min_length: int = 12
@@ -34,9 +39,11 @@ class PasswordPolicy:
             raise WeakPassword(f"it has {len(password)} characters; use at most {MAX_LENGTH}")
         words = [username, *re.split(r"[\s._@-]+", username), *full_name.split(), *_PRODUCT_WORDS]
         words = [w for w in words if len(w) >= 3]
-        lowered = password.casefold()
-        if username and username.casefold() in lowered:
+        letters = _letters(password)
+        if len(_letters(username)) >= 3 and _letters(username) in letters:
             raise WeakPassword("it contains the user name; choose one that does not")
+        if len(_letters(full_name)) >= 5 and _letters(full_name) in letters:
+            raise WeakPassword("it contains the account's full name; choose one that does not")
         result = zxcvbn(password[:_ESTIMATE_CHARS], user_inputs=words)
         score = int(result["score"])
         if score < self.min_score:

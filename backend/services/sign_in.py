@@ -71,7 +71,7 @@ def _throttled(state: AppState, form: TokenRequest, name: str) -> None:
     )
     if refusal.first:
         detail = {"username": name[:64], "source": form.source[:64], "by": refusal.kind, "grant": form.grant_type}
-        state.audit_sink.put(audit.entry(None, "login_throttled", "user", None, username=name, **detail))
+        state.audit_sink.put(audit.entry(None, "login_throttled", "user", None, detail, username=name))
     raise TooManyRequests(refusal.message(limit, window), refusal.retry_after_s)
 
 
