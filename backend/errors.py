@@ -148,14 +148,14 @@ class Unavailable(BackendError):
     code = "unavailable"
 
 
-class Busy(Unavailable):
-    """The server is at its limit for this kind of work (e.g. password hashing); retry after ``Retry-After``."""
+class SignInBusy(TooManyRequests):
+    """Every password-hashing slot is taken (a flood of sign-ins): a global limit on sign-ins in progress, answered
+    like any throttle (429, ``Retry-After``) — the server itself is fine and answers everything else."""
 
-    code = "busy"
+    code = "sign_in_busy"
 
     def __init__(self, message: str, retry_after_s: int = 1) -> None:
-        super().__init__(message)
-        self.headers = {"Retry-After": str(retry_after_s)}
+        super().__init__(message, retry_after_s)
 
 
 class WorkerError(BackendError):

@@ -93,7 +93,7 @@ class AuthSettings(BaseModel):
         1, ge=1, le=8, description="password hashes computed at once (argon2 takes ~64 MiB and a core each)"
     )
     hash_queue: int = Field(
-        8, ge=0, le=256, description="password checks that may wait for a hashing slot; more are refused (503)"
+        8, ge=0, le=256, description="password checks that may wait for a hashing slot; more are refused (429)"
     )
     password_min_length: int = Field(12, ge=8, le=64)
     password_min_score: int = Field(3, ge=2, le=4, description="zxcvbn strength score a new password needs (0–4)")

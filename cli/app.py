@@ -8,6 +8,7 @@ import typer
 from cli import (
     accounts,
     bench_api,
+    bench_auth,
     bench_controller,
     bench_reconstruction,
     database,
@@ -58,6 +59,7 @@ for benchmarks in (
     bench_reconstruction.bench,
     scan.bench,
     bench_api.bench,
+    bench_auth.bench,
 ):
     bench_app.add_typer(benchmarks)
 app.add_typer(bench_app, name="bench")

@@ -45,8 +45,17 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def _seed(url: str, n_scans: int, seed: int) -> int:
-    """Migrate, then insert patients, a robot, a preset, a clinician and ``n_scans`` scans; returns the user id."""
+@dataclass(frozen=True)
+class Seeded:
+    user_id: int
+    session_id: str  # the clinician's sign-in session (access tokens name one)
+    patient_id: int
+    robot_id: int
+    preset_id: int
+
+
+def _seed(url: str, n_scans: int, seed: int) -> Seeded:
+    """Migrate, then insert patients, a robot, a preset, a signed-in clinician and ``n_scans`` scans."""
     from sqlalchemy import insert
 
     from backend.db import migrate
@@ -54,6 +63,8 @@ def _seed(url: str, n_scans: int, seed: int) -> int:
     from backend.db.engine import make_engine, make_session_factory
     from backend.db.tables import ForcePreset, Patient, Robot, RobotKind, Role, Scan, ScanState, Sex, User
     from backend.security import hash_password
+    from backend.services import auth_sessions
+    from backend.settings import AuthSettings
 
     engine = make_engine(url)
     migrate.upgrade(engine)
@@ -95,10 +106,11 @@ def _seed(url: str, n_scans: int, seed: int) -> int:
             for _ in range(n_scans)
         ]
         db.execute(insert(Scan), rows)
+        issued = auth_sessions.start(db, user, "bench", AuthSettings())
         db.commit()
-        user_id = user.id
+        seeded = Seeded(user.id, issued.session_id, patients[0].id, robot.id, preset.id)
     engine.dispose()
-    return user_id
+    return seeded
 
 
 def _percentiles(values_ms: list[float]) -> dict[str, float]:
@@ -202,7 +214,7 @@ def bench_api(
     server = None
     try:
         typer.echo(f"seeding {scans} scans into {url.split('@')[-1]} ...", err=True)
-        user_id = _seed(url, scans, seed)
+        seeded = _seed(url, scans, seed)
         port = _free_port()
         env = {
             **os.environ,
@@ -227,7 +239,8 @@ def bench_api(
         )
         base = f"http://127.0.0.1:{port}"
         _wait_up(base, server)
-        token = issue_token(user_id, __import__("backend.db.tables", fromlist=["Role"]).Role.clinician, secret, 3600)
+        role = __import__("backend.db.tables", fromlist=["Role"]).Role.clinician
+        token = issue_token(seeded.user_id, role, secret, 3600, session_id=seeded.session_id)
         path = f"/api/v1/scans?limit={limit}"
         n_warm, n_total = int(warmup * rate), int((warmup + duration) * rate)
         cpu_before = _cpu_s(server.pid)

@@ -84,10 +84,15 @@ API_CSP = {"default-src": "'none'", "frame-ancestors": "'none'", "base-uri": "'n
 
 def scene_csp(script_hashes: tuple[str, ...]) -> dict[str, str]:
     """viser's client page: its bootstrap script and the app it unpacks (allowed by hash, nothing else inline),
-    WebAssembly for its zstd decoder, the styles its UI library injects, and workers and images from blobs."""
+    WebAssembly for its decoders, the styles its UI library injects, and workers and images from blobs.
+
+    The app needs ``'unsafe-eval'``: the glue of its WebAssembly modules (emscripten's embind) builds functions
+    from strings at run time. Only this page gets it; its scripts are still only the two hashed ones."""
     return {
         **_COMMON,
-        "script-src": " ".join(["'self'", "'wasm-unsafe-eval'", *(f"'sha256-{h}'" for h in script_hashes)]),
+        "script-src": " ".join(
+            ["'self'", "'wasm-unsafe-eval'", "'unsafe-eval'", *(f"'sha256-{h}'" for h in script_hashes)]
+        ),
         "style-src": "'self' 'unsafe-inline'",
         "img-src": "'self' data: blob:",
         "font-src": "'self' data:",

@@ -4,7 +4,7 @@ One argon2id verification takes ~64 MiB and tens of milliseconds of a core (``ar
 it runs, so it truly runs in parallel). Unbounded, a flood of sign-ins takes every core from the control workers
 and every request thread from the other requests: 160 parallel wrong logins once pushed ``GET /scans`` to 2.1 s
 and starved a running scan's heartbeat. Here at most ``concurrency`` hashes run at once, on their own threads, and
-at most ``queue`` more wait; beyond that a request is refused at once with 503 and ``Retry-After``.
+at most ``queue`` more wait; beyond that a request is refused at once with 429 and ``Retry-After``.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import asyncio
 import threading
 from concurrent.futures import ThreadPoolExecutor
 
-from backend.errors import Busy
+from backend.errors import SignInBusy
 from backend.security import hash_password, verify_password
 
 
@@ -27,7 +27,7 @@ class HashingPool:
     def _enter(self) -> None:
         if not self._admitted.acquire(blocking=False):
             self.refused += 1
-            raise Busy(
+            raise SignInBusy(
                 f"sign-in is busy: {self.concurrency} password check(s) running and {self.queue} waiting "
                 "(the limit); try again in a second",
                 retry_after_s=1,

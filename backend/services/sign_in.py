@@ -5,7 +5,7 @@ The order of a password sign-in is what keeps a flood of wrong passwords from st
 1. the throttle (in memory, on the event loop): per source address and per user name, before anything else;
 2. the account (a short database read): a locked account is refused here, still before any hashing;
 3. the password, in the bounded hashing pool (``HashingPool``: one hash at a time by default, a short queue,
-   503 beyond it) — never on the event loop, never in the request thread pool;
+   429 beyond it) — never on the event loop, never in the request thread pool;
 4. the outcome (a short database write): a failure counts towards the lockout; a success starts a session.
 
 Every refusal is audited: failures and lockouts with the transaction that counts them, throttled attempts once

@@ -21,7 +21,9 @@ def _csp(response: object) -> dict[str, str]:
     return dict(part.strip().split(" ", 1) for part in header.split(";"))
 
 
-@pytest.mark.parametrize("path", ["/api/v1/health", "/api/v1/auth/me", "/", "/patients", "/docs", "/static/js/main.js"])
+@pytest.mark.parametrize(
+    "path", ["/api/v1/health", "/api/v1/auth/me", "/", "/patients", "/docs", "/static/js/main.js", "/scene/"]
+)
 def test_every_response_has_the_security_headers(client: TestClient, path: str) -> None:
     response = client.get(path)
     assert response.headers["x-content-type-options"] == "nosniff"
@@ -30,7 +32,9 @@ def test_every_response_has_the_security_headers(client: TestClient, path: str) 
     assert "camera=()" in response.headers["permissions-policy"]
     csp = _csp(response)
     assert csp.get("object-src") == "'none'" or csp["default-src"] == "'none'"
-    assert "'unsafe-inline'" not in csp.get("script-src", "") and "'unsafe-eval'" not in csp.get("script-src", "")
+    assert "'unsafe-inline'" not in csp.get("script-src", "")
+    if path != "/scene/":  # viser's WebAssembly glue needs eval; no other page gets it
+        assert "'unsafe-eval'" not in csp.get("script-src", "")
 
 
 def test_api_data_may_not_run_or_be_framed_or_cached(client: TestClient, admin: dict[str, str]) -> None:

@@ -17,7 +17,7 @@ from sqlalchemy import select
 from backend.api.app import build_state, create_app
 from backend.api.state import AppState
 from backend.db.tables import AuditEvent, Role
-from backend.errors import Busy
+from backend.errors import SignInBusy
 from backend.services.password_hashing import HashingPool
 from backend.settings import AuthSettings
 from tests.backend.conftest import PASSWORD, Actor, make_settings
@@ -161,8 +161,8 @@ def test_hashing_runs_at_most_its_concurrency_and_refuses_beyond_its_queue() -> 
         return await asyncio.gather(*(pool.verify(DUMMY_HASH, "guess") for _ in range(6)), return_exceptions=True)
 
     results = asyncio.run(many())
-    busy = [r for r in results if isinstance(r, Busy)]
-    assert len(busy) == 4 and all(r is False for r in results if not isinstance(r, Busy))  # 1 running + 1 queued
+    busy = [r for r in results if isinstance(r, SignInBusy)]
+    assert len(busy) == 4 and all(r is False for r in results if not isinstance(r, SignInBusy))  # 1 running + 1 queued
     assert peak == 1
     assert busy[0].headers == {"Retry-After": "1"} and "try again" in busy[0].message
 
@@ -170,8 +170,8 @@ def test_hashing_runs_at_most_its_concurrency_and_refuses_beyond_its_queue() -> 
 def test_a_flood_of_wrong_logins_leaves_the_server_answering(
     client: TestClient, state: AppState, actors: dict[Role, Actor]
 ) -> None:
-    """160 parallel wrong sign-ins (the probe that once stopped a scan): each is answered 401, 429 or 503, never
-    5xx-by-failure; the other requests are still served; no more hashes run than the pool allows."""
+    """160 parallel wrong sign-ins (the probe that once stopped a scan): each is answered 401 or 429, never 5xx;
+    the other requests are still served; no more hashes run than the pool allows."""
     clinician = actors[Role.clinician].headers
     statuses: list[int] = []
 
@@ -183,5 +183,5 @@ def test_a_flood_of_wrong_logins_leaves_the_server_answering(
         reads = [pool.submit(lambda: client.get("/api/v1/scans", headers=clinician).status_code) for _ in range(20)]
         statuses = [f.result() for f in flood]
         assert [r.result() for r in reads] == [200] * 20
-    assert set(statuses) <= {401, 429, 503}, statuses
+    assert set(statuses) <= {401, 429}, statuses
     assert statuses.count(429) >= 100  # the address's 30 attempts a minute; the rest never reached the hasher

@@ -20,8 +20,10 @@ router = APIRouter(tags=["auth"])
 
 TOKEN_RESPONSES: dict[int | str, dict[str, Any]] = {
     423: {"description": "the account is locked after repeated failed sign-ins; an administrator unlocks it"},
-    429: {"description": "too many attempts from this address or on this user name; see Retry-After"},
-    503: {"description": "sign-in is busy (every password-hashing slot taken); see Retry-After"},
+    429: {
+        "description": "too many attempts from this address or on this user name, or every password-hashing slot "
+        "is taken (code sign_in_busy); see Retry-After"
+    },
 }
 FormField = Annotated[str, Form(max_length=4096)]
 
