@@ -65,11 +65,6 @@ class AccountLocked(BackendError):
     code = "account_locked"
 
 
-class PayloadTooLarge(BackendError):
-    status_code = 413
-    code = "body_too_large"
-
-
 class NotFound(BackendError):
     status_code = 404
     code = "not_found"
@@ -117,6 +112,10 @@ class WeakPassword(InvalidInput):
 
 class AddressNotAllowed(InvalidInput):
     code = "address_not_allowed"
+
+
+class RobotNotReady(Conflict):
+    """The robot's kind is not yet driven end to end for what was asked (a scan, a teach session)."""
 
 
 class RobotBusy(Conflict):
