@@ -92,8 +92,13 @@ async def _phase(port: int, token: str, rate: float, seconds: float, flood: str 
     samples = await _load("127.0.0.1", port, "/api/v1/scans?limit=100", token, rate, n, _Quiet())
     statuses: dict[str, int] = {}
     if flooding is not None:
-        output, _ = flooding.communicate(timeout=300)
-        statuses = json.loads(output.decode().strip().splitlines()[-1])
+        try:
+            output, _ = flooding.communicate(timeout=60 + 10 * seconds)
+            statuses = json.loads(output.decode().strip().splitlines()[-1])
+        except (subprocess.TimeoutExpired, json.JSONDecodeError, IndexError):
+            flooding.kill()  # a machine too loaded to finish the waves: say so rather than hang
+            flooding.wait()
+            statuses = {"unfinished": 1}
     ok = [s for s in samples if s.status == 200]
     return {
         "flood": flood or "none",
