@@ -22,7 +22,7 @@ from starlette.concurrency import run_in_threadpool
 from backend.db.base import utcnow
 from backend.db.engine import session_scope
 from backend.db.tables import OAuthClient, User
-from backend.errors import InvalidGrant, TooManyRequests, Unauthorized
+from backend.errors import AccountLocked, InvalidGrant, TooManyRequests, Unauthorized
 from backend.schemas.users import Token
 from backend.security import issue_token
 from backend.services import audit, auth_sessions, clients, users
@@ -79,7 +79,11 @@ async def _password(state: AppState, form: TokenRequest) -> Token:
     if not form.username or not form.password:
         raise InvalidGrant("give username and password (grant_type=password)", code="invalid_request", status_code=400)
     _throttled(state, form, form.username)
-    found = await run_in_threadpool(_candidate, state, form.username)
+    try:
+        found = await run_in_threadpool(_candidate, state, form.username)
+    except AccountLocked:
+        state.throttle.failed(form.username)  # attempts on a locked account fill its window too: no audit flood
+        raise
     ok = await state.hasher.verify(found.password_hash, form.password)
     if not ok or found.user_id is None:
         state.throttle.failed(form.username)
