@@ -208,7 +208,3 @@ class Settings(BaseSettings):
 
 def _overlaps(a: IpNetwork, b: IpNetwork) -> bool:
     return a.version == b.version and a.overlaps(b)  # type: ignore[arg-type]
-
-
-def load_settings(**overrides: Any) -> Settings:
-    return Settings(**overrides)
