@@ -13,6 +13,7 @@ class BackendError(Exception):
 
     status_code = 400
     code = "bad_request"
+    headers: dict[str, str] | None = None  # sent with the error response (e.g. ``Retry-After``)
 
     def __init__(self, message: str) -> None:
         super().__init__(message)
@@ -34,6 +35,34 @@ class Unauthorized(BackendError):
 class Forbidden(BackendError):
     status_code = 403
     code = "forbidden"
+
+
+class InvalidGrant(Unauthorized):
+    """A token request whose credentials (password, refresh token, client secret) do not hold; OAuth2's codes
+    (``invalid_grant``, ``invalid_client``, ``invalid_scope``, ``unsupported_grant_type``) are the ``code``."""
+
+    def __init__(self, message: str, code: str = "invalid_grant", status_code: int = 401) -> None:
+        super().__init__(message)
+        self.code, self.status_code = code, status_code
+
+
+class TooManyRequests(BackendError):
+    """Throttled: too many attempts from this source or on this account; ``Retry-After`` says when to retry."""
+
+    status_code = 429
+    code = "too_many_requests"
+
+    def __init__(self, message: str, retry_after_s: int) -> None:
+        super().__init__(message)
+        self.retry_after_s = retry_after_s
+        self.headers = {"Retry-After": str(retry_after_s)}
+
+
+class AccountLocked(BackendError):
+    """The account is locked after repeated failed sign-ins; an administrator unlocks it."""
+
+    status_code = 423
+    code = "account_locked"
 
 
 class NotFound(BackendError):
@@ -71,6 +100,20 @@ class ForceAboveCeiling(InvalidInput):
     code = "force_above_ceiling"
 
 
+class WeakPassword(InvalidInput):
+    """A password the policy refuses; the message says why and never contains the password."""
+
+    code = "weak_password"
+
+    def __init__(self, allowed: str) -> None:
+        BackendError.__init__(self, f"password is not allowed: {allowed}")
+        self.field, self.value, self.allowed = "password", "(not shown)", allowed
+
+
+class AddressNotAllowed(InvalidInput):
+    code = "address_not_allowed"
+
+
 class RobotNotReady(Conflict):
     """The robot's kind is not yet driven end to end for what was asked (a scan, a teach session)."""
 
@@ -102,6 +145,16 @@ class Unavailable(BackendError):
 
     status_code = 503
     code = "unavailable"
+
+
+class SignInBusy(TooManyRequests):
+    """Every password-hashing slot is taken (a flood of sign-ins): a global limit on sign-ins in progress, answered
+    like any throttle (429, ``Retry-After``) — the server itself is fine and answers everything else."""
+
+    code = "sign_in_busy"
+
+    def __init__(self, message: str, retry_after_s: int = 1) -> None:
+        super().__init__(message, retry_after_s)
 
 
 class WorkerError(BackendError):

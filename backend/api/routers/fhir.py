@@ -71,8 +71,9 @@ def _fhir(body: dict[str, Any]) -> JSONResponse:
 
 
 def context(request: Request, state: StateDep) -> fhir.FhirContext:
+    """Links are built from the configured public URL, never from the request's Host header (a client sets it)."""
     settings = state.settings.fhir
-    return fhir.FhirContext(str(request.base_url).rstrip("/"), settings.mrn_system, settings.code_system)
+    return fhir.FhirContext(state.settings.public_url.rstrip("/"), settings.mrn_system, settings.code_system)
 
 
 def _params(request: Request) -> dict[str, list[str]]:

@@ -1,6 +1,7 @@
 """All tables; importing this module registers them on ``Base.metadata`` (alembic's target)."""
 
 from backend.db.tables.audit import AuditEvent
+from backend.db.tables.auth import AuthSession, OAuthClient
 from backend.db.tables.demonstrations import Demonstration, DemonstrationSession
 from backend.db.tables.enums import (
     ACTIVE_SCAN_STATES,
@@ -28,12 +29,14 @@ __all__ = [
     "FINAL_SCAN_STATES",
     "SIGNED_STATUSES",
     "AuditEvent",
+    "AuthSession",
     "Demonstration",
     "DemonstrationSession",
     "ForcePreset",
     "ForceSource",
     "GainModel",
     "GainModelState",
+    "OAuthClient",
     "Patient",
     "ReportVersion",
     "ReviewStatus",

@@ -5,7 +5,7 @@
 // throttles its own animation frames, see /static/js/scene-rate.js) and says why; a person can switch it to full
 // rate or hide it. A hidden scene costs nothing: its connection is closed.
 
-import { session } from "./api.js";
+import { sceneSrc } from "./api.js";
 import { h } from "./ui.js";
 
 export const SCENE_KEY = "sonospine.scene"; // "hidden" | "low" | "full": the person's choice, per browser
@@ -26,11 +26,6 @@ export function webglRenderer() {
   return { available: true, software, renderer: known ? known[0] : renderer.slice(0, 60) };
 }
 
-function sceneSrc(fps) {
-  const scheme = location.protocol === "https:" ? "wss:" : "ws:";
-  const ws = `${scheme}//${location.host}/scene/ws?token=${session.token}`;
-  return `/scene/?websocket=${encodeURIComponent(ws)}${fps ? `&fps=${fps}` : ""}`;
-}
 
 /**
  * The scene card: the iframe, its mode, and the reason for it.
@@ -49,7 +44,7 @@ export function sceneCard({ id = "scene", title, heading = "3D scene", className
   function apply() {
     frame.hidden = mode === "hidden";
     if (mode === "hidden") frame.removeAttribute("src");
-    else frame.src = sceneSrc(mode === "low" ? LOW_FPS : 0);
+    else sceneSrc(mode === "low" ? LOW_FPS : 0).then((src) => (frame.src = src)); // a new single-use ticket
     toggle.textContent = mode === "hidden" ? "Show 3D scene" : "Hide 3D scene";
     rate.hidden = mode === "hidden";
     rate.textContent = mode === "low" ? "Full frame rate" : "Low frame rate";
