@@ -124,5 +124,6 @@ def test_the_capability_statement_lists_what_is_served(client: TestClient, actor
     assert {c.code for c in code_system.concept} == {
         "spinous-process-angle",
         "cobb-angle-estimate",
-        "cobb-angle-interval",
+        "cobb-equivalent",
+        "cobb-equivalent-ci95",
     }
