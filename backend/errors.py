@@ -105,3 +105,28 @@ class WorkerError(BackendError):
 
     status_code = 503
     code = "worker_error"
+
+
+class ArchiveNotConfigured(Conflict):
+    """No hospital archive is set up (``SONOSPINE_ARCHIVE__DICOMWEB_URL`` / ``__WORKLIST_HOST``)."""
+
+    code = "archive_not_configured"
+
+
+class ArchiveUnavailable(Unavailable):
+    """The archive did not answer, or answered with a server error; the request can be tried again."""
+
+    code = "archive_unavailable"
+
+
+class ArchiveRejected(BackendError):
+    """The archive answered but refused what was sent or asked (its reason is in the message)."""
+
+    status_code = 502
+    code = "archive_rejected"
+
+
+class WorklistEntryInvalid(InvalidInput):
+    """A worklist entry lacks what a scan needs (patient ID, name, birth date, height, weight)."""
+
+    code = "worklist_entry_invalid"

@@ -55,6 +55,44 @@ class WorkerSettings(BaseModel):
     python: str | None = Field(None, description="interpreter for workers (default: the one running the backend)")
 
 
+class DicomSettings(BaseModel):
+    """What the DICOM exports say about where they come from, and the UIDs they are named under."""
+
+    uid_root: str = Field(
+        "2.25",
+        pattern=r"^[0-2](\.(0|[1-9][0-9]*))*$",
+        max_length=40,
+        description="organisation UID root (e.g. 1.2.826.0.1.3680043.10.1234); 2.25: UUID-derived UIDs (PS3.5 B.2)",
+    )
+    institution_name: str = Field("", max_length=64, description="Institution Name (0008,0080) of every object")
+    institution_department: str = Field("", max_length=64, description="Institutional Department Name")
+    station_name: str = Field("SONOSPINE", max_length=16, description="Station Name (0008,1010)")
+    sweep_frame_step: int = Field(
+        4, ge=1, le=100, description="every Nth tracked frame goes into the sweep object (Enhanced US Volume)"
+    )
+    sweep_pixel_block: int = Field(
+        4, ge=1, le=8, description="the sweep's frames averaged over N × N pixel blocks (4: 160 × 120, 0.5 mm)"
+    )
+
+
+class ArchiveSettings(BaseModel):
+    """The hospital's archive: DICOMweb for storing and reading, DIMSE C-FIND for its modality worklist."""
+
+    dicomweb_url: str | None = Field(None, description="DICOMweb base URL (STOW/QIDO/WADO), e.g. http://pacs/dicom-web")
+    username: str | None = Field(None, description="HTTP basic user for the DICOMweb service, if it needs one")
+    password: SecretStr | None = None
+    timeout_s: float = Field(30.0, gt=0, le=600, description="one DICOMweb request")
+    retry_base_s: float = Field(5.0, gt=0, le=3600, description="first wait before a failed export is retried")
+    retry_max_s: float = Field(900.0, gt=0, le=86_400, description="longest wait between retries")
+    max_attempts: int = Field(12, ge=1, le=1000, description="an export is marked failed after this many attempts")
+    poll_s: float = Field(2.0, gt=0, le=600, description="how often the background sender looks for due exports")
+    worklist_host: str | None = Field(None, description="host of the archive's Modality Worklist SCP (C-FIND)")
+    worklist_port: int = Field(4242, ge=1, le=65535)
+    worklist_aet: str = Field("ORTHANC", min_length=1, max_length=16, description="called AE title of the worklist")
+    calling_aet: str = Field("SONOSPINE", min_length=1, max_length=16, description="this console's AE title")
+    modality: str = Field("US", max_length=16, description="modality the worklist query asks for")
+
+
 class Settings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="SONOSPINE_", env_nested_delimiter="__", extra="ignore")
 
@@ -73,6 +111,8 @@ class Settings(BaseSettings):
         HARD_FORCE_CEILING_N, gt=0, le=HARD_FORCE_CEILING_N, description="highest pressing force any scan may use"
     )
     worker: WorkerSettings = Field(default_factory=WorkerSettings)
+    dicom: DicomSettings = Field(default_factory=DicomSettings)
+    archive: ArchiveSettings = Field(default_factory=ArchiveSettings)
 
     @field_validator("database_url")
     @classmethod

@@ -14,6 +14,7 @@ from fastapi import APIRouter, FastAPI
 
 from backend.api import errors, extensions, frontend
 from backend.api.routers import (
+    archive,
     audit,
     auth,
     demonstrations,
@@ -27,6 +28,7 @@ from backend.api.routers import (
     users,
 )
 from backend.api.state import AppState
+from backend.archive.exports import ExportSender
 from backend.artifacts import ArtifactStore
 from backend.db import migrate
 from backend.db.engine import make_engine, make_session_factory, session_scope
@@ -54,6 +56,7 @@ ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
         (404, "a named record does not exist"),
         (409, "the request clashes with the records' current state"),
         (422, "a value is outside what is allowed"),
+        (502, "the hospital's archive refused what was sent or asked"),
         (503, "a part the request needs is busy or unavailable"),
     )
 }
@@ -77,6 +80,7 @@ def build_state(settings: Settings) -> AppState:
         audit_sink=audit_sink,
         users=UserCache(),
         signing_key=settings.signing_key(),
+        export_sender=ExportSender(sessions, store, settings),
     )
     if settings.setup_token is not None:
         state.setup_token = settings.setup_token.get_secret_value()
@@ -109,6 +113,7 @@ def create_app(settings: Settings | None = None, state: AppState | None = None) 
         _open(state)
         state.hub.bind(asyncio.get_running_loop())
         state.audit_sink.start()
+        state.export_sender.start()
         # Handlers are short and CPU-bound under the GIL: a few threads serve them faster than anyio's default 40,
         # which starve the event loop (it parses requests and sends responses) and thrash the GIL under load.
         anyio.to_thread.current_default_thread_limiter().total_tokens = state.settings.threadpool_size
@@ -119,6 +124,7 @@ def create_app(settings: Settings | None = None, state: AppState | None = None) 
         try:
             yield
         finally:
+            await asyncio.to_thread(state.export_sender.stop)
             await asyncio.to_thread(state.supervisor.shutdown)
             await asyncio.to_thread(state.fitter.shutdown)
             await asyncio.to_thread(state.audit_sink.close)
@@ -132,7 +138,20 @@ def create_app(settings: Settings | None = None, state: AppState | None = None) 
     app.state.sonospine = state
     errors.install(app)
     api = APIRouter(prefix=API_PREFIX, responses=ERROR_RESPONSES)
-    for module in (auth, health, users, patients, presets, robots, demonstrations, gain_models, scans, fhir, audit):
+    for module in (
+        auth,
+        health,
+        users,
+        patients,
+        presets,
+        robots,
+        demonstrations,
+        gain_models,
+        scans,
+        archive,
+        fhir,
+        audit,
+    ):
         api.include_router(module.router)
     app.include_router(api)
     extensions.apply(app)

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from sqlalchemy import Engine
 from sqlalchemy.orm import Session, sessionmaker
 
+from backend.archive.exports import ExportSender
 from backend.artifacts import ArtifactStore
 from backend.services.audit_sink import AuditSink
 from backend.services.gain_models import GainFitter
@@ -29,4 +30,5 @@ class AppState:
     audit_sink: AuditSink
     users: UserCache
     signing_key: str
+    export_sender: ExportSender
     setup_token: str = field(default_factory=lambda: secrets.token_urlsafe(16))

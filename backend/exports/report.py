@@ -17,6 +17,16 @@ from backend.errors import Conflict
 REPORT_SCHEMA = "sonospine.report/1"
 
 
+class CobbEquivalent(BaseModel):
+    """The curve's Cobb-equivalent with its 95 % interval and clinical category (models.curvature.cobb_equivalent)."""
+
+    model_config = ConfigDict(extra="allow")
+
+    deg: float
+    ci95_deg: tuple[float, float]
+    category: str
+
+
 class Curve(BaseModel):
     model_config = ConfigDict(extra="allow")
 
@@ -26,6 +36,13 @@ class Curve(BaseModel):
     convex: Literal["left", "right"]
     spa_deg: float
     cobb_estimate_deg: float
+    cobb_equivalent: CobbEquivalent | None = None
+
+    @property
+    def level_list(self) -> list[str]:
+        if isinstance(self.levels, list):
+            return [str(v) for v in self.levels]
+        return []
 
     @property
     def level_text(self) -> str:
@@ -43,6 +60,7 @@ class ScanReport(BaseModel):
     curves: list[Curve] = Field(default_factory=list)
     max_cobb_estimate_deg: float | None = None
     coronal: dict[str, Any] = Field(default_factory=dict)
+    artifacts: dict[str, Any] = Field(default_factory=dict)
 
     def pixel_spacing_mm(self) -> tuple[float, float] | None:
         """(row, column) spacing of the coronal image [mm], if the report states it."""

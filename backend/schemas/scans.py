@@ -1,9 +1,9 @@
 from __future__ import annotations
 
 import datetime as dt
-from typing import Any, Self
+from typing import Annotated, Any, Self
 
-from pydantic import model_validator
+from pydantic import Field, model_validator
 
 from backend.db.tables import ForceSource, ScanEventKind, ScanState
 from backend.schemas.common import Id, PublicSchema, Schema, Text500
@@ -18,6 +18,10 @@ class ScanCreate(Schema):
     preset_id: Id | None = None
     target_force_n: ForceN | None = None
     gain_model_id: Id | None = None
+    # the order the scan fulfils, from the archive's worklist (GET /worklist, POST /worklist/patient)
+    accession_number: Annotated[str, Field(max_length=16)] | None = None
+    requested_procedure_id: Annotated[str, Field(max_length=16)] | None = None
+    study_instance_uid: Annotated[str, Field(max_length=64, pattern=r"^[0-2](\.(0|[1-9][0-9]*))*$")] | None = None
 
     @model_validator(mode="after")
     def _force_given(self) -> Self:
@@ -60,6 +64,9 @@ class ScanSummary(PublicSchema):
     created_at: dt.datetime
     started_at: dt.datetime | None
     ended_at: dt.datetime | None
+    accession_number: str | None = None
+    requested_procedure_id: str | None = None
+    study_instance_uid: str | None = None
 
 
 class ScanPublic(ScanSummary):

@@ -108,6 +108,9 @@ def create(db: Session, body: ScanCreate, by: User, *, ceiling_n: float, job: st
         job=job,
         state=ScanState.queued,
         created_by_id=by.id,
+        accession_number=body.accession_number or None,
+        requested_procedure_id=body.requested_procedure_id or None,
+        study_instance_uid=body.study_instance_uid or None,
     )
     db.add(scan)
     db.flush()

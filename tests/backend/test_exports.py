@@ -57,6 +57,26 @@ def test_secondary_capture_has_image_spacing_and_angles(
     assert "T12–L4 convex left" in ds.ImageComments
 
 
+def _num_items(item: pydicom.Dataset, group: str = "") -> list[tuple[str, str, float]]:
+    """(group's tracking identifier, concept code, value) of every NUM item under ``item``, depth first."""
+    found = []
+    for child in item.get("ContentSequence", []):
+        name = child.ConceptNameCodeSequence[0]
+        here = group
+        if child.ValueType == "TEXT" and name.CodeValue == "112039":  # Tracking Identifier
+            here = child.TextValue
+        if child.ValueType == "NUM":
+            found.append((group, name.CodeValue, float(child.MeasuredValueSequence[0].NumericValue)))
+        if child.ValueType == "CONTAINER":
+            tracking = [
+                c.TextValue
+                for c in child.get("ContentSequence", [])
+                if c.ValueType == "TEXT" and c.ConceptNameCodeSequence[0].CodeValue == "112039"
+            ]
+            found.extend(_num_items(child, tracking[0] if tracking else here))
+    return found
+
+
 def test_structured_report_carries_each_angle_and_references_the_image(
     client: TestClient, done_scan: int, integration: dict[str, str]
 ) -> None:
@@ -65,12 +85,18 @@ def test_structured_report_carries_each_angle_and_references_the_image(
     assert sr.SOPClassUID == "1.2.840.10008.5.1.4.1.1.88.33" and sr.StudyInstanceUID == image.StudyInstanceUID
     referenced = sr.CurrentRequestedProcedureEvidenceSequence[0].ReferencedSeriesSequence[0].ReferencedSOPSequence[0]
     assert referenced.ReferencedSOPInstanceUID == image.SOPInstanceUID
-    numbers = {
-        item.ConceptNameCodeSequence[0].CodeValue: float(item.MeasuredValueSequence[0].NumericValue)
-        for item in sr.ContentSequence
-        if item.ValueType == "NUM"
+    # TID 1500: one measurement group per curve; Cobb angle is SNOMED CT 285285000 (the Cobb estimate here, since
+    # this report carries no Cobb-equivalent), the SPA and the tilt-based estimate under local codes
+    assert sr.ContentTemplateSequence[0].TemplateIdentifier == "1500"
+    numbers = {(group.split(":")[0], code): value for group, code, value in _num_items(sr)}
+    assert numbers == {
+        ("curve 1", "285285000"): 28.7,
+        ("curve 1", "SPA"): 21.4,
+        ("curve 1", "COBB-TILT"): 28.7,
+        ("curve 2", "285285000"): 19.9,
+        ("curve 2", "SPA"): 14.2,
+        ("curve 2", "COBB-TILT"): 19.9,
     }
-    assert numbers == {"SPA-1": 21.4, "COBB-1": 28.7, "SPA-2": 14.2, "COBB-2": 19.9, "COBB-MAX": 28.7}
 
 
 def test_exports_are_deterministic(client: TestClient, done_scan: int, integration: dict[str, str]) -> None:

@@ -21,7 +21,7 @@ from backend.api.deps import (
 from backend.api.state import AppState
 from backend.db.tables import Role, ScanState, User
 from backend.errors import BackendError, Forbidden, Unauthorized
-from backend.exports import dicom, pdf
+from backend.exports import dicom_instances, pdf
 from backend.schemas.common import MAX_ID, Page, UtcTimestamp
 from backend.schemas.scans import ScanArtifactPublic, ScanCommand, ScanCreate, ScanPublic, ScanSummary
 from backend.security import read_token
@@ -117,7 +117,7 @@ def get_coronal(scan_id: IdPath, db: SessionDep, by: ReportReader, app: StateDep
 )
 def export_dicom(scan_id: IdPath, db: SessionDep, by: ReportReader, app: StateDep) -> Response:
     """The coronal image as DICOM Secondary Capture, with pixel spacing and the measured angles."""
-    data = dicom.export_scan(db, app.store, scan_id)
+    data = dicom_instances.export_coronal(db, app.store, scan_id, app.settings.dicom)
     audit.record_read(db, by, "scan_export", scan_id, format="dicom")
     return Response(
         data,
@@ -190,8 +190,9 @@ async def _drain(websocket: WebSocket) -> None:
     responses={200: {"content": {"application/dicom": {}}}},
 )
 def export_dicom_sr(scan_id: IdPath, db: SessionDep, by: ReportReader, app: StateDep) -> Response:
-    """The measured angles as a DICOM Comprehensive SR that references the Secondary Capture image."""
-    data = dicom.export_sr(db, app.store, scan_id)
+    """The measurements as a TID 1500 SR (SNOMED CT 285285000 Cobb angle, one group per curve) that references the
+    Secondary Capture image."""
+    data = dicom_instances.export_measurement_report(db, app.store, scan_id, app.settings.dicom)
     audit.record_read(db, by, "scan_export", scan_id, format="dicom-sr")
     return Response(
         data,

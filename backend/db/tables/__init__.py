@@ -1,5 +1,6 @@
 """All tables; importing this module registers them on ``Base.metadata`` (alembic's target)."""
 
+from backend.db.tables.archive import DicomInstance, ExportItem, ExportJob
 from backend.db.tables.audit import AuditEvent
 from backend.db.tables.demonstrations import Demonstration, DemonstrationSession
 from backend.db.tables.enums import (
@@ -28,6 +29,9 @@ __all__ = [
     "AuditEvent",
     "Demonstration",
     "DemonstrationSession",
+    "DicomInstance",
+    "ExportItem",
+    "ExportJob",
     "ForcePreset",
     "ForceSource",
     "GainModel",

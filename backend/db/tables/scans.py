@@ -37,6 +37,11 @@ class Scan(Base):
     created_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
     started_at: Mapped[dt.datetime | None]
     ended_at: Mapped[dt.datetime | None]
+    # The hospital's order, when the scan was started from a worklist entry (DICOM Modality Worklist); the study
+    # UID is the worklist's, else made at the first DICOM export and kept.
+    accession_number: Mapped[str | None] = mapped_column(String(16))
+    requested_procedure_id: Mapped[str | None] = mapped_column(String(16))
+    study_instance_uid: Mapped[str | None] = mapped_column(String(64))
 
     events: Mapped[list[ScanEvent]] = relationship(order_by="ScanEvent.id", lazy="raise", viewonly=True)
     artifacts: Mapped[list[ScanArtifact]] = relationship(order_by="ScanArtifact.id", lazy="raise", viewonly=True)

@@ -1,0 +1,136 @@
+"""Scoring one scan's report against its phantom's truth: curves matched to true curves, and levels named right.
+
+**Curves.** A true curve is matched to the measured curve of the same convexity whose span (y of its end
+vertebrae) overlaps the true span the most; true curves left over are *missed*, measured curves of 10° or more
+left over are *extra* (the rule of ``sonospine eval scans``).
+
+**Levels.** Each true level's spinous-process tip is paired with the nearest measured tip (within half the local
+level pitch); a level counts as right when that tip carries the level's name. A scan whose levels were not
+identified gets no level right.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+SIGNIFICANT_COBB_DEG = 10.0
+
+
+@dataclass(frozen=True)
+class CurveMatch:
+    """A true curve (magnitudes [deg]) and the measured curve matched to it (``None``: missed)."""
+
+    upper: str
+    lower: str
+    convex: str
+    true_cobb_deg: float
+    true_spa_deg: float
+    measured: dict[str, Any] | None
+
+    def measured_value(self, key: str) -> float | None:
+        value = None if self.measured is None else self.measured.get(key)
+        return float(value) if isinstance(value, int | float) and math.isfinite(value) else None
+
+    @property
+    def cobb_equivalent(self) -> dict[str, Any] | None:
+        value = None if self.measured is None else self.measured.get("cobb_equivalent")
+        return value if isinstance(value, dict) else None
+
+    def to_json(self) -> dict[str, Any]:
+        eq = self.cobb_equivalent
+        return {
+            "upper": self.upper,
+            "lower": self.lower,
+            "convex": self.convex,
+            "true_cobb_deg": round(self.true_cobb_deg, 3),
+            "true_spa_deg": round(self.true_spa_deg, 3),
+            "measured_cobb_deg": self.measured_value("cobb_estimate_deg"),
+            "measured_spa_deg": self.measured_value("spa_deg"),
+            "measured_levels": None if self.measured is None else self.measured.get("levels"),
+            "cobb_equivalent_deg": None if eq is None else eq.get("deg"),
+            "cobb_equivalent_ci95_deg": None if eq is None else eq.get("ci95_deg"),
+        }
+
+
+def match_curves(truth: dict[str, Any], report: dict[str, Any]) -> tuple[list[CurveMatch], list[dict[str, Any]]]:
+    """Match the report's curves to the true curves of a ``sonospine.truth/1`` document; returns the matches (in
+    truth's order) and the extra measured curves of 10° or more."""
+    tip_y = {level["name"]: float(level["sp_tip_mm"][1]) for level in truth["levels"]}
+    measured = list(report.get("curves") or [])
+    used: set[int] = set()
+    matches = []
+    for curve in truth["curves"]:
+        lo, hi = sorted((tip_y[curve["lower"]], tip_y[curve["upper"]]))
+        convex = "right" if curve["cobb_deg"] > 0 else "left"
+        best, best_overlap = None, 0.0
+        for i, m in enumerate(measured):
+            if i in used or m.get("convex") != convex:
+                continue
+            m_lo, m_hi = sorted((float(m["lower_mm"]), float(m["upper_mm"])))
+            overlap = min(hi, m_hi) - max(lo, m_lo)
+            if overlap > best_overlap:
+                best, best_overlap = i, overlap
+        if best is not None:
+            used.add(best)
+        matches.append(
+            CurveMatch(
+                upper=curve["upper"],
+                lower=curve["lower"],
+                convex=convex,
+                true_cobb_deg=abs(float(curve["cobb_deg"])),
+                true_spa_deg=abs(float(curve["spa_deg"])),
+                measured=None if best is None else measured[best],
+            )
+        )
+    extra = [
+        m
+        for i, m in enumerate(measured)
+        if i not in used and float(m.get("cobb_estimate_deg") or m.get("spa_deg") or 0.0) >= SIGNIFICANT_COBB_DEG
+    ]
+    return matches, extra
+
+
+@dataclass(frozen=True)
+class LevelScore:
+    levels: int  # true levels in the scan
+    named_right: int
+    identified: bool
+    wrong: tuple[str, ...]  # true names of the levels named wrong or not at all
+
+    @property
+    def accuracy(self) -> float:
+        return self.named_right / self.levels if self.levels else 0.0
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "levels": self.levels,
+            "named_right": self.named_right,
+            "identified": self.identified,
+            "accuracy": round(self.accuracy, 4),
+            "wrong": list(self.wrong),
+        }
+
+
+def score_levels(truth: dict[str, Any], tips: list[dict[str, Any]]) -> LevelScore:
+    """Levels named right: every true tip against the nearest measured tip (``curvature.json``'s
+    ``spinous_tips``, each with its ``y_mm`` and ``level``)."""
+    names = [str(level["name"]) for level in truth["levels"]]
+    true_y = np.array([float(level["sp_tip_mm"][1]) for level in truth["levels"]])
+    measured_y = np.array([float(t["y_mm"]) for t in tips], dtype=float)
+    measured_names = [t.get("level") for t in tips]
+    identified = any(n is not None for n in measured_names)
+    right, wrong = 0, []
+    for k, (name, y) in enumerate(zip(names, true_y, strict=True)):
+        neighbours = [abs(true_y[j] - y) for j in (k - 1, k + 1) if 0 <= j < len(true_y)]
+        tolerance = 0.5 * min(neighbours) if neighbours else 15.0
+        if measured_y.size:
+            j = int(np.argmin(np.abs(measured_y - y)))
+            if abs(measured_y[j] - y) <= tolerance and measured_names[j] == name:
+                right += 1
+                continue
+        wrong.append(name)
+    return LevelScore(len(names), right, identified, tuple(wrong))
