@@ -46,6 +46,12 @@ class OrthancServer:
     def rest(self) -> httpx.Client:
         return httpx.Client(base_url=self.http_url, timeout=30.0)
 
+    def refuse_larger_than(self, size_bytes: int | None) -> None:
+        """From now on refuse (403) every DICOMweb store above ``size_bytes`` (None: accept everything again)."""
+        script = "refuse_above = nil" if size_bytes is None else f"refuse_above = {int(size_bytes)}"
+        response = httpx.post(f"{self.http_url}/tools/execute-script", content=script, timeout=10.0)
+        response.raise_for_status()
+
     def stop(self) -> None:
         """Stop the archive (as when it goes down); the folder stays for a restart."""
         if self.process.poll() is None:
@@ -55,6 +61,26 @@ class OrthancServer:
             except subprocess.TimeoutExpired:
                 self.process.kill()
                 self.process.wait(timeout=10)
+
+
+FILTER = """
+refuse_above = nil  -- STOW requests larger than this many bytes are refused; set by OrthancServer.refuse_larger_than
+function IncomingHttpRequestFilter(method, uri, ip, username, headers)
+  if refuse_above == nil or method ~= 'POST' or string.find(uri, '/dicom-web/', 1, true) == nil then
+    return true
+  end
+  local length = tonumber(headers['content-length'] or '0')
+  return length <= refuse_above
+end
+"""
+
+
+def _filter_script(folder: Path) -> Path:
+    """Orthanc's request filter: refuse DICOMweb stores above a size when told to, as an archive refuses an object
+    its rules do not accept (HTTP 403)."""
+    path = folder / "filter.lua"
+    path.write_text(FILTER)
+    return path
 
 
 def _config(folder: Path, http_port: int, dicom_port: int) -> Path:
@@ -76,6 +102,8 @@ def _config(folder: Path, http_port: int, dicom_port: int) -> Path:
         "Plugins": [str(DICOMWEB_PLUGIN), str(WORKLIST_PLUGIN)],
         "DicomWeb": {"Enable": True, "Root": "/dicom-web/", "EnableWado": True},
         "Worklists": {"Enable": True, "Database": str(worklists)},
+        "LuaScripts": [str(_filter_script(folder))],
+        "ExecuteLuaEnabled": True,  # the tests switch the filter (loopback only: RemoteAccessAllowed is off)
     }
     path = folder / "orthanc.json"
     path.write_text(json.dumps(config, indent=2))

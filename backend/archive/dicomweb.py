@@ -36,18 +36,21 @@ def _failure(exc: Exception, what: str, url: str) -> Exception:
 
 
 class DicomWebArchive:
-    def __init__(self, settings: ArchiveSettings) -> None:
+    def __init__(self, settings: ArchiveSettings, url: str | None = None) -> None:
+        """The archive at ``url`` (default: the configured one) with the configured credentials and timeout."""
         from dicomweb_client.api import DICOMwebClient
 
-        if settings.dicomweb_url is None:
-            raise ValueError("DicomWebArchive needs settings.dicomweb_url")
-        self.url = settings.dicomweb_url.rstrip("/")
+        url = url or settings.dicomweb_url
+        if url is None:
+            raise ValueError("DicomWebArchive needs a URL (settings.dicomweb_url)")
+        self.url = url.rstrip("/")
         session = requests.Session()
         if settings.username is not None and settings.password is not None:
             session.auth = (settings.username, settings.password.get_secret_value())
         self._timeout = settings.timeout_s
         session.request = _with_timeout(session.request, self._timeout)  # type: ignore[method-assign]
         self._client = DICOMwebClient(url=self.url, session=session)
+        self._client.set_http_retry_params(retry=False)  # the export job retries, with its back-off, visibly
 
     def store(self, datasets: Sequence[Dataset]) -> StoreOutcome:
         try:

@@ -8,7 +8,8 @@
 - The archive down or busy (:class:`ArchiveUnavailable`): the job goes back to ``pending`` with
   ``next_attempt_at`` after an exponential back-off (``retry_base_s`` doubling up to ``retry_max_s``), until
   ``max_attempts``; the archive refusing an object (:class:`ArchiveRejected`) or an object that cannot be built:
-  ``failed`` at once with the reason. Either way the reason is on the job, the result page shows it, and a person
+  ``failed`` with the reason, once the other objects have been tried. Objects go one a request, so what the archive
+  took is recorded whatever happens to the rest. Either way the reason is on the job, the result page shows it, and a person
   can retry (``retry``).
 - A newer version of an object that was already stored supersedes it: the archive gets the new instance, and
   a Key Object Selection "rejection note" (IHE IOCM, DCM 113001 "Rejected for Quality Reasons") naming the old one.
@@ -151,7 +152,7 @@ def attempt(db: Session, job: ExportJob, store: ArtifactStore, settings: Setting
     try:
         objects = dicom_instances.scan_objects(db, store, job.scan_id, settings.dicom)
         db.commit()  # the instances' identities are kept whatever the archive says
-        archive = DicomWebArchive(settings.archive)
+        archive = DicomWebArchive(settings.archive, job.target)  # the archive the job was made for
         already = _stored_at(db, job.target)
         outgoing = [o for o in objects if o.instance.id not in already]
         for old in _superseded_stored(db, job.scan_id, job.target):
@@ -159,16 +160,21 @@ def attempt(db: Session, job: ExportJob, store: ArtifactStore, settings: Setting
             if note.instance.id not in already:
                 outgoing.append(note)
         db.commit()
-        if outgoing:
-            outcome = archive.store([o.dataset for o in outgoing])
-            for o in outgoing:
-                if o.instance.sop_instance_uid in outcome.stored:
-                    db.add(ExportItem(job_id=job.id, instance_id=o.instance.id, target=job.target))
-            db.commit()
-            if outcome.failed:
-                reasons = "; ".join(f"{uid}: {why}" for uid, why in outcome.failed.items())
-                kinds = ", ".join(o.kind for o in outgoing if o.instance.sop_instance_uid in outcome.failed)
-                raise ArchiveRejected(f"the archive refused {kinds} ({reasons})")
+        refused = []
+        for o in outgoing:  # one object a request: what the archive took is kept whatever happens to the rest
+            try:
+                outcome = archive.store([o.dataset])
+            except ArchiveRejected as exc:
+                refused.append(f"{o.kind}: {exc.message}")
+                continue
+            if o.instance.sop_instance_uid in outcome.stored:
+                db.add(ExportItem(job_id=job.id, instance_id=o.instance.id, target=job.target))
+                db.commit()
+            else:
+                why = outcome.failed.get(o.instance.sop_instance_uid, "not confirmed in the archive's answer")
+                refused.append(f"{o.kind}: {why}")
+        if refused:
+            raise ArchiveRejected(f"the archive refused {'; '.join(refused)}")
         job.state, job.sent_at, job.last_error, job.next_attempt_at = SENT, utcnow(), None, None
     except ArchiveUnavailable as exc:
         db.rollback()

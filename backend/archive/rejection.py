@@ -58,6 +58,9 @@ def rejection_note(
         institution_name=settings.institution_name or None,
     )
     draft.ContentDate, draft.ContentTime = old.ContentDate, old.ContentTime
+    draft.InstanceCreationDate, draft.InstanceCreationTime = old.ContentDate, old.ContentTime
+    for contribution in draft.get("ContributingEquipmentSequence", []):
+        contribution.ContributionDateTime = f"{old.ContentDate}{old.ContentTime}"
     instance = db.scalar(select(DicomInstance).where(DicomInstance.rejects_id == rejected.id))
     if instance is None:
         instance = DicomInstance(

@@ -119,6 +119,7 @@ def patient_study_modules(ds: Dataset, ctx: StudyContext, modality: str) -> None
 
 
 def identify(ds: Dataset, sop_class: str, ident: InstanceIdentity) -> None:
+    ds.preamble = b"\x00" * 128  # a Part 10 file however it is written (dicomweb-client writes it as it is)
     ds.file_meta = file_meta(sop_class, ident.sop_instance_uid)
     ds.SOPClassUID = sop_class
     ds.SOPInstanceUID = ident.sop_instance_uid

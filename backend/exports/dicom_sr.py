@@ -132,8 +132,12 @@ def build_measurement_report(
         verifying_organization=None if verification is None else verification.organization,
         previous_versions=list(previous) or None,
     )
-    # the object's times are the scan's, so that the same content gives the same object
+    # the object's times are the scan's, so that the same content gives the same object (the instance's own
+    # creation time is stamped on when its identity is known)
     sr.ContentDate, sr.ContentTime = da(ctx.content_time), tm(ctx.content_time)
+    sr.InstanceCreationDate, sr.InstanceCreationTime = sr.ContentDate, sr.ContentTime
+    for contribution in sr.get("ContributingEquipmentSequence", []):
+        contribution.ContributionDateTime = f"{sr.ContentDate}{sr.ContentTime}"
     sr.SeriesDate, sr.SeriesTime = image.StudyDate, image.StudyTime
     sr.TimezoneOffsetFromUTC = "+0000"
     sr.AccessionNumber = image.AccessionNumber
