@@ -9,8 +9,8 @@
   ``next_attempt_at`` after an exponential back-off (``retry_base_s`` doubling up to ``retry_max_s``), until
   ``max_attempts``; the archive refusing an object (:class:`ArchiveRejected`) or an object that cannot be built:
   ``failed`` with the reason, once the other objects have been tried. Objects go one a request, so what the archive
-  took is recorded whatever happens to the rest. Either way the reason is on the job, the result page shows it, and a person
-  can retry (``retry``).
+  took is recorded whatever happens to the rest. Either way the reason is on the job, the result page shows it,
+  and a person can retry (``retry``).
 - A newer version of an object that was already stored supersedes it: the archive gets the new instance, and
   a Key Object Selection "rejection note" (IHE IOCM, DCM 113001 "Rejected for Quality Reasons") naming the old one.
 - After a restart, jobs left ``sending`` go back to ``pending``: instances already confirmed are not sent again.
