@@ -64,3 +64,41 @@ def eval_population(
     typer.echo(
         f"table: {out / 'table.md'}; plots: {out / 'bland_altman.png'}, {out / 'measured_vs_true.png'}", err=True
     )
+
+
+@app.command("calibrate")
+def eval_calibrate(
+    out: Path = typer.Option(..., "--out", help="Calibration file to write (sonospine.cobb-calibration/1)."),
+    from_runs: list[Path] = typer.Option([], "--from", help="Population run folders to fit on (closed-loop scans)."),
+    count: int = typer.Option(0, "--count", help="Or: this many phantoms measured on simulated sweeps (open loop)."),
+    seed: int = typer.Option(1, "--seed", help="Population seed of the open-loop phantoms (use another for eval)."),
+) -> None:
+    """Fit the Cobb-equivalent calibration (models.curvature.cobb_equivalent): OLS of the true Cobb angle on the
+    measured Cobb estimate and SPA, with prediction intervals; on population runs or on open-loop sweeps."""
+    from cli.progress import progress_bar
+    from controller.evaluation.calibration import fit_calibration, open_loop_result
+    from controller.evaluation.errors import EvaluationError
+    from controller.evaluation.population import sample_population
+
+    results: list[dict] = []
+    for run in from_runs:
+        results += [json.loads(p.read_text()) for p in sorted((run / "phantoms").glob("*/result.json"))]
+    provenance: dict = {"from": [str(r) for r in from_runs]}
+    if count:
+        members = sample_population(count, seed)
+        with progress_bar() as bar:
+            task = bar.add_task("open-loop sweeps", total=count)
+            for member in members:
+                results.append(open_loop_result(member))
+                bar.advance(task, 1)
+        provenance["open_loop"] = {"count": count, "seed": seed, "step_mm": 0.6, "render_scale": 0.5}
+    provenance["command"] = "sonospine eval calibrate " + " ".join(
+        [f"--from {r}" for r in from_runs] + ([f"--count {count} --seed {seed}"] if count else []) + [f"--out {out}"]
+    )
+    try:
+        calibration = fit_calibration([r for r in results if r.get("state") == "done"], provenance)
+    except EvaluationError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from None
+    out.write_text(json.dumps(calibration.to_json(), indent=2) + "\n")
+    typer.echo(json.dumps(calibration.to_json()["with_tilts"] | {"provenance": calibration.provenance}, indent=2))

@@ -56,3 +56,33 @@ def fit_calibration(results: Sequence[dict[str, Any]], provenance: dict[str, Any
             "fitted_at": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         },
     )
+
+
+def open_loop_result(member: Any, step_mm: float = 0.6, render_scale: float = 0.5) -> dict[str, Any]:
+    """One population phantom measured on a simulated sweep without the robot (the probe follows the true spinous
+    line; detections = truth with detector-like errors, :class:`models.reconstruction.simulate.DetectionNoise`),
+    scored like a closed-loop scan: a cheap source of (measured, true) pairs for the calibration."""
+    from controller.evaluation.scoring import match_curves
+    from models.curvature.measure import measure_curvature
+    from models.curvature.report import curve_fields
+    from models.phantom import build_phantom, parse_spec
+    from models.reconstruction.pipeline import reconstruct_frames
+    from models.reconstruction.simulate import DetectionNoise, SweepConfig, simulate_sweep
+
+    phantom = build_phantom(parse_spec(member.spec))
+    batch = simulate_sweep(
+        phantom,
+        SweepConfig(step_mm=step_mm, render_scale=render_scale, margin_mm=10.0),
+        noise=DetectionNoise(seed=int(member.spec["seed"]) % 2**31),
+    )
+    rec = reconstruct_frames(batch)
+    curvature = measure_curvature(rec.tracking, rec.coronal)
+    report = {"curves": [curve_fields(c, with_equivalent=False) for c in curvature.curves]}
+    matches, extra = match_curves(phantom.truth.to_json(), report)
+    return {
+        "phantom": member.name,
+        "pattern": member.pattern,
+        "state": "done",
+        "curves": [m.to_json() for m in matches],
+        "extra_curves": extra,
+    }

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from models.curvature.coverage import coverage_map
 from models.curvature.measure import CurvatureConfig, CurvatureResult, measure_curvature
 from models.curvature.report import imaging_report
 from models.reconstruction.pipeline import Reconstruction, ReconstructionConfig, reconstruct_directory
@@ -101,6 +102,12 @@ def analyse_reconstruction(rec: Reconstruction, out_dir: Path, config: ImagingCo
     report = imaging_report(
         curvature, rec.coronal, picture, coronal_file=CORONAL_PNG, extra_artifacts=extra, seconds=seconds
     )
+    report["coverage"] = coverage_map(
+        rec.tracking,
+        curvature.tips.xy_mm[:, 1],
+        curvature.tip_levels,
+        cfg.curvature.levels or (),
+    ).to_json()
     document = {
         **curvature.to_json(),
         "volume": {

@@ -114,11 +114,16 @@ class CurvatureResult:
     line: SpinousLine
     levels_identified: bool
     notes: tuple[str, ...]
+    tip_levels: tuple[str | None, ...] = ()  # the name of each tip (caudal → cranial), None where unknown
+    level_method: str = "count"  # how the names were found (models.curvature.levels)
 
     @property
     def max_cobb_deg(self) -> float | None:
         values = [abs(c.cobb_deg) for c in self.curves if c.cobb_deg is not None]
         return max(values) if values else None
+
+    def _tip_names(self) -> tuple[str | None, ...]:
+        return self.tip_levels if len(self.tip_levels) == len(self.tips) else (None,) * len(self.tips)
 
     def to_json(self) -> dict[str, Any]:
         def r(v: float | None, nd: int = 2) -> float | None:
@@ -152,9 +157,10 @@ class CurvatureResult:
                 }
                 for v in self.vertebrae
             ],
+            "level_method": self.level_method,
             "spinous_tips": [
-                {"x_mm": r(xy[0], 1), "y_mm": r(xy[1], 1), "tilt_deg": r(t)}
-                for xy, t in zip(self.tips.xy_mm, self.tips.tilt_deg, strict=True)
+                {"x_mm": r(xy[0], 1), "y_mm": r(xy[1], 1), "tilt_deg": r(t), "level": name}
+                for xy, t, name in zip(self.tips.xy_mm, self.tips.tilt_deg, self._tip_names(), strict=True)
             ],
             "notes": list(self.notes),
         }
@@ -311,7 +317,7 @@ def measure_curvature(
                 f"{len(vertebrae)} vertebral tilts and {len(tips)} spinous-process tips: too few, curves and SPA "
                 "from the spinous-process line's own extremes, no Cobb estimate"
             )
-    return CurvatureResult(tuple(curves), vertebrae, tips, line, identified, tuple(notes))
+    return CurvatureResult(tuple(curves), vertebrae, tips, line, identified, tuple(notes), tuple(names))
 
 
 def _spinous_tilt(v: MeasuredVertebra, tips: Tips, predicted: np.ndarray, pitch: float) -> tuple[float, bool]:

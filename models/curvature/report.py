@@ -10,18 +10,22 @@ axis y, the frame the tracked poses are in)::
 
     "curves": [{"upper_mm", "lower_mm", "levels": ["T5", "T12"] | null, "convex": "left" | "right",
                 "spa_deg", "cobb_estimate_deg" (null if no vertebral tilt could be measured),
-                "spa_source": "tips" | "line"}, ...]            # top to bottom
+                "spa_source": "tips" | "line",
+                "cobb_equivalent": {"deg", "ci95_deg": [low, high], "category", "categories_in_interval",
+                                    "model"}}, ...]            # top to bottom (models.curvature.cobb_equivalent)
     "max_cobb_estimate_deg": float | null,
     "coronal": {"file": "coronal.png", "pixel_spacing_mm": [row, col], "view": "posterior", ...},
     "artifacts": {"coronal_png": "coronal.png", ...},
-    "imaging": {"levels_identified": bool, "notes": [...], "seconds": {...}}
+    "imaging": {"levels_identified": bool, "level_method": "count" | ..., "notes": [...], "seconds": {...}},
+    "coverage": {...}                                           # models.curvature.coverage
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from models.curvature.measure import CurvatureResult
+from models.curvature.cobb_equivalent import cobb_equivalent
+from models.curvature.measure import CurvatureResult, MeasuredCurve
 from models.reconstruction.coronal import CoronalImage
 from models.reconstruction.render import RenderedImage
 
@@ -42,18 +46,7 @@ def imaging_report(
     def r(value: float | None) -> float | None:
         return None if value is None else round(abs(float(value)), 1)
 
-    curves = [
-        {
-            "upper_mm": round(c.upper_mm, 1),
-            "lower_mm": round(c.lower_mm, 1),
-            "levels": c.levels,
-            "convex": c.convex,
-            "spa_deg": r(c.spa_deg),
-            "cobb_estimate_deg": r(c.cobb_deg),
-            "spa_source": c.spa_source,
-        }
-        for c in curvature.curves
-    ]
+    curves = [curve_fields(c) for c in curvature.curves]
     spacing = round(picture.pixel_spacing_mm, 6)
     return {
         "curves": curves,
@@ -73,6 +66,27 @@ def imaging_report(
             "seconds": {k: round(v, 3) for k, v in (seconds or {}).items()},
         },
     }
+
+
+def curve_fields(curve: MeasuredCurve, *, with_equivalent: bool = True) -> dict[str, Any]:
+    """One curve of the report: positions, levels, angles (magnitudes, 0.1°) and its Cobb-equivalent."""
+
+    def r(value: float | None) -> float | None:
+        return None if value is None else round(abs(float(value)), 1)
+
+    fields: dict[str, Any] = {
+        "upper_mm": round(curve.upper_mm, 1),
+        "lower_mm": round(curve.lower_mm, 1),
+        "levels": curve.levels,
+        "convex": curve.convex,
+        "spa_deg": r(curve.spa_deg),
+        "cobb_estimate_deg": r(curve.cobb_deg),
+        "spa_source": curve.spa_source,
+    }
+    if with_equivalent:
+        tilts = None if curve.cobb_deg is None else abs(curve.cobb_deg)
+        fields["cobb_equivalent"] = cobb_equivalent(abs(curve.spa_deg), tilts).to_json()
+    return fields
 
 
 def build_report(imaging: dict[str, Any], scan: dict[str, Any]) -> dict[str, Any]:
