@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 CHROMIUM ?= /usr/bin/chromium
 
-.PHONY: run demo test lint typecheck pytest install browser postgres dicom3tools clean
+.PHONY: run demo test lint typecheck pytest install browser postgres dicom3tools orthanc population clean
 
 # The console with a demo patient, presets, an approved gain model and the simulated robot on a phantom.
 run: install
@@ -16,7 +16,7 @@ run: install
 demo: install
 	$(BIN)/sonospine demo
 
-test: install browser postgres dicom3tools lint typecheck pytest
+test: install browser postgres dicom3tools orthanc lint typecheck pytest
 
 # Re-installs whenever pyproject.toml changes; pip takes torch==2.13.0 from the local CPU wheel.
 $(STAMP): pyproject.toml
@@ -38,6 +38,20 @@ dicom3tools:
 	@command -v dciodvfy >/dev/null || { echo "installing dicom3tools from Debian"; \
 	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq dicom3tools >/dev/null) \
 	  || echo "warning: could not install dicom3tools; the dciodvfy checks will be skipped"; }
+
+# The hospital archive of the tests: Debian's Orthanc with its DICOMweb and Modality Worklists plugins. The tests
+# start their own server on free ports in a temporary folder (tests/orthanc.py); nothing runs as a service.
+orthanc:
+	@test -x /usr/sbin/Orthanc -a -f /usr/share/orthanc/plugins/libOrthancDicomWeb.so || { \
+	  echo "installing orthanc and orthanc-dicomweb from Debian"; \
+	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq orthanc orthanc-dicomweb >/dev/null) \
+	  || echo "warning: could not install orthanc; the archive tests will fail"; }
+
+# The README's population table: N closed-loop scans on a local Ray (long: ~1 min of wall time a scan at best).
+POPULATION_N ?= 200
+POPULATION_SEED ?= 2026
+population: install
+	nice -n 10 $(BIN)/sonospine eval population --count $(POPULATION_N) --seed $(POPULATION_SEED) --out out/population
 
 # PostgreSQL tests talk to the local server; start it if it is installed but down.
 postgres:

@@ -96,6 +96,10 @@ def _config(folder: Path, http_port: int, dicom_port: int) -> Path:
         "RemoteAccessAllowed": False,
         "AuthenticationEnabled": False,
         "DicomCheckCalledAet": False,
+        # the console is a known modality of this archive, allowed to query its worklist (as a hospital sets it up)
+        "DicomModalities": {
+            "sonospine": {"AET": "SONOSPINE", "Host": "127.0.0.1", "Port": 104, "AllowFindWorklist": True}
+        },
         "HttpServerEnabled": True,
         "StableAge": 1,
         "HttpThreadsCount": 4,

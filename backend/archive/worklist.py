@@ -117,8 +117,11 @@ def find(settings: ArchiveSettings, date: dt.date) -> list[WorklistEntry]:
     entries = []
     try:
         for status, identifier in assoc.send_c_find(_query(date, settings.modality), ModalityWorklistInformationFind):
-            if status is None:
-                raise ArchiveUnavailable(f"the worklist at {where} stopped answering")
+            if status is None or "Status" not in status:  # no answer, or the archive aborted the association
+                raise ArchiveRejected(
+                    f"the worklist at {where} refused the query (association aborted; is the AE title "
+                    f"{settings.calling_aet!r} allowed to query it?)"
+                )
             code = int(status.Status)
             if code in (0xFF00, 0xFF01) and identifier is not None:
                 entries.append(_entry(identifier))

@@ -78,7 +78,7 @@ def open_loop_result(member: Any, step_mm: float = 0.6, render_scale: float = 0.
     rec = reconstruct_frames(batch)
     curvature = measure_curvature(rec.tracking, rec.coronal)
     report = {"curves": [curve_fields(c, with_equivalent=False) for c in curvature.curves]}
-    matches, extra = match_curves(phantom.truth.to_json(), report)
+    matches, extra = match_curves(phantom.truth.to_json(), report)  # simulated sweeps are in the phantom's frame
     return {
         "phantom": member.name,
         "pattern": member.pattern,

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from controller.evaluation.population import PopulationPhantom
 from controller.evaluation.scoring import match_curves, score_levels
 
@@ -26,13 +28,25 @@ class ScanSettings:
     keep_frames: bool = False  # the frames are ~0.3–0.5 GB a scan; the population keeps only the report and images
 
 
-def closed_loop_scan(phantom_dir: Path, folder: Path, *, target_force_n: float, speed_mm_s: float) -> dict[str, Any]:
-    """The full closed-loop scan of the phantom in ``phantom_dir`` into ``folder``; returns its ``report.json``."""
-    from controller.scan.plan import ScanPlan
-    from controller.scan.run import run_scan
+@dataclass(frozen=True)
+class ScanRun:
+    """What a finished closed-loop scan gives the scoring: its report, the truth and where the truth sits."""
 
-    plan = ScanPlan(phantom_dir=phantom_dir, target_force_n=target_force_n, speed_mm_s=speed_mm_s, imaging="inline")
-    return run_scan(plan, folder).report
+    report: dict[str, Any]  # sonospine.report/1
+    truth: dict[str, Any]  # sonospine.truth/1, in the phantom's frame P [mm]
+    T_scan_patient: np.ndarray  # (4, 4) P in the report's scan frame S [m]
+
+
+def closed_loop_scan(phantom_dir: Path, folder: Path, *, target_force_n: float, speed_mm_s: float) -> ScanRun:
+    """The full closed-loop scan of the phantom in ``phantom_dir`` into ``folder``, through the simulated world's
+    sensing boundary (the one place that knows how a whole scan is started)."""
+    from controller.evaluation.scans import scan_phantom
+    from controller.evaluation.score import T_scan_patient
+    from controller.scan.plan import ScanPlan
+
+    plan = ScanPlan(target_force_n=target_force_n, speed_mm_s=speed_mm_s, imaging="inline")
+    outcome, sim = scan_phantom(phantom_dir, plan, folder)
+    return ScanRun(outcome.report.to_json(), sim.truth.to_json(), T_scan_patient(outcome.report, sim.T_world_patient))
 
 
 def evaluate_member(member: PopulationPhantom, workdir: Path, settings: ScanSettings) -> dict[str, Any]:
@@ -44,21 +58,22 @@ def evaluate_member(member: PopulationPhantom, workdir: Path, settings: ScanSett
     t0 = time.perf_counter()
     spec = parse_spec(member.spec)
     phantom_dir = workdir / "phantom"
-    build_phantom(spec).save(phantom_dir)
-    truth = json.loads((phantom_dir / "truth.json").read_text())
+    phantom = build_phantom(spec)
+    phantom.save(phantom_dir)
     scan_dir = workdir / "scan"
     scan_dir.mkdir(parents=True, exist_ok=True)
     error = None
     try:
-        report = closed_loop_scan(
+        run = closed_loop_scan(
             phantom_dir, scan_dir, target_force_n=force_for_bmi(spec.bmi), speed_mm_s=settings.speed_mm_s
         )
     except Exception as exc:  # a scan that fails is a result of the population, not the end of the run
-        report, error = {}, f"{type(exc).__name__}: {exc}"
+        run, error = ScanRun({}, phantom.truth.to_json(), np.eye(4)), f"{type(exc).__name__}: {exc}"
+    report = run.report
     curvature_path = scan_dir / "curvature.json"
     curvature = json.loads(curvature_path.read_text()) if curvature_path.is_file() else {}
-    matches, extra = match_curves(truth, report)
-    levels = score_levels(truth, list(curvature.get("spinous_tips") or []))
+    matches, extra = match_curves(run.truth, report, run.T_scan_patient)
+    levels = score_levels(run.truth, list(curvature.get("spinous_tips") or []), run.T_scan_patient)
     if not settings.keep_frames:
         shutil.rmtree(scan_dir / "frames", ignore_errors=True)
     return {

@@ -1,5 +1,10 @@
 """Scoring one scan's report against its phantom's truth: curves matched to true curves, and levels named right.
 
+Positions of the report are in its scan frame S, those of the truth in the phantom's frame P; the transform from
+the world's placement of the patient (``T_scan_patient``) maps one into the other, as in
+:mod:`controller.evaluation.score` (whose matching rule this follows, on the report's JSON and keeping the whole
+measured curve, its Cobb-equivalent included).
+
 **Curves.** A true curve is matched to the measured curve of the same convexity whose span (y of its end
 vertebrae) overlaps the true span the most; true curves left over are *missed*, measured curves of 10° or more
 left over are *extra* (the rule of ``sonospine eval scans``).
@@ -56,10 +61,22 @@ class CurveMatch:
         }
 
 
-def match_curves(truth: dict[str, Any], report: dict[str, Any]) -> tuple[list[CurveMatch], list[dict[str, Any]]]:
+def true_tip_y_mm(truth: dict[str, Any], T_scan_patient: np.ndarray | None = None) -> dict[str, float]:
+    """Each true spinous-process tip's y [mm] in the report's scan frame S (``T_scan_patient``: P in S [m], from
+    ``controller.evaluation.score.T_scan_patient``; identity: the report is in P)."""
+    T = np.eye(4) if T_scan_patient is None else np.asarray(T_scan_patient, dtype=float)
+    return {
+        str(level["name"]): float((T[:3, :3] @ (np.asarray(level["sp_tip_mm"], dtype=float) / 1e3) + T[:3, 3])[1] * 1e3)
+        for level in truth["levels"]
+    }
+
+
+def match_curves(
+    truth: dict[str, Any], report: dict[str, Any], T_scan_patient: np.ndarray | None = None
+) -> tuple[list[CurveMatch], list[dict[str, Any]]]:
     """Match the report's curves to the true curves of a ``sonospine.truth/1`` document; returns the matches (in
     truth's order) and the extra measured curves of 10° or more."""
-    tip_y = {level["name"]: float(level["sp_tip_mm"][1]) for level in truth["levels"]}
+    tip_y = true_tip_y_mm(truth, T_scan_patient)
     measured = list(report.get("curves") or [])
     used: set[int] = set()
     matches = []
@@ -115,11 +132,14 @@ class LevelScore:
         }
 
 
-def score_levels(truth: dict[str, Any], tips: list[dict[str, Any]]) -> LevelScore:
+def score_levels(
+    truth: dict[str, Any], tips: list[dict[str, Any]], T_scan_patient: np.ndarray | None = None
+) -> LevelScore:
     """Levels named right: every true tip against the nearest measured tip (``curvature.json``'s
     ``spinous_tips``, each with its ``y_mm`` and ``level``)."""
+    by_name = true_tip_y_mm(truth, T_scan_patient)
     names = [str(level["name"]) for level in truth["levels"]]
-    true_y = np.array([float(level["sp_tip_mm"][1]) for level in truth["levels"]])
+    true_y = np.array([by_name[n] for n in names])
     measured_y = np.array([float(t["y_mm"]) for t in tips], dtype=float)
     measured_names = [t.get("level") for t in tips]
     identified = any(n is not None for n in measured_names)

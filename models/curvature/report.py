@@ -62,6 +62,7 @@ def imaging_report(
         "artifacts": {"coronal_png": coronal_file, **(extra_artifacts or {})},
         "imaging": {
             "levels_identified": curvature.levels_identified,
+            "level_method": curvature.level_method,
             "notes": list(curvature.notes),
             "seconds": {k: round(v, 3) for k, v in (seconds or {}).items()},
         },

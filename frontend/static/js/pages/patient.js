@@ -3,6 +3,7 @@
 import { get } from "../api.js";
 import { lineChart } from "../charts.js";
 import { fmt, fmtDate, fmtDateTime, h, pageTitle, stateBadge, table } from "../ui.js";
+import { progressionSection } from "../clinical.js";
 
 function age(birth) {
   const b = new Date(birth), now = new Date();
@@ -56,6 +57,9 @@ export async function render(main, [id]) {
   } else {
     trend.append(h("p", { class: "empty" }, "No measured scans yet: the trend appears after the first finished scan."));
   }
+
+  const progression = await progressionSection(measured);
+  if (progression) main.append(progression);
 
   const byId = Object.fromEntries(details.map((s) => [s.id, s]));
   main.append(

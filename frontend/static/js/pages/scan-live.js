@@ -5,6 +5,7 @@ import { get, post, session } from "../api.js";
 import { lineChart } from "../charts.js";
 import { TelemetryClient, Window } from "../live.js";
 import { announce, fmt, h, pageTitle, stateBadge } from "../ui.js";
+import { coverageStrip } from "../clinical.js";
 
 const SCENE_KEY = "sonospine.scene"; // "hidden" keeps the 3D scene closed (e.g. a machine without a GPU)
 const RENDER_PERIOD_MS = 1000 / 50;
@@ -40,6 +41,7 @@ export async function render(main, [id]) {
   const lateralBox = h("div", { class: "chart", id: "lateral-chart" });
   const usCanvas = h("canvas", { id: "us-frame", width: 320, height: 240, role: "img", "aria-label": "Live ultrasound frame", hidden: true });
   const usCaption = h("p", { id: "us-caption", class: "help" }, "No ultrasound frame yet.");
+  const strip = coverageStrip();
   const sceneHidden = localStorage.getItem(SCENE_KEY) === "hidden";
   const scene = h("iframe", { id: "scene", title: "3D scene: arm, probe, back surface, probe trace and current frame", src: sceneHidden ? null : sceneSrc(), hidden: sceneHidden });
   const sceneToggle = h("button", { type: "button", class: "link", id: "scene-toggle", "aria-controls": "scene" }, sceneHidden ? "Show 3D scene" : "Hide 3D scene");
@@ -61,7 +63,7 @@ export async function render(main, [id]) {
     ended,
     h("div", { class: "live-grid" },
       h("section", { "aria-labelledby": "force-h", class: "card" }, h("h2", { id: "force-h" }, "Contact force"), forceBox),
-      h("section", { "aria-labelledby": "us-h", class: "card" }, h("h2", { id: "us-h" }, "Ultrasound"), usCanvas, usCaption),
+      h("section", { "aria-labelledby": "us-h", class: "card" }, h("h2", { id: "us-h" }, "Ultrasound"), h("div", { class: "us-with-strip" }, usCanvas, strip.el), usCaption),
       h("section", { "aria-labelledby": "lat-h", class: "card" }, h("h2", { id: "lat-h" }, "Lateral offset of the spinous process"), lateralBox),
       h("section", { "aria-labelledby": "scene-h", class: "card" }, h("div", { class: "card-head" }, h("h2", { id: "scene-h" }, "3D scene"), sceneToggle), scene),
     ),
@@ -200,6 +202,7 @@ export async function render(main, [id]) {
     for (const m of batch) {
       force.push([m.time_s, m.force_n, m.target_force_n]);
       const v = m.values || {};
+      strip.push(v);
       if (v.lateral_offset_mm !== undefined || v.lateral_reference_mm !== undefined) {
         if (!metrics.hasLateral) {
           lateralBox.querySelector("#no-lateral")?.remove();
@@ -210,6 +213,7 @@ export async function render(main, [id]) {
       }
     }
     const newest = batch[batch.length - 1];
+    strip.render();
     force.trim();
     lateral.trim();
     forcePlot.setData(force.data);

@@ -4,6 +4,7 @@
 import { get, post } from "../api.js";
 import { navigate } from "../main.js";
 import { clearErrors, field, fmt, h, pageTitle, setFieldError, showApiError, stopSummary } from "../ui.js";
+import { orderFromParams, worklistPicker } from "../clinical.js";
 
 const CHECKS = [
   ["gel", "Ultrasound gel applied along the spine"],
@@ -25,7 +26,7 @@ export async function render(main, _match, params) {
   const patientId = Number(params.patient);
   main.append(h("p", { class: "crumbs" }, h("a", { href: "/patients" }, "Patients")), pageTitle("New scan"));
   if (!patientId) {
-    main.append(h("p", {}, "Open a patient first, then choose ", h("em", {}, "New scan"), ". ", h("a", { href: "/patients" }, "Patients")));
+    main.append(h("p", {}, "Open a patient first, then choose ", h("em", {}, "New scan"), ". ", h("a", { href: "/patients" }, "Patients")), worklistPicker());
     return;
   }
   const [patient, proposal, models, robots] = await Promise.all([
@@ -94,6 +95,7 @@ export async function render(main, _match, params) {
     { class: "card", novalidate: true },
     h("dl", { class: "facts" },
       h("dt", {}, "Patient"), h("dd", {}, `${patient.family_name}, ${patient.given_name} (MRN ${patient.mrn})`),
+      params.accession ? [h("dt", {}, "Order"), h("dd", { id: "scan-order" }, `accession ${params.accession} (from the worklist)`)] : "",
       h("dt", {}, "BMI"), h("dd", {}, fmt(proposal.bmi, 1, "kg/m²")),
       h("dt", {}, "Force preset"), h("dd", { id: "force-reason" }, proposal.reason)),
     force,
@@ -134,7 +136,7 @@ export async function render(main, _match, params) {
     clearErrors(form);
     if (!check()) return;
     const value = Number(force.input.value);
-    const body = { patient_id: patientId, robot_id: Number(robotField.input.value) };
+    const body = { patient_id: patientId, robot_id: Number(robotField.input.value), ...orderFromParams(params) };
     if (proposal.preset) body.preset_id = proposal.preset.id;
     if (proposed === null || Math.abs(value - proposed) > 1e-9) body.target_force_n = value;
     if (modelField.input.value) body.gain_model_id = Number(modelField.input.value);

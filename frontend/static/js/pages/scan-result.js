@@ -3,6 +3,7 @@
 
 import { ApiError, download, get, imageUrl } from "../api.js";
 import { announce, fmt, fmtDateTime, h, pageTitle, stateBadge, stopSummary, table } from "../ui.js";
+import { archiveSection, cobbEquivalentText, coverageSection } from "../clinical.js";
 
 const REPORT_SCHEMA = "sonospine.report/1";
 const ANNOTATED = "coronal_annotated.png"; // the measurement's own drawing of the curves, when the job writes it
@@ -160,8 +161,10 @@ export async function render(main, [id]) {
           { label: "Convex", cell: (c) => c.convex },
           { label: "SPA", cell: (c) => fmt(c.spa_deg, 1, "°") },
           { label: "Cobb estimate", cell: (c) => fmt(c.cobb_estimate_deg, 1, "°") },
+          { label: "Cobb-equivalent (95 % interval), category", cell: (c) => cobbEquivalentText(c) },
         ], report.curves || [], "No curve was found (a straight spine).")),
       figure,
+      coverageSection(report) || "",
       h("section", { "aria-labelledby": "summary-h" }, h("h2", { id: "summary-h" }, "Force and tracking"), factList(summaryRows(report), "summary")),
     );
   } else if (report) {
@@ -220,5 +223,10 @@ export async function render(main, [id]) {
         { label: "Complete", cell: (a) => (a.complete ? "yes" : "no (recorded up to a stop)") },
       ], scan.artifacts, "No files.")),
   );
-  return () => urls.forEach((u) => URL.revokeObjectURL(u));
+  const archive = measured ? archiveSection(scan) : null;
+  if (archive) main.append(archive.el);
+  return () => {
+    urls.forEach((u) => URL.revokeObjectURL(u));
+    archive?.stop();
+  };
 }
