@@ -78,7 +78,7 @@ def _level_spans(tip_y_mm: np.ndarray) -> list[tuple[float, float]]:
 
 def coverage_map(
     tracking: FrameBatch,
-    tip_y_mm: Sequence[float] = (),
+    tip_y_mm: Sequence[float] | np.ndarray = (),
     tip_levels: Sequence[str | None] = (),
     planned_levels: Sequence[str] = (),
     bin_mm: float = BIN_MM,
