@@ -27,7 +27,7 @@ def _results(n: int, seed: int) -> list[dict]:
 
 def test_the_fit_corrects_the_bias_and_its_intervals_cover_new_curves() -> None:
     calibration = fit_calibration(_results(300, 1), {"command": "sonospine eval calibrate (test)"})
-    b0, b1, b2 = calibration.with_tilts.coefficients
+    _, b1, b2 = calibration.with_tilts.coefficients
     assert b1 + 0.7 * b2 == pytest.approx(1.0, abs=0.05)  # combined slope undoes the under-reading
     held_out = _results(2000, 2)
     inside = []
