@@ -104,7 +104,21 @@ def _measurement_text(report: ScanReport) -> list[str]:
     for k, curve in enumerate(report.curves, start=1):
         lines.append(f"Curve {k}: {curve.level_text}, convex {curve.convex}")
         lines.append(f"  SPA {curve.spa_deg:.1f}°, Cobb estimate {curve.cobb_estimate_deg:.1f}°")
+        if curve.cobb_equivalent is not None:
+            eq = curve.cobb_equivalent
+            lines.append(
+                f"  Cobb-equivalent {eq.deg:.1f}° (95 % {eq.ci95_deg[0]:.1f}–{eq.ci95_deg[1]:.1f}°), {eq.category}"
+            )
     extra: dict[str, Any] = report.model_extra or {}
+    gaps = (extra.get("coverage") or {}).get("gaps") or []
+    if gaps:
+        lines.append(
+            "Coverage gaps (no good detections): "
+            + "; ".join(
+                f"{g['from_mm']:.0f}–{g['to_mm']:.0f} mm" + (f" ({', '.join(g['levels'])})" if g.get("levels") else "")
+                for g in gaps
+            )
+        )
     force, tracking = extra.get("force") or {}, extra.get("tracking") or {}
     lines += [
         "",

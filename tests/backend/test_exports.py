@@ -197,3 +197,38 @@ def test_a_board_experiment_report_is_not_exported_as_curvature(
 def test_coronal_image_is_served(client: TestClient, done_scan: int, integration: dict[str, str]) -> None:
     response = client.get(f"/api/v1/scans/{done_scan}/coronal.png", headers=integration)
     assert response.status_code == 200 and response.content[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_sr_carries_the_cobb_equivalent_with_its_interval_levels_and_severity(
+    client: TestClient, state: AppState, seeded: dict[str, int], actors: dict[Role, Actor]
+) -> None:
+    headers = actors[Role.clinician].headers
+    report = {**REPORT, "curves": [dict(c) for c in REPORT["curves"]]}
+    report["curves"][0]["cobb_equivalent"] = {"deg": 31.2, "ci95_deg": [27.0, 35.9], "category": "moderate"}
+    scan_id = create_scan(client, seeded, headers)
+    finish_scan(state, scan_id, report=report)
+    sr = _dicom(client, f"/api/v1/scans/{scan_id}/export/dicom-sr", headers)
+    groups = [
+        item
+        for container in sr.ContentSequence
+        if container.ValueType == "CONTAINER"
+        for item in container.get("ContentSequence", [])
+        if item.ValueType == "CONTAINER"
+    ]
+    assert len(groups) == 2
+    first = groups[0].ContentSequence
+    cobb = next(i for i in first if i.ValueType == "NUM" and i.ConceptNameCodeSequence[0].CodeValue == "285285000")
+    assert float(cobb.MeasuredValueSequence[0].NumericValue) == 31.2
+    assert cobb.MeasuredValueSequence[0].MeasurementUnitsCodeSequence[0].CodeValue == "deg"
+    uncertainty = {  # TID 310: SNOMED CT 371886008 / 371885007, "+/-, range of upper/lower measurement uncertainty"
+        p.ConceptNameCodeSequence[0].CodeValue: float(p.MeasuredValueSequence[0].NumericValue)
+        for p in cobb.ContentSequence
+        if p.ValueType == "NUM"
+    }
+    assert uncertainty == {"371886008": 4.7, "371885007": 4.2}
+    sites = {
+        i.ConceptCodeSequence[0].CodeMeaning for i in first if i.ConceptNameCodeSequence[0].CodeValue == "363698007"
+    }
+    assert sites == {"T5 vertebra", "T12 vertebra"}
+    severity = [i for i in first if i.ValueType == "CODE" and i.ConceptNameCodeSequence[0].CodeValue == "246112005"]
+    assert severity[0].ConceptCodeSequence[0].CodeMeaning == "Moderate"
