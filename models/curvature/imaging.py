@@ -54,7 +54,7 @@ class ImagingOutcome:
 
 
 def overlay_for(curvature: CurvatureResult) -> Overlay:
-    """Spinous line and tips, plus the endplate lines of every curve's end vertebrae and its angles."""
+    """Spinous line and tips with their level names, the endplate lines of every curve's end vertebrae, its angles."""
     line = curvature.line
     keep = line.support > 0.05
     marks, labels, legend = [], [], []
@@ -70,6 +70,10 @@ def overlay_for(curvature: CurvatureResult) -> Overlay:
         cobb = "n/a" if c.cobb_deg is None else f"{abs(c.cobb_deg):.1f} deg"
         where = f"{c.upper_level}-{c.lower_level}" if c.levels else f"y {c.upper_mm:.0f} to {c.lower_mm:.0f} mm"
         legend.append(f"{number}: {where}, convex {c.convex}: Cobb {cobb}, SPA {abs(c.spa_deg):.1f} deg")
+    # each named level beside its spinous-process tip, on the side away from the curves' numbers (left of the line)
+    for (x_tip, y_tip), name in zip(curvature.tips.xy_mm, curvature.tip_levels, strict=False):
+        if name is not None:
+            labels.append((float(x_tip) - 34.0, float(y_tip), name))
     return Overlay(
         spinous_xy_mm=np.column_stack([line.x_mm[keep], line.y_mm[keep]]),
         tips_xy_mm=curvature.tips.xy_mm,
