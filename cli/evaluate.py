@@ -102,3 +102,21 @@ def eval_calibrate(
         raise typer.Exit(2) from None
     out.write_text(json.dumps(calibration.to_json(), indent=2) + "\n")
     typer.echo(json.dumps(calibration.to_json()["with_tilts"] | {"provenance": calibration.provenance}, indent=2))
+
+
+@app.command("summarise")
+def eval_summarise(
+    run: Path = typer.Argument(..., help="A population run folder (its phantoms/*/result.json so far)."),
+) -> None:
+    """The statistics, table and plots of the phantoms a population run has finished so far (it may still run)."""
+    from controller.evaluation.summary import summarise_results, write_report
+
+    results = [json.loads(p.read_text()) for p in sorted((run / "phantoms").glob("*/result.json"))]
+    if not results:
+        typer.echo(f"error: {run} has no finished phantom yet (phantoms/*/result.json)", err=True)
+        raise typer.Exit(2)
+    results.sort(key=lambda r: r["index"])
+    report = summarise_results(results)
+    write_report(run, report, results)
+    typer.echo(json.dumps(report.to_json(), indent=2))
+    typer.echo(f"table: {run / 'table.md'}", err=True)

@@ -30,7 +30,7 @@ from typing import Any
 from urllib.parse import urlparse
 
 from controller.evaluation import population as population_module
-from controller.evaluation.errors import ClusterUnreachable, PopulationRequestError
+from controller.evaluation.errors import ClusterUnreachable, EvaluationError, PopulationRequestError
 from controller.evaluation.phantom_scan import ScanSettings, evaluate_member, scan_files
 from controller.evaluation.population import PopulationPhantom, check_request, sample_population
 from controller.evaluation.summary import PopulationReport, summarise_results, write_report
@@ -105,21 +105,34 @@ def _store(out: Path, result: dict[str, Any], files: dict[str, bytes]) -> None:
     _write_atomic(folder / RESULT_FILE, (json.dumps(result, indent=2) + "\n").encode())  # last: marks it done
 
 
+RAY_START_TRIES = 4
+
+
 def _init_ray(request: PopulationRequest) -> Any:
     import ray
 
     env = {"env_vars": {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}}
     if request.address is not None:
         ray.init(address=request.address, runtime_env=env, log_to_driver=False)
-    else:
-        ray.init(
-            num_cpus=request.workers or os.cpu_count() or 1,
-            include_dashboard=False,
-            log_to_driver=False,
-            object_store_memory=256 * 1024 * 1024,
-            runtime_env=env,
-        )
-    return ray
+        return ray
+    # Ray waits a fixed 30 s for its local node to register; on a loaded machine that is not always enough.
+    for attempt in range(1, RAY_START_TRIES + 1):
+        try:
+            ray.init(
+                num_cpus=request.workers or os.cpu_count() or 1,
+                include_dashboard=False,
+                log_to_driver=False,
+                object_store_memory=256 * 1024 * 1024,
+                runtime_env=env,
+            )
+            return ray
+        except Exception as exc:
+            ray.shutdown()
+            if "timed out during startup" not in str(exc) or attempt == RAY_START_TRIES:
+                raise EvaluationError(
+                    f"the local Ray did not start ({type(exc).__name__}: {exc}); tried {attempt} time(s)"
+                ) from exc
+    raise AssertionError("unreachable")  # pragma: no cover
 
 
 def run_population(
