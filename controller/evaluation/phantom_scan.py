@@ -45,7 +45,9 @@ def closed_loop_scan(phantom_dir: Path, folder: Path, *, target_force_n: float, 
     from controller.scan.plan import ScanPlan
 
     plan = ScanPlan(target_force_n=target_force_n, speed_mm_s=speed_mm_s, imaging="inline")
-    outcome, sim = scan_phantom(phantom_dir, plan, folder)
+    # in the task's own process: a helper process per scan can miss its start-up deadline on a loaded node, and a
+    # population measures angles, not the loop's real-time margin
+    outcome, sim = scan_phantom(phantom_dir, plan, folder, world={"rendering": "inline"})
     return ScanRun(outcome.report.to_json(), sim.truth.to_json(), T_scan_patient(outcome.report, sim.T_world_patient))
 
 
