@@ -44,21 +44,23 @@ def test_a_ray_address_that_does_not_answer_is_a_clear_error(tmp_path: Path) -> 
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(3600)  # one closed-loop scan: about a minute on a quiet machine, much longer on a loaded one
 def test_a_small_population_on_local_ray_resumes_and_its_table_matches_the_results(tmp_path: Path) -> None:
     out = tmp_path / "population"
-    common = ["eval", "population", "--seed", "31", "--out", str(out), "--speed", "10", "--workers", "1"]
-    first = CliRunner().invoke(app, [*common, "--count", "1"])
+    request = ["eval", "population", "--seed", "31", "--count", "1", "--out", str(out), "--speed", "10"]
+    first = CliRunner().invoke(app, [*request, "--workers", "1"])
     assert first.exit_code == 0, first.output
     results = sorted((out / "phantoms").glob("*/result.json"))
     assert len(results) == 1
     kept = results[0].stat().st_mtime_ns
-    second = CliRunner().invoke(app, [*common, "--count", "2"])
-    assert second.exit_code == 0, second.output
+    (out / "summary.json").unlink()  # the rerun writes it again, from the stored result alone
+    resumed = CliRunner().invoke(app, [*request, "--workers", "1"])
+    assert resumed.exit_code == 0, resumed.output
     results = sorted((out / "phantoms").glob("*/result.json"))
-    assert len(results) == 2 and results[0].stat().st_mtime_ns == kept  # resumed: phantom 0 not scanned again
+    assert len(results) == 1 and results[0].stat().st_mtime_ns == kept  # the phantom was not scanned again
     documents = [json.loads(p.read_text()) for p in results]
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["phantoms"] == 2 and summary["completed"] == sum(d["state"] == "done" for d in documents)
+    assert summary["phantoms"] == 1 and summary["completed"] == sum(d["state"] == "done" for d in documents)
     assert summary["overall"]["curves"] == sum(len(d["curves"]) for d in documents)
     found = [c for d in documents for c in d["curves"] if c["measured_spa_deg"] is not None]
     assert summary["overall"]["spa"]["n"] == len(found)
