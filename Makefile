@@ -47,11 +47,12 @@ orthanc:
 	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq orthanc orthanc-dicomweb >/dev/null) \
 	  || echo "warning: could not install orthanc; the archive tests will fail"; }
 
-# The README's population table: N closed-loop scans on a local Ray (long: ~1 min of wall time a scan at best).
+# The README's population table: N closed-loop scans on a local Ray (long: ~1 min of wall time a scan at best);
+# the scans run niced, Ray's own processes not (its local start waits a fixed 30 s for them).
 POPULATION_N ?= 200
 POPULATION_SEED ?= 2026
 population: install
-	nice -n 10 $(BIN)/sonospine eval population --count $(POPULATION_N) --seed $(POPULATION_SEED) --out out/population
+	$(BIN)/sonospine eval population --count $(POPULATION_N) --seed $(POPULATION_SEED) --out out/population --nice 10
 
 # PostgreSQL tests talk to the local server; start it if it is installed but down.
 postgres:

@@ -32,6 +32,7 @@ def eval_population(
     workers: int | None = typer.Option(None, "--workers", help="Local Ray only: parallel scans (default: cores)."),
     speed: float = typer.Option(3.0, "--speed", help="Sweep speed [mm/s]."),
     keep_frames: bool = typer.Option(False, "--keep-frames", help="Keep every scan's frames (0.3–0.5 GB each)."),
+    nice: int = typer.Option(0, "--nice", min=0, max=19, help="Scan tasks run at this lower priority (Ray's own not)."),
 ) -> None:
     """Closed-loop scans of N simulated patients on Ray, scored against truth: bias, MAD, Bland–Altman limits,
     ICC(2,1), the share within 5°, missed and extra curves, overall and by curve type and severity (JSON)."""
@@ -47,7 +48,7 @@ def eval_population(
         raise typer.Exit(2) from None
     try:
         request = PopulationRequest(
-            count, seed_value, out, address=address, workers=workers, scan=ScanSettings(speed, keep_frames)
+            count, seed_value, out, address=address, workers=workers, scan=ScanSettings(speed, keep_frames, nice)
         )
         with progress_bar() as bar:
             task = bar.add_task("population scans", total=count)

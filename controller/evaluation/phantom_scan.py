@@ -26,6 +26,7 @@ KEPT_FILES = ("report.json", "curvature.json", "coronal.png", "coronal_annotated
 class ScanSettings:
     speed_mm_s: float = 3.0  # the clinical sweep speed
     keep_frames: bool = False  # the frames are ~0.3–0.5 GB a scan; the population keeps only the report and images
+    niceness: int = 0  # each scan task lowers its own priority by this much (Ray's own processes keep theirs)
 
 
 @dataclass(frozen=True)

@@ -86,6 +86,8 @@ def _done_result(folder: Path, member: PopulationPhantom) -> dict[str, Any] | No
 def _scan_task(spec: dict[str, Any], index: int, pattern: str, settings: dict[str, Any]) -> tuple[dict, dict]:
     """What one Ray task runs: the phantom's scan in a temporary folder of its node."""
     member = PopulationPhantom(index, pattern, spec)
+    if settings.get("niceness"):
+        os.nice(int(settings["niceness"]))  # the worker process runs only scan tasks
     with tempfile.TemporaryDirectory(prefix=f"sonospine-{member.name}-") as tmp:
         result = evaluate_member(member, Path(tmp), ScanSettings(**settings))
         return result, scan_files(Path(tmp))
@@ -105,7 +107,7 @@ def _store(out: Path, result: dict[str, Any], files: dict[str, bytes]) -> None:
     _write_atomic(folder / RESULT_FILE, (json.dumps(result, indent=2) + "\n").encode())  # last: marks it done
 
 
-RAY_START_TRIES = 4
+RAY_START_TRIES = 6
 
 
 def _init_ray(request: PopulationRequest) -> Any:
