@@ -87,10 +87,18 @@ def eval_calibrate(
     provenance: dict = {"from": [str(r) for r in from_runs]}
     if count:
         members = sample_population(count, seed)
+        kept = out.with_suffix(".open-loop")  # one result a phantom, so that a rerun resumes
+        kept.mkdir(parents=True, exist_ok=True)
         with progress_bar() as bar:
             task = bar.add_task("open-loop sweeps", total=count)
             for member in members:
-                results.append(open_loop_result(member))
+                path = kept / f"{member.name}.json"
+                if path.is_file() and json.loads(path.read_text()).get("spec") == member.spec:
+                    results.append(json.loads(path.read_text()))
+                else:
+                    result = {**open_loop_result(member), "spec": member.spec}
+                    path.write_text(json.dumps(result, indent=2) + "\n")
+                    results.append(result)
                 bar.advance(task, 1)
         provenance["open_loop"] = {"count": count, "seed": seed, "step_mm": 0.6, "render_scale": 0.5}
     provenance["command"] = "sonospine eval calibrate " + " ".join(
