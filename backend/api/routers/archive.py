@@ -9,7 +9,7 @@ from typing import Annotated
 from fastapi import APIRouter, Query
 from starlette.concurrency import run_in_threadpool
 
-from backend.api.deps import IdPath, PatientCreator, ReportReader, ScanOperator, SessionDep, StateDep
+from backend.api.deps import IdPath, ReportReader, ScanOperator, SessionDep, StateDep
 from backend.archive import exports, worklist, worklist_import
 from backend.db.tables import ExportJob
 from backend.schemas.archive import (
@@ -72,7 +72,7 @@ async def get_worklist(
 
 
 @router.post("/worklist/patient", response_model=WorklistPatient)
-def patient_from_worklist(body: WorklistSelection, db: SessionDep, by: PatientCreator) -> WorklistPatient:
+def patient_from_worklist(body: WorklistSelection, db: SessionDep, by: ScanOperator) -> WorklistPatient:
     """The patient of a worklist entry, matched by patient ID (MRN) or created from the entry; the order's
     accession number and study UID come back for the scan to carry."""
     entry = worklist.WorklistEntry(**body.entry.model_dump())
