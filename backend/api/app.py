@@ -16,6 +16,7 @@ from fastapi.responses import JSONResponse
 from backend.api import errors, extensions, frontend, middleware
 from backend.api.deps import AnyUser
 from backend.api.routers import (
+    archive,
     audit,
     auth,
     clients,
@@ -33,6 +34,7 @@ from backend.api.routers import (
     worklist,
 )
 from backend.api.state import AppState
+from backend.archive.exports import ExportSender
 from backend.artifacts import ArtifactStore
 from backend.db import migrate
 from backend.db.engine import make_engine, make_session_factory, session_scope
@@ -65,6 +67,7 @@ ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
         (409, "the request clashes with the records' current state"),
         (413, "the request body is larger than this route accepts"),
         (422, "a value is outside what is allowed"),
+        (502, "the hospital's archive refused what was sent or asked"),
         (503, "a part the request needs is busy or unavailable"),
     )
 }
@@ -92,6 +95,7 @@ def build_state(settings: Settings) -> AppState:
         hasher=HashingPool(settings.auth.hash_concurrency, settings.auth.hash_queue),
         tickets=TicketBook(settings.auth.ws_ticket_ttl_s),
         password_policy=PasswordPolicy(settings.auth.password_min_length, settings.auth.password_min_score),
+        export_sender=ExportSender(sessions, store, settings),
     )
     if settings.setup_token is not None:
         state.setup_token = settings.setup_token.get_secret_value()
@@ -124,6 +128,7 @@ def create_app(settings: Settings | None = None, state: AppState | None = None) 
         _open(state)
         state.hub.bind(asyncio.get_running_loop())
         state.audit_sink.start()
+        state.export_sender.start()
         # Handlers are short and CPU-bound under the GIL: a few threads serve them faster than anyio's default 40,
         # which starve the event loop (it parses requests and sends responses) and thrash the GIL under load.
         anyio.to_thread.current_default_thread_limiter().total_tokens = state.settings.threadpool_size
@@ -135,6 +140,7 @@ def create_app(settings: Settings | None = None, state: AppState | None = None) 
         try:
             yield
         finally:
+            await asyncio.to_thread(state.export_sender.stop)
             await asyncio.to_thread(state.supervisor.shutdown)
             await asyncio.to_thread(state.fitter.shutdown)
             await asyncio.to_thread(state.audit_sink.close)
@@ -163,6 +169,7 @@ def create_app(settings: Settings | None = None, state: AppState | None = None) 
         demonstrations,
         gain_models,
         scans,
+        archive,
         fhir,
         audit,
     ):

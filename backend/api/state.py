@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from sqlalchemy import Engine
 from sqlalchemy.orm import Session, sessionmaker
 
+from backend.archive.exports import ExportSender
 from backend.artifacts import ArtifactStore
 from backend.services.audit_sink import AuditSink
 from backend.services.gain_models import GainFitter
@@ -37,4 +38,5 @@ class AppState:
     hasher: HashingPool
     tickets: TicketBook
     password_policy: PasswordPolicy
+    export_sender: ExportSender
     setup_token: str = field(default_factory=lambda: secrets.token_urlsafe(16))

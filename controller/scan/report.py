@@ -102,6 +102,16 @@ class SensingSummary(_Part):
     )
 
 
+class CobbEquivalentRecord(_Part):
+    """The curve on the Cobb scale with its 95 % prediction interval (models.curvature.cobb_equivalent)."""
+
+    deg: float
+    ci95_deg: tuple[float, float]
+    category: str = Field(description="not scoliosis (< 10°), mild (10–25°), moderate (25–45°), severe (> 45°)")
+    categories_in_interval: list[str] = Field(default_factory=list)
+    model: str = Field(description="with_tilts (Cobb estimate and SPA) or spa_only")
+
+
 class CurveRecord(_Part):
     upper_mm: float
     lower_mm: float
@@ -110,6 +120,7 @@ class CurveRecord(_Part):
     spa_deg: float | None
     cobb_estimate_deg: float | None = None
     spa_source: str | None = None
+    cobb_equivalent: CobbEquivalentRecord | None = None
 
     @property
     def level_text(self) -> str:
@@ -126,8 +137,28 @@ class CoronalRecord(_Part):
     projection: dict[str, Any] = Field(default_factory=dict)
 
 
+class CoverageGapRecord(_Part):
+    from_mm: float
+    to_mm: float
+    levels: list[str] = Field(default_factory=list)
+
+
+class CoverageRecord(_Part):
+    """Which stretch of the spine was imaged with good detections (models.curvature.coverage)."""
+
+    bin_mm: float
+    start_mm: float
+    covered: str = Field(description="one character a bin, caudal first: 1 covered, 0 not")
+    share: float
+    per_level: dict[str, float] = Field(default_factory=dict)
+    gaps: list[CoverageGapRecord] = Field(default_factory=list)
+    missing_levels: list[str] = Field(default_factory=list)
+    rule: str = ""
+
+
 class ImagingSummary(_Part):
     levels_identified: bool | None = None
+    level_method: str | None = Field(None, description="how the levels were named (models.curvature.levels)")
     notes: list[str] = Field(default_factory=list)
     seconds: dict[str, float] = Field(default_factory=dict)
     error: str | None = Field(None, description="why no image could be made (too short or too poor a sweep)")
@@ -158,6 +189,7 @@ class ScanReport(_Part):
     max_cobb_estimate_deg: float | None = None
     coronal: CoronalRecord | None = None
     imaging: ImagingSummary | None = None
+    coverage: CoverageRecord | None = None
 
     def to_json(self) -> dict[str, Any]:
         document: dict[str, Any] = self.model_dump(mode="json", by_alias=True)

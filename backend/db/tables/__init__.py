@@ -1,5 +1,6 @@
 """All tables; importing this module registers them on ``Base.metadata`` (alembic's target)."""
 
+from backend.db.tables.archive import DicomInstance, ExportItem, ExportJob
 from backend.db.tables.audit import AuditEvent
 from backend.db.tables.auth import AuthSession, OAuthClient
 from backend.db.tables.demonstrations import Demonstration, DemonstrationSession
@@ -32,6 +33,9 @@ __all__ = [
     "AuthSession",
     "Demonstration",
     "DemonstrationSession",
+    "DicomInstance",
+    "ExportItem",
+    "ExportJob",
     "ForcePreset",
     "ForceSource",
     "GainModel",

@@ -5,6 +5,7 @@ import { get, patch } from "../api.js";
 import { lineChart } from "../charts.js";
 import { announce, clearErrors, field, fmt, fmtDate, fmtDateTime, h, pageTitle, reviewBadge, setFieldError, showApiError, stateBadge, table } from "../ui.js";
 import { checkDemographics } from "./patient-new.js";
+import { progressionSection } from "../clinical.js";
 
 const DAY_S = 86_400;
 const EDITABLE = ["family_name", "given_name", "birth_date", "sex", "height_cm", "weight_kg"];
@@ -165,6 +166,9 @@ export async function render(main, [id]) {
   } else {
     trend.append(h("p", { class: "empty" }, "No measured scans yet: the trend appears after the first finished scan."));
   }
+
+  const progression = await progressionSection(measured);
+  if (progression) main.append(progression);
 
   const byId = Object.fromEntries(details.map((s) => [s.id, s]));
   main.append(

@@ -6,6 +6,7 @@
 import { get, post, session } from "../api.js";
 import { lineChart } from "../charts.js";
 import { LATERAL_NOTE, TelemetryClient, Window } from "../live.js";
+import { coverageStrip } from "../clinical.js";
 import { sceneCard } from "../scene-embed.js";
 import { announce, fmt, fmtSig, h, pageTitle, stateBadge } from "../ui.js";
 
@@ -127,10 +128,10 @@ function drawDepthScale(ctx, message, pixelMm) {
   ctx.fillText("mm", 6, CANVAS_H - 24);
 }
 
-function ultrasoundCard(job) {
+function ultrasoundCard(job, strip) {
   const canvas = h("canvas", { id: "us-frame", width: CANVAS_W, height: CANVAS_H, role: "img", "aria-label": "Live ultrasound frame, depth in mm on the left", hidden: true });
   const caption = h("p", { id: "us-caption", class: "help" }, "No ultrasound frame yet.");
-  const element = h("section", { "aria-labelledby": "us-h", class: "card" }, h("h2", { id: "us-h" }, "Ultrasound"), canvas, caption);
+  const element = h("section", { "aria-labelledby": "us-h", class: "card" }, h("h2", { id: "us-h" }, "Ultrasound"), h("div", { class: "us-with-strip" }, canvas, strip.el), caption);
   let frames = 0;
 
   function draw(message) {
@@ -267,7 +268,8 @@ export async function render(main, [id]) {
   const scan = await get(`/scans/${id}`);
   const patient = await get(`/patients/${scan.patient_id}`);
   const bar = stopBar(scan);
-  const ultrasound = ultrasoundCard(scan.job);
+  const strip = coverageStrip();
+  const ultrasound = ultrasoundCard(scan.job, strip);
   const plotParts = livePlots();
   const safety = safetyList();
   const scene = sceneCard({ title: "3D scene: arm, probe, back surface, probe trace and current frame" });
@@ -321,6 +323,8 @@ export async function render(main, [id]) {
     }
     if (!batch.length) return;
     plots.push(batch);
+    for (const m of batch) strip.push(m.values || {}); // the coverage of the spine so far
+    strip.render();
     const newest = batch[batch.length - 1];
     bar.show(newest);
     ultrasound.waiting(newest, client.stats.received);

@@ -7,6 +7,7 @@ import { LATERAL_NOTE } from "../live.js";
 import { coronalViewer } from "../coronal-viewer.js";
 import { reviewPanel } from "../review-panel.js";
 import { announce, fmt, fmtDateTime, fmtSig, h, pageTitle, stateBadge, stopSummary, table } from "../ui.js";
+import { archiveSection, cobbEquivalentText, coverageSection } from "../clinical.js";
 
 const REPORT_SCHEMA = "sonospine.report/1";
 const ANNOTATED = "coronal_annotated.png"; // the measurement's own drawing of the curves, when the job writes it
@@ -246,10 +247,11 @@ export async function render(main, [id]) {
           { label: "SPA", cell: (c) => fmt(c.spa_deg, 1, "°") },
           { label: "Cobb estimate", cell: (c) => fmt(c.cobb_estimate_deg, 1, "°") },
           ...((report.curves || []).some((c) => c.cobb_equivalent)
-            ? [{ label: "Cobb-equivalent (95 % interval)", cell: (c) => (c.cobb_equivalent ? angleText(c.cobb_equivalent.deg, c.cobb_equivalent.ci95_deg) : "—") }]
+            ? [{ label: "Cobb-equivalent (95 % interval), category", cell: (c) => cobbEquivalentText(c) }]
             : []),
         ], report.curves || [], "No curve was found (a straight spine).")),
       figure,
+      coverageSection(report) || "",
       h("section", { "aria-labelledby": "summary-h", id: "force-tracking" }, h("h2", { id: "summary-h" }, "Force and tracking"), factList(summaryRows(report), "summary")),
     );
   } else if (report) {
@@ -311,8 +313,11 @@ export async function render(main, [id]) {
   const plots = [];
   const tracking = main.querySelector("#force-tracking") || main.querySelector("section[aria-labelledby=summary-h]");
   if (tracking && scan.artifacts.some((a) => a.name === "telemetry.csv")) plots.push(...(await telemetryPlots(scan, tracking)));
+  const archive = measured ? archiveSection(scan) : null;
+  if (archive) main.append(archive.el);
   return () => {
     urls.forEach((u) => URL.revokeObjectURL(u));
     plots.forEach((p) => p.destroy());
+    archive?.stop();
   };
 }
