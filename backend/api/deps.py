@@ -27,7 +27,7 @@ from backend.errors import Forbidden, Unauthorized
 from backend.schemas.common import MAX_ID
 from backend.security import TokenClaims, read_token
 from backend.services.principals import Principal
-from backend.services.refusals import USER_KEY
+from backend.services.refusals import CLIENT_KEY, USER_KEY
 
 A, C, T, I = Role.admin, Role.clinician, Role.technician, Role.integration
 
@@ -101,8 +101,15 @@ async def get_principal(state: StateDep, claims: ClaimsDep) -> Principal:
 PrincipalDep = Annotated[Principal, Depends(get_principal)]
 
 
+def remember_caller(connection: HTTPConnection, principal: Principal) -> None:
+    """Leave the caller on the request, for the audit of a refusal (backend.services.refusals)."""
+    setattr(connection.state, USER_KEY, principal.user)
+    if principal.claims.client_id is not None:
+        setattr(connection.state, CLIENT_KEY, principal.claims.client_id)
+
+
 async def get_user(connection: HTTPConnection, principal: PrincipalDep) -> User:
-    setattr(connection.state, USER_KEY, principal.user)  # for the audit of a refusal (backend.services.refusals)
+    remember_caller(connection, principal)
     return principal.user
 
 
@@ -121,6 +128,7 @@ def allow(*roles: Role, scope: str | None = None) -> Callable[..., Awaitable[Use
 
     async def check(principal: PrincipalDep, state: StateDep, connection: HTTPConnection) -> User:
         user = principal.user
+        remember_caller(connection, principal)
         if user.role not in roles:
             allowed = ", ".join(r.value for r in roles)
             raise _refuse(

@@ -19,6 +19,7 @@ from backend.services.audit import REFUSED
 NOT_REFUSALS = frozenset({401, 404})
 _API_PATH = re.compile(r"^/api/v\d+/(?P<resource>[A-Za-z_-]+)(?:/(?P<id>[^/]+))?")
 USER_KEY = "sonospine_user"  # where deps.get_user leaves the signed-in user on request.state
+CLIENT_KEY = "sonospine_client"  # and where a machine client's id is left, for its refusals
 
 
 def signed_in_user(request: Request) -> User | None:
@@ -31,6 +32,16 @@ def entry(request: Request, user: User | None, status: int, code: str, reason: s
     match = _API_PATH.match(request.url.path)
     resource = (match.group("resource") if match else "page")[:32]
     resource_id = match.group("id") if match else None
+    detail: dict[str, Any] = {
+        "method": request.method,
+        "path": request.url.path[:300],
+        "status": status,
+        "code": code,
+        "reason": reason[:500],
+    }
+    client_id = getattr(request.state, CLIENT_KEY, None)
+    if client_id is not None:
+        detail["client_id"] = client_id
     return {
         "at": utcnow(),
         "user_id": user.id if user is not None else None,
@@ -38,13 +49,7 @@ def entry(request: Request, user: User | None, status: int, code: str, reason: s
         "action": "refused",
         "resource": resource,
         "resource_id": resource_id[:64] if resource_id else None,
-        "detail": {
-            "method": request.method,
-            "path": request.url.path[:300],
-            "status": status,
-            "code": code,
-            "reason": reason[:500],
-        },
+        "detail": detail,
         "outcome": REFUSED,
     }
 

@@ -25,14 +25,15 @@ class LateralConfig:
     max_slope: float = 1.0  # |dx/dy| the spine's midline can plausibly have (45°)
     max_rate_mm_s: float = 4.0  # lateral speed of the reference
     reacquire_after_misses: int = 15  # widen the gate after this many consecutive misses (1.5 s at 10 Hz)
+    slope_step_mm: float = 0.1  # below this cranial travel per frame the slope is not observable (see update)
 
     def __post_init__(self) -> None:
         if not 0 < self.alpha <= 1 or not 0 <= self.beta <= 1:
             raise ConfigError(
                 f"lateral filter gains alpha={self.alpha}, beta={self.beta}; allowed 0<alpha<=1, 0<=beta<=1"
             )
-        if self.gate_mm <= 0 or self.max_rate_mm_s <= 0:
-            raise ConfigError("lateral gate_mm and max_rate_mm_s must be positive")
+        if self.gate_mm <= 0 or self.max_rate_mm_s <= 0 or self.slope_step_mm <= 0:
+            raise ConfigError("lateral gate_mm, max_rate_mm_s and slope_step_mm must be positive")
 
 
 @dataclass(frozen=True)
@@ -74,9 +75,11 @@ class LateralGuidance:
         dy = y_mm - self.y_mm
         if ok:
             self.x_mm = predicted + c.alpha * innovation
-            if abs(dy) > 1e-6:
-                self.slope += c.beta * innovation / dy
-                self.slope = max(-c.max_slope, min(c.max_slope, self.slope))
+            # The slope's share of an innovation is slope error × dy: with the probe standing (pressing on,
+            # tilting) an innovation is noise, and innovation / dy would throw the slope to its bound. The gain
+            # dy / (dy² + step²) is 1/dy while travelling and falls to 0 as dy does.
+            self.slope += c.beta * innovation * dy / (dy * dy + c.slope_step_mm**2)
+            self.slope = max(-c.max_slope, min(c.max_slope, self.slope))
             self.misses = 0
             self.accepted += 1
         else:

@@ -21,7 +21,7 @@ import numpy.typing as npt
 
 from controller.child_process import ChildProcess
 from controller.errors import ControllerError
-from controller.sensing.calibration import ProbeCalibration
+from controller.sensing.calibration import DETECTOR_PIXEL_MM, ProbeCalibration
 from controller.sensing.ultrasound import FrameTruth, UltrasoundImage
 
 STORED_SHAPE = (120, 160)  # rows, columns of a stored frame
@@ -42,6 +42,7 @@ class DetectionResult:
     x_px: float  # on the detector's 640 × 480 grid
     y_px: float
     lateral_offset_mm: float  # + towards probe +x, 0 = the probe's axis
+    depth_mm: float  # below the probe face, along the probe's +z
     truth: FrameTruth | None  # rides along from a simulated source, for scoring only
     detect_ms: float
 
@@ -70,6 +71,7 @@ class Detector:
             x_px=float(detection.x_px),
             y_px=float(detection.y_px),
             lateral_offset_mm=float(detection.lateral_offset_mm),
+            depth_mm=(float(detection.y_px) + 0.5) * DETECTOR_PIXEL_MM,
             truth=image.truth,
             detect_ms=(time.perf_counter() - t0) * 1e3,
         )

@@ -427,8 +427,10 @@ class ScanJob:
         y_mm = 1e3 * T_scan_probe[1, 3]
         measurement = None
         if result.present:
-            # The process lies along the probe's x axis from the face centre: its lateral position in frame S.
-            measurement = 1e3 * (T_scan_probe[0, 3] + T_scan_probe[0, 0] * result.lateral_offset_mm / 1e3)
+            # The process is a point of the image plane (probe x, z): its lateral position in frame S, with the
+            # probe's tilt in it (a probe tipped about its y axis sees a deep point shifted across the image).
+            x_m, z_m = result.lateral_offset_mm / 1e3, result.depth_mm / 1e3
+            measurement = 1e3 * (T_scan_probe[0, 3] + T_scan_probe[0, 0] * x_m + T_scan_probe[0, 2] * z_m)
         estimate = self.guidance.update(y_mm, measurement, result.confidence)
         self._last_detection = result
         in_sweep = self.procedure.status.phase is ScanPhase.SWEEP

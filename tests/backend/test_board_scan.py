@@ -37,11 +37,14 @@ def test_board_experiment_scan_reports_its_metrics(
     assert len(telemetry) > 100
 
 
-def test_a_force_the_board_job_refuses_aborts_with_its_reason(
+def test_a_force_above_the_scan_range_is_refused_before_any_worker_starts(
     client: TestClient, seeded: dict[str, int], actors: dict[Role, Actor]
 ) -> None:
+    """The API and the job read one force range (controller.limits): what the job would refuse after the arm
+    moved is refused by the API, and nothing is created."""
     headers = actors[Role.clinician].headers
-    scan_id = create_scan(client, seeded, headers, target_force_n=28.0)  # within the console's 30 N ceiling
-    client.post(f"/api/v1/scans/{scan_id}/start", headers=headers)
-    scan = wait_for_state(client, scan_id, headers, ("done", "aborted"), timeout_s=120)
-    assert scan["state"] == "aborted" and "above the configured ceiling of 25 N" in scan["abort_reason"]
+    body = {"patient_id": seeded["patient"], "robot_id": seeded["robot"], "preset_id": seeded["preset"]}
+    response = client.post("/api/v1/scans", json={**body, "target_force_n": 28.0}, headers=headers)
+    assert response.status_code == 422 and "target_force_n" in response.json()["detail"], response.text
+    assert "28" in response.json()["detail"] and "20" in response.json()["detail"]
+    assert client.get("/api/v1/scans", headers=headers).json()["total"] == 0

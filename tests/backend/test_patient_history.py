@@ -61,4 +61,7 @@ def test_an_admin_changes_a_role_and_sets_a_new_password_both_audited(
         params={"resource": "user", "resource_id": str(created["id"]), "action": "update"},
         headers=admin,
     ).json()["items"]
-    assert [e["detail"] for e in trail] == [{"password": "changed"}, {"role": "clinician → technician"}]
+    assert [e["detail"] for e in trail] == [
+        {"password": "changed", "sessions_ended": 0},  # a new password or role ends the account's sessions (none here)
+        {"role": "clinician → technician", "sessions_ended": 0},
+    ]

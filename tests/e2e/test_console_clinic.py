@@ -300,6 +300,7 @@ def test_the_api_docs_work_with_every_other_host_blocked(page: Page, server: Ser
             route.abort()
 
     page.route("**/*", only_this_server)
+    sign_in(page, server, path="/docs")  # the document is for signed-in users; the page fetches it with their token
     page.goto(server.url + "/docs")
     expect(page.locator(".swagger-ui .info .title")).to_contain_text("SonoSpine")
     expect(page.get_by_text("/api/v1/worklist", exact=True).first).to_be_visible()

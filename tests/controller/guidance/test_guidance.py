@@ -16,6 +16,14 @@ def test_track_follows_a_sloped_spine_and_anticipates_it() -> None:
     assert guidance.slope == pytest.approx(0.25, abs=0.02)
 
 
+def test_detections_while_the_probe_stands_do_not_tilt_the_track() -> None:
+    guidance = LateralGuidance(0.0, 0.0)
+    for k in range(30):  # pressing on at the start mark: y creeps by 0.1 µm a frame, the image shifts by millimetres
+        guidance.update(1e-4 * k, 1.5 * (-1) ** k, 0.9)
+    assert abs(guidance.slope) < 0.01
+    assert abs(guidance.predict(20.0)) < 1.0  # 20 mm on, the track has not wandered off
+
+
 def test_false_detection_far_from_the_track_is_rejected() -> None:
     guidance = LateralGuidance(0.0, 0.0)
     for k in range(1, 30):
