@@ -51,6 +51,7 @@ def session_public(db: Session, session: DemonstrationSession) -> SessionPublic:
 def start_session(db: Session, body: SessionCreate, by: User) -> SessionPublic:
     robot = robots.load(db, body.robot_id)
     robots.check_ready(robot, "teach")
+    robots.take_turn(db, robot.id)
     if body.patient_id is not None:
         _check_patient(db, body.patient_id, body.patient_mrn or "", by)
     scan_id = robots.active_scan_id(db, robot.id)

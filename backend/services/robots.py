@@ -7,6 +7,7 @@ from typing import Literal
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
+from backend.db.engine import serialize_writes
 from backend.db.tables import (
     ACTIVE_SCAN_STATES,
     DemonstrationSession,
@@ -44,6 +45,13 @@ def check_ready(robot: Robot, what: Literal["scan", "teach"], job: str = "scan")
             f"robot {robot.name!r} is a {robot.kind.value}: {doing} are not yet driven end to end on that kind "
             f"(ready: {', '.join(ready)}), so nothing is started; use a {' or '.join(ready)} robot"
         )
+
+
+def take_turn(db: Session, robot_id: int) -> None:
+    """Make the rest of this transaction exclusive among those that give the robot an owner (a scan's start, a
+    teach session's start): each checks that the other has none, and two checks made at once would both pass
+    (each sees the other's row only once it is committed). Call before reading what the check reads."""
+    serialize_writes(db, f"robot-owner:{robot_id}")
 
 
 def active_scan_id(db: Session, robot_id: int) -> int | None:

@@ -143,6 +143,8 @@ def _busy_message(db: Session, robot_id: int) -> str:
 def begin(db: Session, scan_id: int, by: User, *, ceiling_n: float) -> RunPlan:
     """Mark the scan running (the database refuses a second active scan on the robot) and return its plan."""
     scan = load(db, scan_id)
+    robots.take_turn(db, scan.robot_id)
+    db.refresh(scan)  # as it is now that this start has its turn (a second start of it sees it running)
     if scan.state != ScanState.queued:
         raise InvalidTransition(f"scan {scan_id} is {scan.state}; only a queued scan can be started")
     presets.check_force(scan.target_force_n, ceiling_n)  # the ceiling may have been lowered since

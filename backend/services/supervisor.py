@@ -65,6 +65,9 @@ class Supervisor:
             telemetry_hz=self._settings.telemetry_hz,
             backend_silence_s=self._settings.backend_silence_s,
             realtime=self._settings.realtime,
+            # The robot's side of "one owner": a worker left from a backend that died holds this until it exits.
+            robot_lease=str(self.lease_path(plan.robot_id)),
+            lease_wait_s=min(self._settings.stop_grace_s, self._settings.startup_timeout_s / 2),
         )
         worker = WorkerProcess(
             start,
@@ -87,6 +90,10 @@ class Supervisor:
             self._forget(plan.scan_id)
             raise
         return worker
+
+    def lease_path(self, robot_id: int) -> Path:
+        """The robot's lease file (controller.worker.lease), beside the artifacts so that it is on this machine."""
+        return self._store.root / "leases" / f"robot-{robot_id}.lock"
 
     def stop_robot(self, robot_id: int, reason: str) -> int | None:
         """Controlled stop of whatever the robot is doing; returns the scan id it reached, if any."""

@@ -48,6 +48,8 @@ class Start(Message):
     telemetry_hz: float = 100.0
     backend_silence_s: float = 0.2
     realtime: bool = True
+    robot_lease: str | None = None  # the robot's lease file (controller.worker.lease); None: no lease (tests)
+    lease_wait_s: float = 15.0  # how long to wait for a worker left from before to end its stop and retract
 
 
 @dataclass(frozen=True)

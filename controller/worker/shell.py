@@ -24,6 +24,7 @@ import numpy as np
 
 from controller.job import ControlJob, JobTick
 from controller.worker.artifacts import ArtifactWriter
+from controller.worker.lease import RobotLease, RobotLeaseHeld
 from controller.worker.link import Link
 from controller.worker.outbox import Outbox
 from controller.worker.protocol import (
@@ -48,6 +49,7 @@ JobFactory = Callable[[str, dict[str, Any]], ControlJob]
 EXIT_OK = 0
 EXIT_JOB_FAILED = 1
 EXIT_NO_START = 2
+EXIT_ROBOT_BUSY = 3
 HEARTBEAT_PERIOD_S = 0.05
 
 
@@ -76,6 +78,7 @@ class WorkerShell:
         self._stop: StopRequest | None = None  # set by the reader thread, read by the loop (one assignment)
         self._watchdog = BackendWatchdog(0.2, clock)
         self._records_frames = True
+        self._lease: RobotLease | None = None  # held until the process ends (the kernel releases it then)
 
     # reader thread -----------------------------------------------------------------------------------------------
 
@@ -135,6 +138,14 @@ class WorkerShell:
             loop_started.set()
 
     def _build_and_run(self, start: Start, loop_started: threading.Event) -> int:
+        if start.robot_lease is not None:  # before anything that can move the arm is built
+            try:
+                self._lease = RobotLease(Path(start.robot_lease))
+                self._lease.acquire(start.lease_wait_s)
+            except RobotLeaseHeld as e:
+                log.error("%s", e)
+                self._outbox.put_event(Error("robot_busy", str(e)))
+                return EXIT_ROBOT_BUSY
         try:
             job = self._make_job(start.job, start.params)
         except Exception as e:

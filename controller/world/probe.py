@@ -125,7 +125,10 @@ class SimUltrasoundSource:
 
     def poll(self, now_s: float) -> list[UltrasoundImage]:
         """Take an image whenever a frame period has passed on the world's clock, and deliver those whose latency
-        has passed by ``now_s``."""
+        has passed by ``now_s``. A scanner still starting sends nothing: waiting here for its first image would
+        stall the control tick for the seconds a spawned renderer takes to start."""
+        if self._child is not None and not self._child.ready(UltrasoundSourceError):
+            return []
         truth = None
         world_s = self.world.robot.time_s
         while world_s + 1e-9 >= self._next_capture_s:
