@@ -67,7 +67,7 @@ lint: install
 	$(BIN)/lint-imports
 
 typecheck: install
-	$(BIN)/mypy controller models
+	$(BIN)/mypy controller models backend cli
 
 pytest: install
 	$(BIN)/pytest

@@ -267,4 +267,4 @@ class Settings(BaseSettings):
 
 
 def _overlaps(a: IpNetwork, b: IpNetwork) -> bool:
-    return a.version == b.version and a.overlaps(b)  # type: ignore[arg-type]
+    return a.version == b.version and a.overlaps(b)

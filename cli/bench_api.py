@@ -299,11 +299,13 @@ def _wait_up(base: str, server: subprocess.Popen[bytes]) -> None:
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
         if server.poll() is not None:
-            raise typer.Exit(f"the server exited with code {server.returncode} before answering")
+            typer.echo(f"error: the server exited with code {server.returncode} before answering", err=True)
+            raise typer.Exit(1)
         try:
             if httpx.get(f"{base}/api/v1/health", timeout=1.0).status_code == 200:
                 return
         except httpx.HTTPError:
             pass
         time.sleep(0.2)
-    raise typer.Exit("the server did not answer /api/v1/health within 60 s")
+    typer.echo("error: the server did not answer /api/v1/health within 60 s", err=True)
+    raise typer.Exit(1)

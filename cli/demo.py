@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
+
+if TYPE_CHECKING:  # the command imports the control stack when it runs, not when the CLI starts
+    from controller.scan.report import CurveRecord, ScanReport
 
 app = typer.Typer()
 
@@ -17,28 +21,30 @@ def demo(out: Path = typer.Option(Path("out/demo"), help="Folder for the scan's 
 
     phantom_dir = prepare_phantom(DEFAULT_PHANTOM_SPEC, out)
     outcome = run_with_progress(scan_plan(phantom_dir, None, None, None, 3.0, "process"), phantom_dir, out)
-    typer.echo(summary(outcome.report.to_json(), out))
+    typer.echo(summary(outcome.report, out))
 
 
-def _levels(curve: dict[str, object]) -> str:
-    levels = curve.get("levels")
-    return f" ({levels[0]}–{levels[-1]})" if isinstance(levels, list) and levels else ""
+def _levels(curve: CurveRecord) -> str:
+    return f" ({curve.levels[0]}–{curve.levels[-1]})" if curve.levels else ""
 
 
-def summary(report: dict[str, object], out: Path) -> str:
+def _number(value: float | None, digits: int) -> str:
+    return "n/a" if value is None else f"{value:.{digits}f}"
+
+
+def summary(report: ScanReport, out: Path) -> str:
     """What a person wants to read after a scan: outcome, force, tracking, curves, where the files are."""
-    curves = report.get("curves") or []
     lines = [
-        f"  {i + 1}. {c['convex']}-convex {c['lower_mm']:.0f}–{c['upper_mm']:.0f} mm{_levels(c)}: "
-        f"Cobb estimate {c['cobb_estimate_deg']}°, SPA {c['spa_deg']}°"
-        for i, c in enumerate(curves)  # type: ignore[arg-type]
+        f"  {i + 1}. {c.convex}-convex {c.lower_mm:.0f}–{c.upper_mm:.0f} mm{_levels(c)}: "
+        f"Cobb estimate {c.cobb_estimate_deg}°, SPA {c.spa_deg}°"
+        for i, c in enumerate(report.curves)
     ]
-    force, tracking, durations = report["force"], report["tracking"], report["durations"]  # type: ignore[index]
+    force, tracking, durations = report.force, report.tracking, report.durations
     return (
-        f"Scan {report['state']} in {durations['wall_s']} s ({durations['real_time_factor']}× real time); "
-        f"{report['frames']} frames.\n"
-        f"Force: target {force['target_n']} N, RMS error {force['rms_error_n']:.3f} N, "
-        f"max {force['max_abs_error_n']:.3f} N; lateral tracking RMS {tracking['lateral_rms_mm']:.2f} mm.\n"
+        f"Scan {report.state} in {durations.wall_s} s ({durations.real_time_factor}× real time); "
+        f"{report.frames} frames.\n"
+        f"Force: target {force.target_n} N, RMS error {_number(force.rms_error_n, 3)} N, "
+        f"max {_number(force.max_abs_error_n, 3)} N; lateral tracking RMS {_number(tracking.lateral_rms_mm, 2)} mm.\n"
         "Curves (the default phantom's truth: right-convex T5–T12, Cobb 30°):\n" + "\n".join(lines) + "\n"
         f"Coronal image: {out / 'coronal_annotated.png'}\nReport:        {out / 'report.json'}\n"
         f"Force plot:    {out / 'force.png'}"

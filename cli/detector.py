@@ -110,7 +110,7 @@ def evaluate(
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(2) from None
     frames = _frames("eval", seed, phantoms, frames_per_phantom, poses == "scan", "rendering held-out frames")
-    result = run_eval(detector, frames).to_json()
+    result: dict[str, object] = dict(run_eval(detector, frames).to_json())
     result.update({"poses": poses, "phantoms": phantoms, "seed": seed, "threshold": detector.threshold})
     typer.echo(json.dumps(result, indent=2))
 

@@ -65,7 +65,7 @@ def bench_faults(
             checkpoint.start()
             for name in names:
                 bar.update(task, description=name)
-                outcome = checkpoint.run(known[name](), until=until)  # type: ignore[arg-type]
+                outcome = checkpoint.run(known[name](), until=until)
                 rows.append({**outcome.row(), "stop_detail": outcome.stop_detail, "wall_s": round(outcome.wall_s, 1)})
                 bar.advance(task)
         checkpoint.close()

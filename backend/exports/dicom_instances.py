@@ -15,6 +15,7 @@ import hashlib
 from dataclasses import dataclass
 
 from pydicom.dataset import Dataset
+from pydicom.uid import UID
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
@@ -103,7 +104,7 @@ def identity(db: Session, scan_id: int, kind: str, draft: Dataset, settings: Dic
 def stamp(kind: str, ds: Dataset, instance: DicomInstance) -> ExportedObject:
     """``ds`` named as ``instance`` (its UID and creation time), encoded."""
     ds.SOPInstanceUID = instance.sop_instance_uid
-    ds.file_meta.MediaStorageSOPInstanceUID = instance.sop_instance_uid
+    ds.file_meta.MediaStorageSOPInstanceUID = UID(instance.sop_instance_uid)
     ds.InstanceCreationDate, ds.InstanceCreationTime = da(instance.created_at), tm(instance.created_at)
     return ExportedObject(kind, instance, ds, to_bytes(ds))
 

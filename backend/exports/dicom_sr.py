@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import highdicom as hd
 from pydicom.dataset import Dataset
 from pydicom.sr.codedict import codes
+from pydicom.valuerep import DA, TM
 
 from backend.exports.dicom import COMPREHENSIVE_SR, MANUFACTURER, InstanceIdentity, StudyContext, da, tm
 from backend.exports.dicom_uids import derived_uid
@@ -134,7 +135,7 @@ def build_measurement_report(
     )
     # the object's times are the scan's, so that the same content gives the same object (the instance's own
     # creation time is stamped on when its identity is known)
-    sr.ContentDate, sr.ContentTime = da(ctx.content_time), tm(ctx.content_time)
+    sr.ContentDate, sr.ContentTime = DA(da(ctx.content_time)), TM(tm(ctx.content_time))
     sr.InstanceCreationDate, sr.InstanceCreationTime = sr.ContentDate, sr.ContentTime
     for contribution in sr.get("ContributingEquipmentSequence", []):
         contribution.ContributionDateTime = f"{sr.ContentDate}{sr.ContentTime}"

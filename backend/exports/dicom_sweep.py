@@ -119,7 +119,8 @@ def build_sweep(
     ds.TransducerData = "linear array, robot-held"
     ds.ProcessingFunction = "B-MODE"
     first_pixel_probe_mm = np.array([float(geometry.lateral_mm(0.0)), 0.0, float(geometry.depth_of_row_mm(0.0))])
-    positions, orientations = [], []
+    positions: list[float] = []
+    orientations: list[float] = []
     for T in T_patient_probe:
         R, p_mm = T[:3, :3], T[:3, 3] * 1000.0
         positions.extend(float(v) for v in R @ first_pixel_probe_mm + p_mm)

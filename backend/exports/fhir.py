@@ -81,7 +81,7 @@ def patient_resource(patient: Patient, ctx: FhirContext) -> dict[str, Any]:
 def validated(model: Any, body: dict[str, Any]) -> dict[str, Any]:
     """Validate the whole resource (nested elements too) against the fhir.resources model, then serialise it."""
     resource = model.model_validate({"resourceType": model.get_resource_type(), **body})
-    return resource.model_dump(mode="json", exclude_none=True)  # type: ignore[no-any-return]
+    return resource.model_dump(mode="json", exclude_none=True)
 
 
 def observation_id(scan_id: int, index: int, kind: str) -> str:

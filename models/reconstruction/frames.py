@@ -23,11 +23,16 @@ from models.ultrasound.geometry import ProbeGeometry
 class DetectionLike(Protocol):
     """Anything shaped like :class:`models.detector.Detection` (kept structural so this package needs no torch)."""
 
-    present: bool
-    confidence: float
-    x_px: float
-    y_px: float
-    lateral_offset_mm: float
+    @property
+    def present(self) -> bool: ...
+    @property
+    def confidence(self) -> float: ...
+    @property
+    def x_px(self) -> float: ...
+    @property
+    def y_px(self) -> float: ...
+    @property
+    def lateral_offset_mm(self) -> float: ...
 
 
 @dataclass(frozen=True)
