@@ -14,7 +14,7 @@ from controller.qp.builder import InverseDynamicsQp
 from controller.qp.contact import ContactModel
 from controller.qp.solution import QpSolution
 from controller.qp.solvers import QpSolver, make_solver
-from controller.robots.base import Action, FloatArray, Observation
+from controller.robots.base import Action, Observation
 from controller.tasks import (
     ContactForceTask,
     MotionTask,
@@ -25,6 +25,7 @@ from controller.tasks import (
     TickContext,
 )
 from controller.tasks.outer_loop import outer_loop
+from controller.types import FloatArray
 
 
 @dataclass(frozen=True, slots=True)

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 from controller.dynamics import ArmModel
 from controller.errors import ConfigError, QpError
 from controller.qp.contact import ContactModel
-from controller.robots.base import Action, FloatArray
+from controller.robots.base import Action
+from controller.types import FloatArray
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ import pinocchio as pin
 
 from controller.errors import ModelError
 from controller.robots.assets import XARM6_PROBE_URDF
-from controller.robots.base import FloatArray
+from controller.types import FloatArray
 
 TIP_FRAME = "probe_tip"
 

@@ -28,10 +28,10 @@ from controller.dynamics import ArmModel
 from controller.errors import ConfigError, QpError, UnknownChoice
 from controller.experiments.force_reference import ForceReference, make_force_reference
 from controller.qp.contact import ContactModel
-from controller.robots.base import FloatArray
 from controller.robots.config import BoardSpec, ContactSettings, SimConfig
 from controller.robots.sim import SimRobot
 from controller.tasks import References
+from controller.types import FloatArray
 
 R_DESIRED = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])  # columns: x_E, y_E, z_E of the paper
 Q_SEED_RAD = np.array([0.0, -0.12, -0.85, 0.0, -0.61, -3.14])  # elbow-up branch used by the IK

@@ -13,7 +13,7 @@ from typing import Protocol
 import numba
 import numpy as np
 
-from controller.robots.base import FloatArray
+from controller.types import FloatArray
 
 
 class SkinModel(Protocol):

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from controller.robots.base import FloatArray
+from controller.types import FloatArray
 
 
 @dataclass

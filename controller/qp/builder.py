@@ -22,7 +22,7 @@ from controller.errors import ConfigError
 from controller.qp.assemble import AssemblyBuffers, assemble_compiled, assemble_numpy
 from controller.qp.contact import ContactModel
 from controller.qp.problem import QpProblem
-from controller.robots.base import FloatArray
+from controller.types import FloatArray
 
 
 class InverseDynamicsQp:

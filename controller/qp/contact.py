@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controller.errors import ConfigError
-from controller.robots.base import FloatArray
+from controller.types import FloatArray
 
 FACE_X_M = 0.080  # probe aperture
 FACE_Y_M = 0.015  # probe elevation

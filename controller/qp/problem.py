@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from controller.robots.base import FloatArray
+from controller.types import FloatArray
 
 NO_LOWER_BOUND = -1e30  # daqp's "minus infinity" for one-sided rows
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
-from controller.robots.base import FloatArray
+from controller.types import FloatArray
 
 
 class SolveStatus(enum.Enum):

@@ -17,7 +17,7 @@ import numpy as np
 from controller.errors import UnknownChoice
 from controller.qp.problem import QpProblem
 from controller.qp.solution import QpSolution, SolveStatus
-from controller.robots.base import FloatArray
+from controller.types import FloatArray
 
 
 class QpSolver(abc.ABC):

@@ -10,10 +10,7 @@ from __future__ import annotations
 import abc
 from dataclasses import dataclass
 
-import numpy as np
-import numpy.typing as npt
-
-FloatArray = npt.NDArray[np.float64]
+from controller.types import FloatArray
 
 
 @dataclass(frozen=True, slots=True)

@@ -12,7 +12,8 @@ from __future__ import annotations
 
 from typing import Protocol, runtime_checkable
 
-from controller.robots.base import FloatArray, Observation
+from controller.robots.base import Observation
+from controller.types import FloatArray
 
 
 @runtime_checkable

@@ -18,9 +18,10 @@ import numpy as np
 
 from controller.guidance import LateralGuidance, SurfaceModel, SweepProfile
 from controller.guidance.normal import NormalCorrection
-from controller.robots.base import FloatArray, Observation
+from controller.robots.base import Observation
 from controller.scan.trajectory import MinJerkPose
 from controller.tasks import References
+from controller.types import FloatArray
 
 
 class ScanPhase(enum.Enum):

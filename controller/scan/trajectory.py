@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from controller.robots.base import FloatArray
+from controller.types import FloatArray
 
 
 @dataclass(frozen=True)

@@ -15,8 +15,9 @@ import numpy as np
 
 from controller.dynamics import DynamicsState
 from controller.qp.contact import ContactModel
-from controller.robots.base import FloatArray, Observation
+from controller.robots.base import Observation
 from controller.tasks.references import References
+from controller.types import FloatArray
 
 
 @dataclass

@@ -11,9 +11,9 @@ import math
 import numpy as np
 
 from controller.qp.contact import ContactModel
-from controller.robots.base import FloatArray
 from controller.tasks.base import Task, TickContext
 from controller.tasks.kernels import wrench_in_basis
+from controller.types import FloatArray
 
 
 class ContactForceTask(Task):

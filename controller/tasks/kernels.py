@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numba
 
-from controller.robots.base import FloatArray
+from controller.types import FloatArray
 
 
 @numba.njit(cache=True)

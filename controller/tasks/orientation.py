@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from controller.qp.contact import ContactModel
-from controller.robots.base import FloatArray
 from controller.tasks.base import MotionTask, TickContext
 from controller.tasks.kernels import orientation_pd
 from controller.tasks.position import as_gain_matrix
+from controller.types import FloatArray
 
 # Flat indices of the skew part's (2,1), (0,2), (1,0) entries: the vee map of a 3x3 matrix.
 _VEE = np.array([7, 2, 3])

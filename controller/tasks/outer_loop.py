@@ -17,7 +17,6 @@ from __future__ import annotations
 import numba
 
 from controller.qp.assemble import friction_per_newton
-from controller.robots.base import FloatArray
 from controller.tasks.kernels import (
     clamped_pi,
     joint_pd,
@@ -26,6 +25,7 @@ from controller.tasks.kernels import (
     projected_rows,
     wrench_in_basis,
 )
+from controller.types import FloatArray
 
 
 @numba.njit(cache=True)

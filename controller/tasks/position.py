@@ -11,9 +11,9 @@ from __future__ import annotations
 import numpy as np
 
 from controller.qp.contact import ContactModel
-from controller.robots.base import FloatArray
 from controller.tasks.base import MotionTask, TickContext
 from controller.tasks.kernels import projected_pd, projected_rows
+from controller.types import FloatArray
 
 
 class PositionTask(MotionTask):

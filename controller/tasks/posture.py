@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from controller.qp.contact import ContactModel
-from controller.robots.base import FloatArray
 from controller.tasks.base import MotionTask, TickContext
+from controller.types import FloatArray
 
 
 class PostureTask(MotionTask):

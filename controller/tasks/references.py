@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controller.robots.base import FloatArray
+from controller.types import FloatArray
 
 
 @dataclass

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numba
 
-from controller.robots.base import FloatArray
+from controller.types import FloatArray
 
 
 @dataclass(frozen=True)

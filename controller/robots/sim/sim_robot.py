@@ -17,10 +17,11 @@ import pybullet as pb
 
 from controller.errors import ConfigError, ModelError, RobotError, RobotNotConnected
 from controller.robots.assets import XARM6_PROBE_URDF
-from controller.robots.base import Action, FloatArray, Observation, Robot
+from controller.robots.base import Action, Observation, Robot
 from controller.robots.config import BoardSpec, BodySpec, ContactSettings, MeshBodySpec, SimConfig, SoftSkinSpec
 from controller.robots.sim.ft_sensor import ProbeInertial, contact_wrench_world, pose_from_position_quaternion
 from controller.robots.sim.soft_contact import HeightField, SoftContactWrench, SoftSkinContact, face_samples
+from controller.types import FloatArray
 
 ARM_JOINTS = ("joint1", "joint2", "joint3", "joint4", "joint5", "joint6")
 SENSOR_JOINT = "ft_sensor_joint"

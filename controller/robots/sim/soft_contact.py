@@ -23,7 +23,7 @@ import numba
 import numpy as np
 
 from controller.errors import ConfigError
-from controller.robots.base import FloatArray
+from controller.types import FloatArray
 
 FRICTION_SLIP_SPEED_M_S = 5e-4  # below this sliding speed friction ramps up (regularised Coulomb)
 

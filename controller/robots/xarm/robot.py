@@ -25,7 +25,7 @@ from controller.errors import (
     XArmFaulted,
     XArmProtectionMismatch,
 )
-from controller.robots.base import Action, FloatArray, Observation, Robot
+from controller.robots.base import Action, Observation, Robot
 from controller.robots.config import XARM6_JOINT_LIMITS_RAD, XArmConfig
 from controller.robots.ft300 import FT300Config, FT300Sensor
 from controller.robots.xarm.codes import (
@@ -40,6 +40,7 @@ from controller.robots.xarm.codes import (
 from controller.robots.xarm.sdk import XArmSdk, load_sdk
 from controller.robots.xarm.servo import ServoIntegrator
 from controller.robots.xarm.wrench_source import FT300WrenchSource, ToolMount, WrenchSource, XArmFtWrenchSource
+from controller.types import FloatArray
 
 MODE_POSITION, MODE_SERVO, MODE_MANUAL = 0, 1, 2
 STATE_READY, STATE_STOP = 0, 4
