@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 CHROMIUM ?= /usr/bin/chromium
 
-.PHONY: run demo test lint typecheck pytest install browser postgres dicom3tools orthanc population clean
+.PHONY: run demo test lint typecheck jscheck pytest install browser postgres dicom3tools orthanc population clean
 
 # The console with a demo patient, presets, an approved gain model and the simulated robot on a phantom.
 run: install
@@ -16,7 +16,7 @@ run: install
 demo: install
 	$(BIN)/sonospine demo
 
-test: install browser postgres dicom3tools orthanc lint typecheck pytest
+test: install browser postgres dicom3tools orthanc lint typecheck jscheck pytest
 
 # Re-installs whenever pyproject.toml changes; pip takes torch==2.13.0 from the local CPU wheel.
 $(STAMP): pyproject.toml
@@ -69,8 +69,17 @@ lint: install
 typecheck: install
 	$(BIN)/mypy controller models backend cli
 
+# The console's JavaScript: ESLint and TypeScript's checkJs, pinned in frontend/package.json (npm registry).
+JS_STAMP := frontend/node_modules/.installed
+$(JS_STAMP): frontend/package.json frontend/package-lock.json
+	cd frontend && npm ci --no-audit --no-fund --loglevel=error
+	touch $(JS_STAMP)
+
+jscheck: $(JS_STAMP)
+	cd frontend && npm run --silent lint && npm run --silent typecheck
+
 pytest: install
 	$(BIN)/pytest
 
 clean:
-	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache frontend/node_modules

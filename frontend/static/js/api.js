@@ -89,9 +89,16 @@ export async function accessToken() {
 export function onUnauthorized(handler) {
   unauthorizedHandler = handler;
 }
+/** @type {(error: ApiError) => void} */
 let unauthorizedHandler = () => {};
 
-/** Call the API. `json` sends a JSON body, `form` an urlencoded one; returns parsed JSON (or null for 204). */
+/**
+ * Call the API. `json` sends a JSON body, `form` an urlencoded one; returns parsed JSON (or null for 204).
+ * @param {string} method
+ * @param {string} path
+ * @param {{json?: any, form?: Record<string, string>, signal?: AbortSignal, redirectOn401?: boolean}} [options]
+ * @returns {Promise<any>}
+ */
 export async function api(method, path, { json, form, signal, redirectOn401 = true } = {}) {
   const headers = { Accept: "application/json" };
   const token = path === "/auth/token" ? null : await accessToken();

@@ -5,12 +5,18 @@ const COLORS = ["#0b4f8a", "#b3261e", "#1b7f3b", "#7a4b00", "#5b3fa0"];
 /**
  * A line chart in `container`. `series`: [{label, color?, dash?, width?, points?}], first is x.
  * `x`: {time: bool, label}. Returns the uPlot instance (call .setData([...columns])).
+ * @param {HTMLElement} container
+ * @param {{title: string, x?: {time?: boolean, label?: string, range?: any}, yLabel?: string, y2Label?: string | null,
+ *   y2Range?: any, series: Array<Record<string, any>>, height?: number, yRange?: any, bands?: any[], zoom?: boolean,
+ *   live?: boolean}} options
  */
 export function lineChart(
   container,
   { title, x = {}, yLabel = "", y2Label = null, y2Range = null, series, height = 220, yRange = null, bands = [], zoom = false, live = false },
 ) {
+  /** @type {Record<string, any>} */
   const scales = { x: { time: !!x.time, ...(x.range ? { range: x.range } : {}) }, y: yRange ? { range: yRange } : {} };
+  /** @type {Array<Record<string, any>>} */
   const axes = [
     { label: x.label || "", stroke: "#222", grid: { stroke: "#e3e3e3" } },
     { label: yLabel, stroke: "#222", grid: { stroke: "#e3e3e3" } },

@@ -5,7 +5,13 @@ import { ticketedWsUrl } from "./api.js";
 
 export const MAX_PENDING = 600; // ~6 s at 100 Hz; beyond this the oldest samples are dropped
 
+/** @typedef {(message: any) => void} Handler */
+
 export class TelemetryClient {
+  /**
+   * @param {number | string} scanId
+   * @param {{onEnd?: Handler, onState?: Handler, onSafety?: Handler, onFrame?: Handler}} [handlers]
+   */
   constructor(scanId, { onEnd = () => {}, onState = () => {}, onSafety = () => {}, onFrame = () => {} } = {}) {
     this.scanId = scanId;
     this.pending = [];

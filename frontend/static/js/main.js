@@ -6,6 +6,7 @@ import { announce, clearAnnouncement, h } from "./ui.js";
 const A = "admin", C = "clinician", T = "technician";
 
 // [pattern, page module, roles allowed (null: anyone, signed in or not)]
+/** @type {Array<[RegExp, string, string[] | null]>} */
 const ROUTES = [
   [/^\/setup$/, "setup", null],
   [/^\/login$/, "login", null],
@@ -121,7 +122,7 @@ async function route() {
 }
 
 document.addEventListener("click", (event) => {
-  const a = event.target.closest("a[href]");
+  const a = /** @type {HTMLAnchorElement | null} */ (/** @type {Element} */ (event.target).closest("a[href]"));
   if (!a || a.target || a.hasAttribute("download") || event.ctrlKey || event.metaKey || event.shiftKey) return;
   const url = new URL(a.href, location.href);
   const ownPage = ["/api/", "/static/", "/docs", "/scene/"].some((p) => url.pathname.startsWith(p)); // not the app's

@@ -20,7 +20,11 @@ export function h(tag, attrs = {}, ...children) {
 
 let fieldSeq = 0;
 
-/** A labelled input with a help line and an error line wired with aria-describedby. */
+/**
+ * A labelled input with a help line and an error line wired with aria-describedby.
+ * @param {{label: string, name: string, type?: string, value?: string | number, help?: string,
+ *   options?: Array<Array<string>> | null, [attribute: string]: any}} spec
+ */
 export function field({ label, name, type = "text", value = "", help = "", options = null, ...attrs }) {
   const id = `f-${name}-${++fieldSeq}`;
   const helpId = `${id}-help`;

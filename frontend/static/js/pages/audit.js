@@ -49,7 +49,7 @@ export async function render(main, _match, params) {
 
   async function load() {
     const data = Object.fromEntries(new FormData(form));
-    const shown = new URLSearchParams(Object.entries(data).filter(([, v]) => v));
+    const shown = new URLSearchParams(/** @type {string[][]} */ (Object.entries(data).filter(([, v]) => v)));
     history.replaceState(null, "", `/audit${shown.toString() ? `?${shown}` : ""}`);
     form.querySelector(".form-error").textContent = "";
     let page;

@@ -136,6 +136,7 @@ export async function render(main, _match, params) {
     clearErrors(form);
     if (!check()) return;
     const value = Number(force.input.value);
+    /** @type {Record<string, any>} */
     const body = { patient_id: patientId, robot_id: Number(robotField.input.value), ...orderFromParams(params) };
     if (proposal.preset) body.preset_id = proposal.preset.id;
     if (proposed === null || Math.abs(value - proposed) > 1e-9) body.target_force_n = value;
