@@ -54,7 +54,10 @@ HEARTBEAT_PERIOD_S = 0.05
 
 
 @dataclass(frozen=True)
-class StopRequest:
+class StopOrder:
+    """A stop asked of the job from outside it, by the backend or by the worker's own watchdog (the job's safety
+    monitor plans its own stops: ``controller.safety.StopRequest``)."""
+
     reason: str
     abort: bool
     source: str  # "backend" or "watchdog"
@@ -75,7 +78,7 @@ class WorkerShell:
         self._outbox = Outbox(link)
         self._started = threading.Event()
         self._start: Start | None = None
-        self._stop: StopRequest | None = None  # set by the reader thread, read by the loop (one assignment)
+        self._stop: StopOrder | None = None  # set by the reader thread, read by the loop (one assignment)
         self._watchdog = BackendWatchdog(0.2, clock)
         self._records_frames = True
         self._lease: RobotLease | None = None  # held until the process ends (the kernel releases it then)
@@ -90,7 +93,7 @@ class WorkerShell:
                     self._start = command
                     self._started.set()
                 elif isinstance(command, Stop | Abort) and self._stop is None:
-                    self._stop = StopRequest(command.reason, isinstance(command, Abort), "backend")
+                    self._stop = StopOrder(command.reason, isinstance(command, Abort), "backend")
                 elif isinstance(command, Heartbeat):
                     pass
         except ProtocolError as e:
@@ -200,7 +203,7 @@ class WorkerShell:
         if stop is None and self._backend_silent():
             silent_ms = 1e3 * self._watchdog.silent_for_s()
             why = "the backend closed the link" if self._watchdog.closed else f"backend silent for {silent_ms:.0f} ms"
-            stop = self._stop = StopRequest(
+            stop = self._stop = StopOrder(
                 f"{why} (limit {1e3 * self._watchdog.timeout_s:.0f} ms)",
                 abort=True,
                 source="watchdog",
