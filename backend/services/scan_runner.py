@@ -22,10 +22,18 @@ def start(state: AppState, db: Session, scan_id: int, by: User) -> ScanPublic:
     try:
         state.supervisor.launch(plan)
     except BackendError as e:
-        scans.finish(db, scan_id, report=None, reason=f"the control worker could not be started: {e.message}")
+        scans.finish(
+            db,
+            scan_id,
+            report=None,
+            reason=f"the control worker could not be started: {e.message}",
+            may_have_moved=False,
+        )
         raise
     except Exception as e:
-        scans.finish(db, scan_id, report=None, reason=f"the control worker could not be started: {e}")
+        scans.finish(
+            db, scan_id, report=None, reason=f"the control worker could not be started: {e}", may_have_moved=False
+        )
         raise WorkerError(f"the control worker could not be started: {e}") from e
     return scans.public(db, scan_id)
 

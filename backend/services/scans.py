@@ -259,8 +259,13 @@ def register_artifact(
     existing.sha256, existing.complete = sha256, complete
 
 
-def finish(db: Session, scan_id: int, *, report: dict[str, Any] | None, reason: str | None) -> ScanState:
+def finish(
+    db: Session, scan_id: int, *, report: dict[str, Any] | None, reason: str | None, may_have_moved: bool = True
+) -> ScanState:
     """The worker has exited: ``done`` if it finished (``reason`` None) and nobody aborted it, else ``aborted``.
+
+    An aborted scan latches its robot's stop if the robot may have moved; a worker whose control loop never ran
+    (it did not start in time, another worker held the robot) never commanded it, and nothing is latched.
 
     One conditional UPDATE, so it is atomic with respect to a concurrent stop/abort and runs at most once.
     """
@@ -286,7 +291,7 @@ def finish(db: Session, scan_id: int, *, report: dict[str, Any] | None, reason: 
             scan.abort_reason if scan.state == ScanState.aborted else "stopped and retracted" if stopped else "finished"
         )
         _event(db, scan_id, ScanEventKind.state, scan.state, message or "aborted")
-        if scan.state == ScanState.aborted and scan.started_at is not None:  # it may have moved: latch the stop
+        if scan.state == ScanState.aborted and scan.started_at is not None and may_have_moved:
             stop_latch.latch(db, scan.robot_id, scan_id, scan.abort_reason or "aborted")
     db.commit()
     return scan.state

@@ -199,7 +199,7 @@ class Supervisor:
                 scans.record_worker_event(
                     db, scan_id, ScanEventKind.state, "worker finished", data={"loop": info.done.loop}
                 )
-            return scans.finish(db, scan_id, report=report, reason=reason)
+            return scans.finish(db, scan_id, report=report, reason=reason, may_have_moved=info.loop_ran)
 
     def _register_artifacts(self, db: Session, scan_id: int, done: Done | None) -> None:
         directory = self._store.scan_dir(scan_id)

@@ -52,6 +52,7 @@ class WorkerExit:
     done: Done | None
     errors: tuple[Error, ...]
     reason: str
+    loop_ran: bool = True  # its control loop ticked: it may have moved the robot (False: it never commanded it)
 
 
 @dataclass
@@ -202,8 +203,13 @@ class WorkerProcess:
             except Exception:
                 log.exception("handling %s from worker %s failed", message.TYPE, self.scan_id)
         returncode = self._reap()
-        info = WorkerExit(returncode, self._status.done, tuple(self._status.errors), "")
-        info = WorkerExit(info.returncode, info.done, info.errors, _describe_exit(returncode, self._status))
+        info = WorkerExit(
+            returncode,
+            self._status.done,
+            tuple(self._status.errors),
+            _describe_exit(returncode, self._status),
+            loop_ran=self._status.running,
+        )
         try:
             self._on_exit(self, info)
         except Exception:

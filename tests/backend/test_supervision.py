@@ -138,6 +138,9 @@ class TestBadJobName:
         scan_id = _start(client, seeded, clinician)
         scan = wait_for_state(client, scan_id, clinician, ("aborted", "done"))
         assert scan["state"] == "aborted" and "'no-such-job' is not known" in scan["abort_reason"]
+        # Its control loop never ran, so it never commanded the robot: nothing to check on it, nothing latched.
+        robot = client.get(f"/api/v1/robots/{seeded['robot']}", headers=clinician).json()
+        assert robot["activity"] == "idle" and robot["stop_latched"] is None
 
 
 @pytest.mark.sqlite_only
