@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 CHROMIUM ?= /usr/bin/chromium
 
-.PHONY: run demo test lint typecheck jscheck pytest install browser postgres dicom3tools orthanc population clean
+.PHONY: run demo test lint typecheck jscheck pytest install browser postgres dicom3tools orthanc stress-ng population clean
 
 # The console with a demo patient, presets, an approved gain model and the simulated robot on a phantom.
 run: install
@@ -16,7 +16,7 @@ run: install
 demo: install
 	$(BIN)/sonospine demo
 
-test: install browser postgres dicom3tools orthanc lint typecheck jscheck pytest
+test: install browser postgres dicom3tools orthanc stress-ng lint typecheck jscheck pytest
 
 # Re-installs whenever pyproject.toml changes; pip takes torch==2.13.0 from the local CPU wheel.
 $(STAMP): pyproject.toml
@@ -46,6 +46,12 @@ orthanc:
 	  echo "installing orthanc and orthanc-dicomweb from Debian"; \
 	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq orthanc orthanc-dicomweb >/dev/null) \
 	  || echo "warning: could not install orthanc; the archive tests will fail"; }
+
+# The timing-sensitive tests also run on a machine made busy by Debian's stress-ng (tests/load.py).
+stress-ng:
+	@command -v stress-ng >/dev/null || { echo "installing stress-ng from Debian"; \
+	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq stress-ng >/dev/null) \
+	  || echo "warning: could not install stress-ng; the tests under load will be skipped"; }
 
 # The README's population table: N closed-loop scans on a local Ray (long: ~1 min of wall time a scan at best);
 # the scans run niced, Ray's own processes not (its local start waits a fixed 30 s for them).

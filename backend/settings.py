@@ -44,6 +44,13 @@ class WorkerSettings(BaseModel):
     backend_silence_s: float = Field(
         0.2, gt=0, le=0.2, description="the worker stops its job by itself after this long without a message"
     )
+    backend_patience_s: float = Field(
+        2.0,
+        gt=0,
+        le=10,
+        description="the worker's pulse process keeps its heartbeat going through a stall of the backend this long "
+        "(a busy machine); a backend frozen longer counts as dead: the beats stop and the worker stops 200 ms later",
+    )
     worker_timeout_s: float = Field(
         2.0, gt=0, le=30, description="a worker silent this long is killed and its scan aborted"
     )

@@ -2,14 +2,17 @@
 
 Threads per worker: a *reader* (takes events off the link; telemetry goes straight to ``on_telemetry``, other
 events into an ordered queue), a *dispatcher* (hands those events to ``on_event`` — database writes happen
-here, never on the reader — and finally calls ``on_exit`` once), and a *pulse* (sends a heartbeat every
-``heartbeat_s``, kills a worker silent for ``worker_timeout_s`` or one that overruns its stop grace).
+here, never on the reader — and finally calls ``on_exit`` once), and a *pulse* (every ``heartbeat_s`` tells the
+worker's pulse process that the backend lives, and kills a worker silent for ``worker_timeout_s`` or one that
+overruns its stop grace). The heartbeat the worker watches comes from that pulse process
+(``controller.worker.pulse``), which shares no GIL with the API's threads.
 """
 
 from __future__ import annotations
 
 import contextlib
 import logging
+import os
 import queue
 import signal
 import socket
@@ -30,7 +33,6 @@ from controller.worker.protocol import (
     Abort,
     Done,
     Error,
-    Heartbeat,
     Hello,
     LiveFrame,
     Message,
@@ -103,6 +105,9 @@ class WorkerProcess:
         self._events: queue.SimpleQueue[Message | None] = queue.SimpleQueue()
         self._finished = threading.Event()
         self._proc: subprocess.Popen[bytes] | None = None
+        self._pulse_proc: subprocess.Popen[bytes] | None = None
+        self._alive_fd: int | None = None  # write end of the pulse's liveness pipe
+        self._alive_lock = threading.Lock()  # never a write to a descriptor number that was closed and reused
         self._link: Link | None = None
 
     @property
@@ -116,23 +121,46 @@ class WorkerProcess:
     def launch(self) -> None:
         """Spawn the process and hand it ``Start``; raises ``WorkerError`` if it can't be spawned."""
         parent, child = socket.socketpair()
+        pulse_end, worker_pulse_end = socket.socketpair()
+        alive_read, alive_write = os.pipe()
         self._log_path.parent.mkdir(parents=True, exist_ok=True)
         python = self._settings.python or sys.executable
+        worker_command = [python, "-m", "controller.worker", "--fd", str(child.fileno())]
+        worker_command += ["--pulse-fd", str(worker_pulse_end.fileno())]
+        pulse_command = [python, "-m", "controller.worker.pulse", "--worker-fd", str(pulse_end.fileno())]
+        pulse_command += ["--backend-fd", str(alive_read), "--period-s", str(self._settings.heartbeat_s)]
+        pulse_command += ["--patience-s", str(self._settings.backend_patience_s)]
         try:
             with self._log_path.open("ab") as log_file:
                 self._proc = subprocess.Popen(
-                    [python, "-m", "controller.worker", "--fd", str(child.fileno())],
-                    pass_fds=[child.fileno()],
+                    worker_command,
+                    pass_fds=[child.fileno(), worker_pulse_end.fileno()],
                     stdin=subprocess.DEVNULL,
                     stdout=log_file,
                     stderr=log_file,
                     start_new_session=True,  # a Ctrl-C meant for the backend must not hit the robot's worker
                 )
+                self._pulse_proc = subprocess.Popen(
+                    pulse_command,
+                    pass_fds=[pulse_end.fileno(), alive_read],
+                    stdin=subprocess.DEVNULL,
+                    stdout=log_file,
+                    stderr=log_file,
+                    start_new_session=True,
+                )
         except OSError as e:
             parent.close()
+            os.close(alive_write)
+            if self._proc is not None:
+                self._proc.kill()
             raise WorkerError(f"could not start a control worker with {python!r}: {e}") from e
         finally:
             child.close()
+            worker_pulse_end.close()
+            pulse_end.close()
+            os.close(alive_read)
+        os.set_blocking(alive_write, False)  # a stuck pulse must never block the backend's thread
+        self._alive_fd = alive_write
         self._link = Link(parent, EVENTS)
         self._status.last_heard = self._status.launched_at = time.monotonic()
         self._link.send(self.start_command)
@@ -225,23 +253,39 @@ class WorkerProcess:
         except subprocess.TimeoutExpired:
             self.kill("worker closed its link but did not exit")
             return self._proc.wait()
+        finally:
+            self._end_pulse()
+
+    def _end_pulse(self) -> None:
+        """Close the liveness pipe: the pulse process sees its end and exits (killed if it does not)."""
+        with self._alive_lock:
+            fd, self._alive_fd = self._alive_fd, None
+            if fd is not None:
+                os.close(fd)
+        if self._pulse_proc is not None:
+            try:
+                self._pulse_proc.wait(timeout=5.0)
+            except subprocess.TimeoutExpired:
+                self._pulse_proc.kill()
+                self._pulse_proc.wait()
 
     def _pulse(self) -> None:
-        seq = 0
         period = self._settings.heartbeat_s
         last_sent = time.monotonic()
         while not self._finished.wait(period):
-            seq += 1
-            try:
-                assert self._link is not None
-                self._link.send(Heartbeat(seq))
-            except LinkClosed:
-                return
+            with self._alive_lock:
+                if self._alive_fd is None:
+                    return
+                with contextlib.suppress(OSError):  # full (BlockingIOError): the pulse has plenty of news already
+                    os.write(self._alive_fd, b".")
             now = time.monotonic()
             if now - last_sent > 0.5 * self._settings.backend_silence_s:
                 # Half the worker's patience gone between two beats: this process was starved (CPU, GIL).
                 log.warning(
-                    "heartbeat to worker %s came %.0f ms after the last one", self.scan_id, 1e3 * (now - last_sent)
+                    "liveness beat to worker %s's pulse came %.0f ms after the last one (the pulse bridges up to %g s)",
+                    self.scan_id,
+                    1e3 * (now - last_sent),
+                    self._settings.backend_patience_s,
                 )
             last_sent = now
             silent_s = now - self._status.last_heard

@@ -70,8 +70,10 @@ class WorkerShell:
         make_job: JobFactory,
         start_timeout_s: float = 30.0,
         clock: Callable[[], float] = time.monotonic,
+        pulse: Link | None = None,
     ) -> None:
         self._link = link
+        self._pulse = pulse  # the backend's heartbeat from its pulse process (controller.worker.pulse), if any
         self._make_job = make_job
         self._start_timeout_s = start_timeout_s
         self._clock = clock
@@ -103,12 +105,26 @@ class WorkerShell:
             self._watchdog.link_closed()
             self._started.set()  # unblock a worker still waiting for Start
 
+    def _read_pulse(self) -> None:
+        """The pulse's heartbeats; its socket closing means the backend is gone (the pulse exits with it)."""
+        assert self._pulse is not None
+        try:
+            for message in self._pulse.receive():
+                if isinstance(message, Heartbeat):
+                    self._watchdog.heard()
+        except ProtocolError as e:
+            log.error("bad message from the pulse: %s", e)
+        finally:
+            self._watchdog.link_closed()
+
     # main --------------------------------------------------------------------------------------------------------
 
     def run(self) -> int:
         self._outbox.start()
         self._outbox.put_event(Hello(pid=os.getpid()))
         threading.Thread(target=self._read_commands, name="worker-commands", daemon=True).start()
+        if self._pulse is not None:
+            threading.Thread(target=self._read_pulse, name="worker-pulse", daemon=True).start()
         try:
             if not self._started.wait(self._start_timeout_s) or self._start is None:
                 log.error("no start command within %.0f s (or the link closed); exiting", self._start_timeout_s)
@@ -117,6 +133,8 @@ class WorkerShell:
         finally:
             self._outbox.close()
             self._link.close()
+            if self._pulse is not None:
+                self._pulse.close()
 
     def _fail(self, kind: str, error: BaseException) -> int:
         log.exception("control job failed (%s)", kind)
@@ -195,7 +213,10 @@ class WorkerShell:
         reader thread may simply not have run yet; buffered heartbeats mean the backend did speak)."""
         if not self._watchdog.expired():
             return False
-        return self._watchdog.closed or not self._link.has_pending_input()
+        if self._watchdog.closed:
+            return True
+        pending = self._link.has_pending_input() or (self._pulse is not None and self._pulse.has_pending_input())
+        return not pending
 
     def _request_stop(self, job: ControlJob, tick: JobTick | None) -> None:
         """Forward the first stop request (from the backend or the watchdog) to the job, once."""
