@@ -182,6 +182,12 @@ class Settings(BaseSettings):
         le=SCAN_FORCE_N.high,
         description=f"highest pressing force any scan may use; may lower, never raise, {SCAN_FORCE_N.describe()}",
     )
+    storage_reserve_mb: int = Field(
+        1024,
+        ge=0,
+        le=1_000_000,
+        description="free space the data folder must have before a scan starts (a scan records hundreds of MB)",
+    )
     public_url: str = Field(
         "http://127.0.0.1:8000",
         description="the address people and hospital systems reach the console at; links in exports use it",

@@ -15,6 +15,24 @@ if TYPE_CHECKING:
     from backend.settings import Settings
 
 
+def _check_storage(settings: Settings) -> None:
+    """The data folders can be written, said in one sentence if not (before anything is created in them)."""
+    from sqlalchemy import make_url
+
+    from backend.storage import StorageError, check_writable
+
+    folders = [(settings.data_dir, "data folder"), (settings.resolved_artifact_dir, "artifact folder")]
+    url = make_url(settings.resolved_database_url)
+    if url.get_backend_name() == "sqlite" and url.database and url.database != ":memory:":
+        folders.append((Path(url.database).expanduser().parent, "database folder"))
+    try:
+        for folder, what in folders:
+            check_writable(folder, what)
+    except StorageError as e:
+        typer.echo(f"error: {e.message}", err=True)
+        raise typer.Exit(2) from None
+
+
 @app.command()
 def serve(
     host: str = typer.Option("127.0.0.1", help="Interface to listen on (0.0.0.0 only behind a firewall/proxy)."),
@@ -37,6 +55,7 @@ def serve(
     if settings_file is not None:
         os.environ[SETTINGS_FILE_ENV] = str(settings_file)
     settings = Settings()
+    _check_storage(settings)
     if demo:
         _demo_patient_on_the_sim_table(settings)
     state = build_state(settings)

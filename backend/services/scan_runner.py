@@ -6,6 +6,7 @@ from typing import TYPE_CHECKING
 
 from sqlalchemy.orm import Session
 
+from backend import storage
 from backend.db.tables import ScanState, User
 from backend.errors import BackendError, WorkerError
 from backend.schemas.scans import ScanPublic
@@ -16,6 +17,8 @@ if TYPE_CHECKING:
 
 
 def start(state: AppState, db: Session, scan_id: int, by: User) -> ScanPublic:
+    # Before anything is written or moves: a scan must not run out of disk with the probe on a patient.
+    storage.check_free_space(state.store.root, state.settings.storage_reserve_mb, "artifact folder")
     plan = scans.begin(db, scan_id, by, ceiling_n=state.settings.force_ceiling_n)
     if plan.params.get("gains_file"):
         plan.params["gains_file"] = str(state.store.path(plan.params["gains_file"]))
