@@ -87,3 +87,41 @@ def board(
         raise typer.Exit(2) from error
     typer.echo(json.dumps(result["metrics"], indent=2))
     typer.echo(f"figure: {result['figure']}\nmetrics: {result['metrics_file']}")
+
+
+@app.command("us-server")
+def us_server(
+    phantom: Path = typer.Option(..., "--phantom", help="Phantom spec (sonospine.phantom/1 JSON)."),
+    port: int = typer.Option(18944, help="TCP port (PLUS Server's default 18944; 0: any free one, printed)."),
+    host: str = typer.Option("127.0.0.1", help="Address to listen on (loopback unless you mean it)."),
+    device_name: str = typer.Option("Image_Reference", help="The IMAGE messages' device name."),
+    rate_hz: float = typer.Option(10.0, "--rate-hz", help="Frames per second."),
+    pose: str = typer.Option("sweep", help="Probe pose: fixed (over --level) or sweep (--from → --to and back)."),
+    level: str = typer.Option("T8", help="The fixed pose's level (over its spinous process)."),
+    sweep_from: str = typer.Option("T12", "--from", help="The sweep's first level."),
+    sweep_to: str = typer.Option("T5", "--to", help="The sweep's last level."),
+    speed: float = typer.Option(10.0, help="Sweep speed on the skin [mm/s]."),
+    force: float = typer.Option(9.0, help="Contact force the images are rendered at [N]."),
+    duration_s: float | None = typer.Option(None, "--duration-s", help="Stop after this long (default: Ctrl-C)."),
+) -> None:
+    """Render simulated B-mode frames and serve them over OpenIGTLink as PLUS Server does (IMAGE with its
+    timestamp and image-to-reference matrix, TRANSFORM ProbeToReference). Prints one JSON line when listening and
+    one with the frame count at the end."""
+    from dataclasses import asdict
+
+    from cli.us_server import StreamerConfig, announce_json, serve
+    from controller.errors import InteropError
+    from models.errors import ModelsError
+
+    try:
+        config = StreamerConfig(
+            phantom_spec=phantom, host=host, port=port, device_name=device_name, rate_hz=rate_hz,
+            pose=pose,  # type: ignore[arg-type]
+            level=level, sweep_from=sweep_from, sweep_to=sweep_to, speed_mm_s=speed, force_n=force,
+            duration_s=duration_s,
+        )  # fmt: skip
+        summary = serve(config, announce_json)
+    except (ValueError, OSError, InteropError, ModelsError) as error:
+        typer.echo(f"error: {error}", err=True)
+        raise typer.Exit(2) from error
+    typer.echo(json.dumps(asdict(summary)))

@@ -109,3 +109,10 @@ class RegionError(SensingError):
 
 class CalibrationError(SensingError):
     """A calibration is missing, belongs to another robot or probe, or is outside what is physically possible."""
+
+
+# --- interoperability with the lab's tools (controller/interop) ---
+
+
+class InteropError(ControllerError):
+    """A link to a lab tool (PLUS Server, 3D Slicer over OpenIGTLink) could not be opened or broke."""

@@ -96,6 +96,18 @@ class ProbeCalibration:
         row = self.origin_row + np.asarray(z_mm, dtype=float) / self.spacing_axial_mm
         return col, row
 
+    def T_probe_image_mm(self) -> FloatArray:
+        """(4, 4): source pixel (col, row, slice, 1) -> probe frame [mm]; the image plane is the probe's x–z plane,
+        the slice axis its −y·lateral_sign (so the map is right-handed), 1 mm a slice. This is the "ImageToProbe"
+        transform of PLUS and SlicerIGT."""
+        s = float(self.lateral_sign)
+        T = np.zeros((4, 4))
+        T[0, 0], T[0, 3] = s * self.spacing_lateral_mm, -s * self.origin_col * self.spacing_lateral_mm
+        T[2, 1], T[2, 3] = self.spacing_axial_mm, -self.origin_row * self.spacing_axial_mm
+        T[1, 2] = -s
+        T[3, 3] = 1.0
+        return T
+
     def resampler(self) -> DetectorResampler:
         return DetectorResampler(self)
 
