@@ -97,3 +97,16 @@ def test_a_level_the_phantom_does_not_have_is_refused_with_the_allowed_ones() ->
     _, err = process.communicate(timeout=STARTUP_S)
     assert process.returncode == 2
     assert "level 'C9' is not in this phantom; allowed: T1" in err
+
+
+def test_bench_igtl_times_frames_from_the_streamers_stamp_to_the_detectors_result() -> None:
+    done = subprocess.run(
+        [sys.executable, "-c", "from cli.app import main; main()", "bench", "igtl", "--frames", "10"],
+        cwd=ROOT, capture_output=True, text=True, timeout=STARTUP_S + 120,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    result = json.loads(done.stdout)
+    assert result["frames"] == 10
+    received, detected = result["stamp_to_received_ms"], result["stamp_to_detected_ms"]
+    assert 0.0 < received["median"] <= received["p99"]
+    assert detected["median"] > received["median"]  # the detector's time comes on top of the wire's
