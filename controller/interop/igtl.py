@@ -44,6 +44,10 @@ class _Stopped(Exception):
     """The receiver was closed while waiting for bytes."""
 
 
+class _NotOpenIgtLink(InteropError):
+    """What the peer sends does not parse as OpenIGTLink headers."""
+
+
 class IgtlReceiver:
     """An OpenIGTLink client on its own thread: connects (and reconnects) to ``host:port`` and queues every message
     it receives, up to ``queue_size`` (older ones are then dropped and counted in ``overflowed``)."""
@@ -68,6 +72,7 @@ class IgtlReceiver:
         self.connections = 0  # how many times a connection was made
         self.overflowed = 0
         self.last_error: str | None = None
+        self.protocol_error: str | None = None  # the latest "this is not an OpenIGTLink stream"
 
     def start(self) -> None:
         if self._thread is None:
@@ -105,6 +110,8 @@ class IgtlReceiver:
                     self._push(self._read_message(sock))
             except _Stopped:
                 pass
+            except _NotOpenIgtLink as error:
+                self.last_error = self.protocol_error = f"{self.host}:{self.port}: {error}"
             except (OSError, InteropError) as error:
                 self.last_error = f"{self.host}:{self.port}: {error}"
             finally:
@@ -124,10 +131,10 @@ class IgtlReceiver:
         try:
             fields = pyigtl.MessageBase.parse_header(header)
         except (UnicodeDecodeError, ValueError) as bad:
-            raise InteropError(f"not an OpenIGTLink header ({bad}); is this port an OpenIGTLink server?") from bad
+            raise _NotOpenIgtLink(f"not an OpenIGTLink header ({bad}); is this port an OpenIGTLink server?") from bad
         body_size = int(fields["body_size"])
         if fields["header_version"] not in (1, 2) or body_size > MAX_BODY_BYTES:
-            raise InteropError(
+            raise _NotOpenIgtLink(
                 f"not an OpenIGTLink header (version {fields['header_version']}, body {body_size} bytes; "
                 f"allowed: version 1 or 2, at most {MAX_BODY_BYTES} bytes)"
             )

@@ -121,6 +121,8 @@ class IgtlUltrasoundSource:
             raise UltrasoundSourceError(
                 f"{self.name}: the first {self._refused_in_a_row} frames were refused: {self.last_problem}"
             )
+        if self._receiver.protocol_error is not None:
+            raise UltrasoundSourceError(f"{self.name}: {self._receiver.protocol_error}")
         waited_s = time.monotonic() - self._started_at
         if self._receiver.connections == 0 and waited_s > self.config.connect_timeout_s:
             raise UltrasoundSourceError(

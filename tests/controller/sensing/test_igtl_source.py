@@ -235,6 +235,25 @@ def test_no_server_is_a_clear_error_after_the_connect_timeout() -> None:
         source.close()
 
 
+def test_a_port_that_does_not_speak_openigtlink_is_refused_before_any_frame() -> None:
+    """E.g. the address of a web server: what it sends does not parse as OpenIGTLink headers."""
+    listener = socket.create_server(("127.0.0.1", 0))
+    source = IgtlUltrasoundSource(
+        IgtlSourceConfig(port=listener.getsockname()[1]), ProbeCalibration("r1", "p1", width_px=64, height_px=40)
+    )
+    source.start()
+    try:
+        peer, _ = listener.accept()
+        peer.sendall(b"HTTP/1.1 400 Bad Request\r\n" + bytes(range(256)) * 2)
+        wait_until(lambda: _raises(source), "the source to refuse the stream")
+        with pytest.raises(UltrasoundSourceError, match="not an OpenIGTLink header"):
+            source.ready()
+        peer.close()
+    finally:
+        source.close()
+        listener.close()
+
+
 @pytest.mark.parametrize(
     ("field", "value", "words"),
     [
