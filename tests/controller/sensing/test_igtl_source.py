@@ -235,6 +235,31 @@ def test_no_server_is_a_clear_error_after_the_connect_timeout() -> None:
         source.close()
 
 
+def test_an_image_body_pyigtl_cannot_decode_is_a_dropped_frame_not_an_error() -> None:
+    """An IMAGE whose scalar type code is not OpenIGTLink's (99): dropped as undecodable; the next frame is used."""
+    listener = socket.create_server(("127.0.0.1", 0))
+    source = IgtlUltrasoundSource(
+        IgtlSourceConfig(port=listener.getsockname()[1]), ProbeCalibration("r1", "p1", width_px=64, height_px=40)
+    )
+    source.start()
+    try:
+        peer, _ = listener.accept()
+        t0 = time.time()
+        broken = bytearray(pyigtl.ImageMessage(frame(40, 64, 1), timestamp=t0, device_name="Image_Reference").pack())
+        broken[58 + 3] = 99  # header (58 bytes), then the image header's version (2), components (1), scalar type
+        peer.sendall(bytes(broken))
+        good = frame(40, 64, 2)
+        peer.sendall(pyigtl.ImageMessage(good, timestamp=t0 + 0.1, device_name="Image_Reference").pack())
+        (image,) = collect(source, 1, time.time)
+        np.testing.assert_array_equal(image.pixels, good[0])
+        assert source.problems["undecodable"] == 1 and image.seq == 1
+        assert "KeyError" in (source.last_problem or "")
+        peer.close()
+    finally:
+        source.close()
+        listener.close()
+
+
 def test_a_port_that_does_not_speak_openigtlink_is_refused_before_any_frame() -> None:
     """E.g. the address of a web server: what it sends does not parse as OpenIGTLink headers."""
     listener = socket.create_server(("127.0.0.1", 0))
