@@ -1,4 +1,5 @@
-"""``sonospine sim board``: the paper's Section IV-A simulation, with its Fig. 7-style figure and metrics.json."""
+"""``sonospine sim board``: the paper's Section IV-A simulation, with its Fig. 7-style figure and metrics.json;
+``sonospine sim us-server``: simulated ultrasound served over OpenIGTLink as PLUS Server does (``cli/us_server.py``)."""
 
 from __future__ import annotations
 
