@@ -86,6 +86,7 @@ class SweepRecord:
     qp_failures: int = 0
     started_s: float = math.nan
     ended_s: float = math.nan
+    reached_y_mm: float = math.nan  # how far along S's y the sweep's reference got (a stopped sweep's reach)
 
 
 @dataclass(frozen=True)
@@ -248,6 +249,8 @@ class ScanJob:
             if math.isnan(self.record.started_s):
                 self.record.started_s = obs.time_s
             self.record.ended_s = obs.time_s
+            if not self.record.reached_y_mm >= status.sweep_y_mm:  # NaN-safe max
+                self.record.reached_y_mm = status.sweep_y_mm
             self.record.force_error_n.append(pressing_n - float(ref.force_n[0]))
         if status.phase.finished and not self._done:
             self._done = True

@@ -5,7 +5,9 @@ command line (``controller.scan.run``). During the sweep every frame goes to ``f
 written in the background in chunks of at most one second, so a crash loses at most the last second). When the
 scan has ended — the probe lifted off and the arm retracted — ``result()`` reconstructs the volume, projects the
 coronal image, measures the curves and returns the whole ``sonospine.report/1``; its files (``coronal.png``,
-``coronal_annotated.png``, ``curvature.json``, ``force.png``) are written beside the frames.
+``coronal_annotated.png``, ``curvature.json``, ``force.png``) are written beside the frames. A scan stopped after
+its sweep began is measured on what it recorded, and its report's ``completeness`` says it is partial: the share
+of the planned sweep and the levels it reached (``controller.scan.completeness``), or why nothing was measured.
 """
 
 from __future__ import annotations
@@ -19,14 +21,16 @@ import numpy as np
 
 from controller.errors import ConfigError
 from controller.job import Frame, JobTick
+from controller.scan.completeness import completeness
 from controller.scan.detection import STORED_PIXEL_MM, STORED_SHAPE
 from controller.scan.job import ScanJob
 from controller.scan.parts import ScanParts
 from controller.scan.plan import ScanPlan
-from controller.scan.report import ImagingSummary, ScanReport
+from controller.scan.report import CompletenessRecord, ImagingSummary, ScanReport
 
 FRAMES_DIR = "frames"
 FORCE_PNG = "force.png"
+MIN_FRAMES = 11  # fewer tracked frames than this make no volume worth measuring
 
 PartsFactory = Callable[[], ScanParts]
 
@@ -140,18 +144,41 @@ class RecordedScan:
             }
         )
         force_plot(self._samples, self.job, self.folder / FORCE_PNG)
-        if not (self.analyse and report.frames > 10):
-            return report
-        try:
-            levels = self.job.geometry.levels or None  # named only when the sweep covered the whole region
-            config = ImagingConfig(curvature=CurvatureConfig(levels=levels))
-            outcome = analyse_directory(self.folder / FRAMES_DIR, self.folder, config)
-        except ModelsError as error:
-            # Too short or too poor a sweep to measure (e.g. stopped early): the scan's record still stands.
-            return report.model_copy(update={"imaging": ImagingSummary(error=f"{type(error).__name__}: {error}")})
-        imaging = outcome.report
-        return ScanReport.model_validate(
-            {**report.to_json(), **imaging, "artifacts": {**report.artifacts, **imaging.get("artifacts", {})}}
+        no_result: str | None = None
+        if not self.analyse:
+            no_result = "the imaging was not asked for"
+        elif report.frames < MIN_FRAMES:
+            no_result = f"too few frames to reconstruct ({report.frames}; at least {MIN_FRAMES})"
+        else:
+            try:
+                # Levels are named only from the whole region (models.curvature.levels counts every planned process);
+                # a stopped sweep is measured without them and its reach is estimated from the marks instead.
+                whole = report.state == "done"
+                levels = (self.job.geometry.levels or None) if whole else None
+                config = ImagingConfig(curvature=CurvatureConfig(levels=levels))
+                outcome = analyse_directory(self.folder / FRAMES_DIR, self.folder, config)
+            except ModelsError as error:
+                # Too short or too poor a sweep to measure: the scan's record still stands, and says why.
+                no_result = f"{type(error).__name__}: {error}"
+                report = report.model_copy(update={"imaging": ImagingSummary(error=no_result)})
+            else:
+                imaging = outcome.report
+                report = ScanReport.model_validate(
+                    {**report.to_json(), **imaging, "artifacts": {**report.artifacts, **imaging.get("artifacts", {})}}
+                )
+        return report.model_copy(update={"completeness": self._completeness(report, no_result)})
+
+    def _completeness(self, report: ScanReport, no_result: str | None) -> CompletenessRecord:
+        job = self.job
+        return completeness(
+            state=report.state,
+            stop_reason=report.stop_reason,
+            sweep_start_y_mm=job.sweep.start_y_mm,
+            sweep_end_y_mm=job.sweep.end_y_mm,
+            reached_y_mm=job.record.reached_y_mm,
+            levels_cranial_first=job.geometry.region.levels,
+            region_length_mm=job.geometry.region.length_mm,
+            no_result=no_result,
         )
 
     def result(self) -> dict[str, Any]:

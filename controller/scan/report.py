@@ -156,6 +156,23 @@ class CoverageRecord(_Part):
     rule: str = ""
 
 
+class CompletenessRecord(_Part):
+    """How much of the planned sweep the result rests on: the whole of it, a part (a scan stopped or aborted after
+    the sweep began, measured on what was recorded), or nothing, with the reason (controller.scan.completeness)."""
+
+    status: Literal["complete", "partial", "none"] = Field(
+        description="complete: the planned sweep, measured; partial: measured on the part swept before the stop; "
+        "none: no result could be made (reason)"
+    )
+    reason: str | None = Field(None, description="why the result is partial, or why there is none")
+    planned_mm: float = Field(description="length of the planned sweep along S's y [mm]")
+    swept_mm: float = Field(description="length swept before the end or the stop [mm]")
+    share: float = Field(ge=0.0, le=1.0, description="swept_mm / planned_mm")
+    levels_planned: list[str] = Field(default_factory=list, description="the marked region's levels, cranial first")
+    levels_swept: list[str] = Field(default_factory=list, description="those the swept stretch reached")
+    levels_method: str = Field("", description="how levels_swept was found")
+
+
 class ImagingSummary(_Part):
     levels_identified: bool | None = None
     level_method: str | None = Field(None, description="how the levels were named (models.curvature.levels)")
@@ -190,6 +207,11 @@ class ScanReport(_Part):
     coronal: CoronalRecord | None = None
     imaging: ImagingSummary | None = None
     coverage: CoverageRecord | None = None
+    completeness: CompletenessRecord | None = Field(None, description="absent in reports written before it")
+
+    @property
+    def is_partial(self) -> bool:
+        return self.completeness is not None and self.completeness.status == "partial"
 
     def to_json(self) -> dict[str, Any]:
         document: dict[str, Any] = self.model_dump(mode="json", by_alias=True)

@@ -37,3 +37,14 @@ def test_unknown_fields_and_nan_are_handled() -> None:
         ScanReport.model_validate({**MINIMAL, "colour": "red"})
     nan = {**MINIMAL, "force": {"target_n": 9.0, "rms_error_n": float("nan")}}
     assert ScanReport.model_validate(nan).force.rms_error_n is None  # JSON has no NaN
+
+
+def test_a_partial_result_is_typed_and_its_share_bounded() -> None:
+    partial = {"status": "partial", "reason": "stop pressed", "planned_mm": 500.0, "swept_mm": 250.0, "share": 0.5}
+    report = ScanReport.model_validate({**MINIMAL, "state": "aborted", "completeness": partial})
+    assert report.is_partial and ScanReport.model_validate(report.to_json()) == report
+    assert not ScanReport.model_validate(MINIMAL).is_partial  # an older report: no completeness, not partial
+    with pytest.raises(ValidationError, match="share"):
+        ScanReport.model_validate({**MINIMAL, "completeness": {**partial, "share": 1.5}})
+    with pytest.raises(ValidationError, match="status"):
+        ScanReport.model_validate({**MINIMAL, "completeness": {**partial, "status": "half"}})
