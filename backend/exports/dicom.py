@@ -77,7 +77,10 @@ def angle_summary(report: ScanReport) -> str:
         lines.append(line)
     if report.max_cobb_estimate_deg is not None:
         lines.append(f"max Cobb estimate {report.max_cobb_estimate_deg:.1f} deg")
-    return "; ".join(lines) or "no curve found"
+    summary = "; ".join(lines) or "no curve found"
+    if report.is_partial and report.completeness is not None:
+        return f"{report.completeness.statement()} {summary}"  # a stopped sweep's angles never read as whole
+    return summary
 
 
 def da(when: dt.datetime) -> str:

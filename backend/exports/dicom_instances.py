@@ -116,6 +116,9 @@ def series_identity(db: Session, scan_id: int, kind: str, settings: DicomSetting
 def context(db: Session, store: ArtifactStore, scan_id: int, settings: DicomSettings) -> tuple[StudyContext, bytes]:
     scan = scans.load(db, scan_id, with_details=True)
     report = parse_report(scan_id, scan.report)
+    if not report.has_result:
+        assert report.completeness is not None
+        raise Conflict(f"scan {scan_id} has no result to export as DICOM: {report.completeness.reason}")
     patient = db.get(Patient, scan.patient_id)
     assert patient is not None  # foreign key
     png = store.read(scans.artifact(db, scan_id, "coronal.png").relpath)

@@ -124,7 +124,7 @@ def build_measurement_report(
         sop_instance_uid=ident.sop_instance_uid,
         instance_number=1,
         manufacturer=MANUFACTURER,
-        is_complete=True,
+        is_complete=not ctx.report.is_partial,  # a sweep stopped early: PARTIAL (Completion Flag)
         is_final=verification is not None,
         is_verified=verification is not None,
         institution_name=ctx.settings.institution_name or None,
@@ -144,4 +144,6 @@ def build_measurement_report(
     sr.AccessionNumber = image.AccessionNumber
     sr.StationName = ctx.settings.station_name
     sr.SOPClassUID = COMPREHENSIVE_SR
+    if ctx.report.is_partial and ctx.report.completeness is not None:
+        sr.CompletionFlagDescription = ctx.report.completeness.statement()[:64]  # LO: at most 64 characters
     return sr

@@ -12,6 +12,11 @@ Status follows the review (``backend.services.reviews``): ``preliminary`` until 
 and ``amended`` after an amendment; the signer is the report's ``resultsInterpreter``, the signing time its
 ``issued``. A curve's Cobb-equivalent and its 95 % interval, when the report gives them, are components of its
 Cobb Observation.
+
+A scan stopped after its sweep began and measured on what it recorded (``completeness.status`` ``partial``) is a
+DiagnosticReport with status ``partial`` — its data are incomplete and stay so, signed or not (the signature is
+still its ``resultsInterpreter``) — and its conclusion opens with what the sweep covered. An aborted scan with no
+result is refused, with the reason.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ from typing import Any
 from fhir.resources.diagnosticreport import DiagnosticReport
 from fhir.resources.observation import Observation
 from fhir.resources.patient import Patient as FhirPatient
+from sqlalchemy import ColumnElement, and_, or_
 from sqlalchemy.orm import Session
 
 from backend.db.tables import Patient, ReviewStatus, Scan, ScanState, Sex
@@ -35,7 +41,8 @@ LOINC = "http://loinc.org"
 SNOMED = "http://snomed.info/sct"
 UCUM = "http://unitsofmeasure.org"
 SCOLIOSIS_THRESHOLD_DEG = 10.0  # below this a lateral curvature is not called scoliosis
-EXPORTABLE_STATES = (ScanState.done,)  # scans whose report is served as FHIR
+EXPORTABLE_STATES = (ScanState.done,)  # scans whose report is served as FHIR (and aborted ones with a partial result)
+PARTIAL = "partial"  # DiagnosticReport.status of a result measured on part of the planned sweep
 _GENDER = {Sex.female: "female", Sex.male: "male", Sex.other: "other", Sex.unknown: "unknown"}
 # kind -> (local code, display, SNOMED CT coding or None)
 _KINDS: dict[str, tuple[str, str, dict[str, str] | None]] = {
@@ -177,11 +184,29 @@ class FinishedScan:
     verification: Verification | None
 
 
+def partial_result() -> ColumnElement[bool]:
+    """SQL: the scan ended aborted with a partial result (its report's ``completeness.status``)."""
+    return and_(Scan.state == ScanState.aborted, Scan.report[("completeness", "status")].as_string() == PARTIAL)
+
+
+def exportable() -> ColumnElement[bool]:
+    """SQL: the scans served as FHIR DiagnosticReports."""
+    return or_(Scan.state.in_(EXPORTABLE_STATES), partial_result())
+
+
 def finished(db: Session, scan_id: int) -> FinishedScan:
     scan = scans.load(db, scan_id, with_details=True)
-    if scan.state not in EXPORTABLE_STATES:
-        raise Conflict(f"scan {scan_id} is {scan.state}; FHIR reports exist for finished (done) scans only")
-    return FinishedScan(scan, parse_report(scan_id, scan.report), reviews.verification(db, scan_id))
+    if scan.state not in EXPORTABLE_STATES and scan.state is not ScanState.aborted:
+        raise Conflict(f"scan {scan_id} is {scan.state}; FHIR reports exist for scans that have ended")
+    report = parse_report(scan_id, scan.report) if scan.report is not None or scan.state is ScanState.done else None
+    if scan.state is ScanState.aborted and (report is None or not report.is_partial):
+        why = report.completeness.reason if report is not None and report.completeness is not None else None
+        raise Conflict(
+            f"scan {scan_id} was aborted ({scan.abort_reason or 'no reason recorded'}) and has no result to report"
+            + (f": {why}" if why else "")
+        )
+    assert report is not None
+    return FinishedScan(scan, report, reviews.verification(db, scan_id))
 
 
 def observations_of(found: FinishedScan, ctx: FhirContext) -> list[dict[str, Any]]:
@@ -220,7 +245,7 @@ def report_resource(found: FinishedScan, ctx: FhirContext) -> dict[str, Any]:
     measured = angle_summary(report)
     body: dict[str, Any] = {
         "id": str(scan.id),
-        "status": status_of(verification),
+        "status": PARTIAL if report.is_partial else status_of(verification),
         "category": [{"coding": [{"system": "http://terminology.hl7.org/CodeSystem/v2-0074", "code": "RAD"}]}],
         "code": {"coding": [REPORT_CODE], "text": "Robotic ultrasound scoliosis assessment"},
         "subject": {"reference": f"Patient/{scan.patient_id}"},
@@ -241,6 +266,8 @@ def report_resource(found: FinishedScan, ctx: FhirContext) -> dict[str, Any]:
         body["note"] = [{"text": text} for text in notes]
     else:
         body["note"] = [{"text": "Preliminary: measured automatically, not yet signed by a clinician."}]
+    if report.is_partial and report.completeness is not None:
+        body["note"].insert(0, {"text": report.completeness.statement()})
     if report.max_cobb_estimate_deg is not None and report.max_cobb_estimate_deg >= SCOLIOSIS_THRESHOLD_DEG:
         snomed = {"system": SNOMED, "code": "298382003", "display": "Scoliosis deformity of spine"}
         body["conclusionCode"] = [{"coding": [snomed]}]

@@ -16,7 +16,7 @@ from typing import Any
 from urllib.parse import urlencode
 
 from fhir.resources.bundle import Bundle
-from sqlalchemy import Select, func, or_, select
+from sqlalchemy import Select, and_, func, or_, select
 from sqlalchemy.orm import Session
 
 from backend.db.tables import Patient, ReviewStatus, Scan, Sex
@@ -237,7 +237,7 @@ def _report_query(params: Mapping[str, list[str]], ctx: fhir.FhirContext) -> Sel
     query = (
         select(Scan.id)
         .outerjoin(current, current.scan_id == Scan.id)
-        .where(Scan.state.in_(fhir.EXPORTABLE_STATES), Scan.report["schema"].as_string() == REPORT_SCHEMA)
+        .where(fhir.exportable(), Scan.report["schema"].as_string() == REPORT_SCHEMA)
     )
     for value in params.get("_id", []):
         if not value.isdigit():
@@ -250,13 +250,18 @@ def _report_query(params: Mapping[str, list[str]], ctx: fhir.FhirContext) -> Sel
         query = query.where(Scan.id == _reference_id("derived-from", value, "DiagnosticReport"))
     for value in params.get("status", []):
         wanted = [_token(v)[1] for v in value.split(",")]
-        known = [ReviewStatus.preliminary.value, ReviewStatus.final.value, ReviewStatus.amended.value]
+        known = [ReviewStatus.preliminary.value, ReviewStatus.final.value, ReviewStatus.amended.value, fhir.PARTIAL]
         bad = [w for w in wanted if w not in known]
         if bad:
             raise FhirSearchError(f"status={bad[0]!r}: reports here are {', '.join(known)}")
         conditions = []
+        whole = ~fhir.partial_result()  # a partial result's status is partial, whatever its review
         for w in wanted:
-            conditions.append(current.id.is_(None) if w == "preliminary" else current.status == ReviewStatus(w))
+            if w == fhir.PARTIAL:
+                conditions.append(fhir.partial_result())
+            else:
+                review = current.id.is_(None) if w == "preliminary" else current.status == ReviewStatus(w)
+                conditions.append(and_(whole, review))
         query = query.where(or_(*conditions))
     for value in params.get("date", []):
         query = query.where(_date_condition(func.coalesce(Scan.started_at, Scan.created_at), "date", value))

@@ -3,7 +3,10 @@
 What it shows: the patient and the scan (who, when, force and its source, job, outcome), and then either the
 measurement (a ``sonospine.report/1``: the coronal image with each curve's end levels drawn, the curves table,
 the largest Cobb estimate, force and tracking during the sweep) or, for a job that measures no curvature (the
-board experiment), that it measured none and the job's own metrics. Safety events and errors close the page.
+board experiment), that it measured none and the job's own metrics. A scan stopped after its sweep began and
+measured on what it recorded carries a red PARTIAL statement (the share of the planned sweep, the levels it
+reached, why it stopped); a scan job that ended without a result says why none could be made. Safety events and
+errors close the page.
 """
 
 from __future__ import annotations
@@ -53,6 +56,18 @@ def _header_lines(patient: Patient, scan: Scan) -> list[tuple[str, str]]:
 
 
 PRELIMINARY_COLOR = "#a4161a"
+SCAN_JOB = "scan"  # the job that measures curvature (controller.scan.recording); the others measure none
+
+
+def no_result_text(scan: Scan, report: ScanReport | None) -> str:
+    """Why a scan job made no result: the imaging's own reason, or the worker's end without a report."""
+    if report is not None and report.completeness is not None and report.completeness.reason:
+        return f"NO RESULT could be made: {report.completeness.reason}."
+    why = scan.abort_reason or "no reason recorded"
+    return (
+        f"NO RESULT could be made: the scan ended without a report ({why}). What it recorded is kept with the scan "
+        "(its files are listed on the scan's page)."
+    )
 
 
 def review_lines(review: Verification | None) -> tuple[str, list[str]]:
@@ -179,13 +194,20 @@ def build_pdf(
     if review_text:
         fig.text(0.07, y, "\n".join(review_text), fontsize=8.5, va="top", wrap=True)
     measured = scan.report is not None and scan.report.get("schema") == REPORT_SCHEMA
-    if measured:
-        report = parse_report(scan.id, scan.report)
+    report = parse_report(scan.id, scan.report) if measured else None
+    if report is not None and report.is_partial and report.completeness is not None:
+        fig.text(0.07, 0.752, report.completeness.statement(), fontsize=9, weight="bold", color=PRELIMINARY_COLOR,
+                 wrap=True)  # fmt: skip
+    if report is not None and not report.has_result:
+        fig.text(0.07, 0.78, no_result_text(scan, report), fontsize=9, weight="bold", va="top", wrap=True)
+    elif report is not None:
         if png is not None:
             _coronal(fig, (0.07, 0.28, 0.45, 0.46), png, report, draw_curves=not curves_drawn)
         else:
             fig.text(0.07, 0.55, "No coronal image was stored.", fontsize=9)
         fig.text(0.55, 0.74, "\n".join(_measurement_text(report)), fontsize=8.5, va="top", wrap=True)
+    elif scan.job == SCAN_JOB:
+        fig.text(0.07, 0.78, no_result_text(scan, None), fontsize=9, weight="bold", va="top", wrap=True)
     else:
         text = [f"This scan ran the '{scan.job}' job, which measures no curvature: no coronal image, no angles.", ""]
         text += _job_metrics(scan.report or {}) or ["The scan ended without a report."]

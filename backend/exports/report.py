@@ -53,6 +53,31 @@ class Curve(BaseModel):
         return f"{self.upper_mm:.0f}–{self.lower_mm:.0f} mm"
 
 
+class Completeness(BaseModel):
+    """How much of the planned sweep the result rests on (controller.scan.completeness)."""
+
+    model_config = ConfigDict(extra="allow")
+
+    status: Literal["complete", "partial", "none"]
+    reason: str | None = None
+    share: float = 1.0
+    levels_swept: list[str] = Field(default_factory=list)
+    levels_planned: list[str] = Field(default_factory=list)
+
+    def statement(self) -> str:
+        """One sentence for the exports: what a partial result covers, or why there is none."""
+        if self.status == "complete":
+            return "Complete sweep."
+        levels = (
+            f", levels {self.levels_swept[0]} to {self.levels_swept[-1]} (estimated from the marks)"
+            if self.levels_swept
+            else ""
+        )
+        if self.status == "partial":
+            return f"PARTIAL RESULT: {self.share:.0%} of the planned sweep{levels}; {self.reason}."
+        return f"NO RESULT: {self.reason}."
+
+
 class ScanReport(BaseModel):
     model_config = ConfigDict(extra="allow", populate_by_name=True)
 
@@ -61,6 +86,15 @@ class ScanReport(BaseModel):
     max_cobb_estimate_deg: float | None = None
     coronal: dict[str, Any] = Field(default_factory=dict)
     artifacts: dict[str, Any] = Field(default_factory=dict)
+    completeness: Completeness | None = None  # absent in reports written before it: a whole sweep
+
+    @property
+    def is_partial(self) -> bool:
+        return self.completeness is not None and self.completeness.status == "partial"
+
+    @property
+    def has_result(self) -> bool:
+        return self.completeness is None or self.completeness.status != "none"
 
     def pixel_spacing_mm(self) -> tuple[float, float] | None:
         """(row, column) spacing of the coronal image [mm], if the report states it."""

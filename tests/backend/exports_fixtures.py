@@ -48,8 +48,15 @@ def coronal_png(rows: int = 120, cols: int = 80, dpi: float | None = None) -> by
     return buffer.getvalue()
 
 
-def finish_scan(state: AppState, scan_id: int, report: dict[str, Any] | None = None, png: bytes | None = None) -> None:
-    """Store what a finished scan job leaves behind, through the same services the supervisor uses."""
+def finish_scan(
+    state: AppState,
+    scan_id: int,
+    report: dict[str, Any] | None = None,
+    png: bytes | None = None,
+    reason: str | None = None,
+) -> None:
+    """Store what a finished scan job leaves behind, through the same services the supervisor uses; with
+    ``reason``, the scan ends aborted with it."""
     png = coronal_png() if png is None else png
     stored = state.store.put(f"scans/{scan_id}/coronal.png", png)
     with session_scope(state.sessions) as db:
@@ -64,4 +71,4 @@ def finish_scan(state: AppState, scan_id: int, report: dict[str, Any] | None = N
             sha256=stored.sha256,
             complete=True,
         )
-        scans.finish(db, scan_id, report=REPORT if report is None else report, reason=None)
+        scans.finish(db, scan_id, report=REPORT if report is None else report, reason=reason)
