@@ -2,12 +2,15 @@
 
 ``launch`` spawns the worker; its events become scan events (state, safety, errors) and, at the end, the
 report and the artifact rows; if it dies, the scan is aborted with the reason and whatever it recorded so far
-is registered (as incomplete) so it stays readable. ``stop_robot`` reaches the worker without touching the
-database first, so an emergency stop never waits behind anything else.
+is registered (as incomplete) so it stays readable — the files in the scan's folder and the scan job's ``frames/``
+directory (``sonospine.frames/1``), listed as ``frames`` by its header, complete only if its writer closed it.
+``stop_robot`` reaches the worker without touching the database first, so an emergency stop never waits behind
+anything else.
 """
 
 from __future__ import annotations
 
+import json
 import logging
 import threading
 import time
@@ -32,6 +35,7 @@ from controller.worker.protocol import Done, Error, LiveFrame, Message, SafetyNo
 log = logging.getLogger(__name__)
 
 WORKER_LOG = "worker.log"
+FRAMES_DIR, FRAMES_HEADER = "frames", "frames.json"  # the scan job's frames (models.reconstruction.store)
 FINISH_ATTEMPTS = 5
 
 
@@ -223,6 +227,27 @@ class Supervisor:
                 sha256=sha,
                 complete=complete,
             )
+        self._register_frames_dir(db, scan_id, directory / FRAMES_DIR / FRAMES_HEADER)
+
+    def _register_frames_dir(self, db: Session, scan_id: int, header: Path) -> None:
+        """The frames directory as one artifact, ``frames``: its header (which the reconstruction reads the chunks
+        beside); incomplete when the writer did not close it (a killed worker) or the header cannot be read."""
+        if not header.is_file():
+            return
+        try:
+            complete = json.loads(header.read_text()).get("complete") is True
+        except (OSError, ValueError, AttributeError):
+            complete = False
+        scans.register_artifact(
+            db,
+            scan_id,
+            name=FRAMES_DIR,
+            relpath=self._store.relpath(header),
+            media_type="application/json",
+            size_bytes=header.stat().st_size,
+            sha256=sha256_of(header),
+            complete=complete,
+        )
 
 
 def _media_type(path: Path) -> str:

@@ -4,6 +4,7 @@ recorded up to then stays readable; a backend restart closes scans it left runni
 from __future__ import annotations
 
 import itertools
+import json
 import os
 import signal
 from pathlib import Path
@@ -45,6 +46,10 @@ def test_killed_worker_aborts_the_scan_and_keeps_its_frames(
     wait_for(lambda: partial.exists() and len(list(read_frames(partial))) >= 10, what="frames on disk")
     worker = state.supervisor.worker(scan_id)
     assert worker is not None and worker.pid is not None
+    # the scan job's frames directory as a killed worker leaves it: a header its writer never closed
+    frames_dir = state.store.scan_dir(scan_id) / "frames"
+    frames_dir.mkdir()
+    (frames_dir / "frames.json").write_text(json.dumps({"schema": "sonospine.frames/1", "complete": False}))
     os.kill(worker.pid, signal.SIGKILL)  # mid-scan, maybe mid-write
 
     scan = wait_for_state(client, scan_id, clinician, ("aborted", "done"))
@@ -52,6 +57,10 @@ def test_killed_worker_aborts_the_scan_and_keeps_its_frames(
     assert "killed by SIGKILL" in scan["abort_reason"]
     frames = {a["name"]: a for a in scan["artifacts"]}[FRAMES_FILE]
     assert frames["complete"] is False
+    frames_dir_row = {a["name"]: a for a in scan["artifacts"]}["frames"]
+    assert frames_dir_row["complete"] is False, "listed, and marked as recorded up to the kill"
+    header = client.get(f"/api/v1/scans/{scan_id}/artifacts/frames", headers=clinician)
+    assert header.status_code == 200 and header.json()["schema"] == "sonospine.frames/1"
     data = client.get(f"/api/v1/scans/{scan_id}/artifacts/{FRAMES_FILE}", headers=clinician)
     assert data.status_code == 200
     copy = Path(state.settings.data_dir) / "frames-copy.ssf"
