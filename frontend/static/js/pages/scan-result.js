@@ -155,6 +155,34 @@ function boardRows(report) {
     .map(([k, v]) => [k.replaceAll("_", " "), typeof v === "number" ? String(Math.abs(v) < 1e-3 && v !== 0 ? v.toExponential(2) : +v.toFixed(4)) : String(v)]);
 }
 
+/**
+ * What a stopped scan's result rests on (report.completeness, controller.scan.completeness): the banner of a
+ * partial result (share of the planned sweep, the levels it reached, why it stopped), or why none could be made.
+ * A scan job that left no report at all (its worker was killed) says so with the scan's abort reason.
+ */
+export function completenessBanner(scan, report) {
+  const c = report && report.completeness;
+  if (c && c.status === "partial") {
+    const levels = (c.levels_swept || []).length
+      ? `; levels reached ${c.levels_swept[0]}–${c.levels_swept[c.levels_swept.length - 1]} of ${(c.levels_planned || []).join(", ") || "the region"} (estimated from the marks)`
+      : "";
+    return h("section", { class: "banner warning", id: "partial-result", role: "status" },
+      h("strong", {}, "PARTIAL RESULT"),
+      ` — measured on ${fmt(100 * c.share, 0)} % of the planned sweep (${fmt(c.swept_mm, 0)} of ${fmt(c.planned_mm, 0, "mm")})${levels}. `,
+      `${c.reason || ""}. The angles and the coverage below describe the swept stretch only; a curve beyond it is not measured.`);
+  }
+  if (c && c.status === "none") {
+    return h("section", { class: "banner warning", id: "no-result", role: "status" },
+      h("strong", {}, "No result could be made"), ` — ${c.reason || "no reason recorded"}. The recorded files are kept below.`);
+  }
+  if (!report && scan.job === "scan" && (scan.state === "aborted" || scan.state === "done")) {
+    return h("section", { class: "banner warning", id: "no-result", role: "status" },
+      h("strong", {}, "No result could be made"),
+      ` — the scan ended without a report (${scan.abort_reason || "no reason recorded"}). What it recorded is kept below (Recorded files).`);
+  }
+  return null;
+}
+
 function factList(rows, id) {
   return h("dl", { class: "facts", id }, rows.map(([k, v]) => [h("dt", {}, k), h("dd", {}, v)]));
 }
@@ -163,7 +191,9 @@ export async function render(main, [id]) {
   const scan = await get(`/scans/${id}`);
   const patient = await get(`/patients/${scan.patient_id}`);
   const report = scan.report;
-  const measured = report && report.schema === REPORT_SCHEMA;
+  const completeness = report && report.completeness;
+  // a scan report whose imaging made nothing is not a measurement (no image, no angles): it says why instead
+  const measured = report && report.schema === REPORT_SCHEMA && !(completeness && completeness.status === "none");
   const urls = [];
 
   main.append(
@@ -180,8 +210,10 @@ export async function render(main, [id]) {
   if (scan.state === "aborted") {
     main.append(h("div", { class: "banner warning", id: "aborted-banner", role: "status" },
       h("strong", {}, "Scan aborted"), ` — ${scan.abort_reason || "no reason recorded"}. `,
-      report ? "What was recorded up to the stop is shown below; a partial sweep may miss or cut short a curve." : "Nothing was measured."));
+      measured ? "What was recorded up to the stop is shown below; a partial sweep may miss or cut short a curve." : "Nothing was measured."));
   }
+  const banner = completenessBanner(scan, report);
+  if (banner) main.append(banner);
   if (scan.state === "done" || scan.state === "aborted") main.append(await reviewPanel(scan.id));
   if (scan.state === "aborted" && scan.started_at) {
     // An aborted scan latched its robot's stop; say so while the stop is still this scan's and unacknowledged.
@@ -254,6 +286,9 @@ export async function render(main, [id]) {
       coverageSection(report) || "",
       h("section", { "aria-labelledby": "summary-h", id: "force-tracking" }, h("h2", { id: "summary-h" }, "Force and tracking"), factList(summaryRows(report), "summary")),
     );
+  } else if (report && report.schema === REPORT_SCHEMA) {
+    // a scan that made no result: its banner says why; the sweep's own figures still stand
+    main.append(h("section", { "aria-labelledby": "summary-h", id: "force-tracking" }, h("h2", { id: "summary-h" }, "Force and tracking"), factList(summaryRows(report), "summary")));
   } else if (report) {
     main.append(
       h("section", { "aria-labelledby": "summary-h" },
@@ -261,7 +296,7 @@ export async function render(main, [id]) {
         h("p", { id: "no-curvature" }, `This scan ran the “${scan.job}” job, which measures no curvature: there is no coronal image and no angles. Its own metrics:`),
         factList(boardRows(report), "summary")),
     );
-  } else if (scan.state === "done" || scan.state === "aborted") {
+  } else if ((scan.state === "done" || scan.state === "aborted") && scan.job !== "scan") {
     main.append(h("p", { id: "no-curvature" }, "The scan ended without a report."));
   }
 
@@ -303,6 +338,7 @@ export async function render(main, [id]) {
             onclick: () => download(path, name).then(() => announce(`${label} downloaded`)).catch((e) => announce(e instanceof ApiError ? e.message : String(e), "error")),
           }, label))),
       measured ? null : h("p", { class: "help" }, "DICOM and FHIR exports need a measured scan."),
+      completeness && completeness.status === "partial" ? h("p", { class: "help", id: "partial-exports" }, "The exports say the result is partial: DICOM SR Completion Flag PARTIAL, FHIR status partial, a statement on the PDF.") : null,
       h("h3", {}, "Recorded files"),
       table("Artifacts", [
         { label: "File", cell: (a) => h("button", { type: "button", class: "link", onclick: () => download(`/scans/${scan.id}/artifacts/${a.name}`, a.name).catch((e) => announce(e.message, "error")) }, a.name) },
