@@ -27,7 +27,7 @@ from typing import Any
 from fhir.resources.diagnosticreport import DiagnosticReport
 from fhir.resources.observation import Observation
 from fhir.resources.patient import Patient as FhirPatient
-from sqlalchemy import ColumnElement, and_, or_
+from sqlalchemy import ColumnElement, and_, func, or_
 from sqlalchemy.orm import Session
 
 from backend.db.tables import Patient, ReviewStatus, Scan, ScanState, Sex
@@ -184,14 +184,22 @@ class FinishedScan:
     verification: Verification | None
 
 
+def _completeness_status() -> ColumnElement[str]:
+    """SQL: the report's ``completeness.status``; ``complete`` for reports written before it (whole sweeps)."""
+    return func.coalesce(Scan.report[("completeness", "status")].as_string(), "complete")
+
+
 def partial_result() -> ColumnElement[bool]:
-    """SQL: the scan ended aborted with a partial result (its report's ``completeness.status``)."""
-    return and_(Scan.state == ScanState.aborted, Scan.report[("completeness", "status")].as_string() == PARTIAL)
+    """SQL: the scan's result was measured on part of its planned sweep (it ended ``done`` after a Stop, or
+    ``aborted``)."""
+    return _completeness_status() == PARTIAL
 
 
 def exportable() -> ColumnElement[bool]:
-    """SQL: the scans served as FHIR DiagnosticReports."""
-    return or_(Scan.state.in_(EXPORTABLE_STATES), partial_result())
+    """SQL: the scans served as FHIR DiagnosticReports: done, or aborted with a partial result; never one with no
+    result."""
+    ended = or_(Scan.state.in_(EXPORTABLE_STATES), and_(Scan.state == ScanState.aborted, partial_result()))
+    return and_(ended, _completeness_status() != "none")
 
 
 def finished(db: Session, scan_id: int) -> FinishedScan:
@@ -199,11 +207,12 @@ def finished(db: Session, scan_id: int) -> FinishedScan:
     if scan.state not in EXPORTABLE_STATES and scan.state is not ScanState.aborted:
         raise Conflict(f"scan {scan_id} is {scan.state}; FHIR reports exist for scans that have ended")
     report = parse_report(scan_id, scan.report) if scan.report is not None or scan.state is ScanState.done else None
+    if report is not None and not report.has_result:
+        assert report.completeness is not None
+        raise Conflict(f"scan {scan_id} has no result to report: {report.completeness.reason}")
     if scan.state is ScanState.aborted and (report is None or not report.is_partial):
-        why = report.completeness.reason if report is not None and report.completeness is not None else None
         raise Conflict(
             f"scan {scan_id} was aborted ({scan.abort_reason or 'no reason recorded'}) and has no result to report"
-            + (f": {why}" if why else "")
         )
     assert report is not None
     return FinishedScan(scan, report, reviews.verification(db, scan_id))

@@ -97,6 +97,11 @@ def test_a_partial_result_is_marked_in_the_sr_the_fhir_report_and_the_pdf(
 
     assert str(scan_id) in found("partial") and str(whole) not in found("partial")
     assert str(scan_id) not in found("final") and str(whole) in found("preliminary")
+    # a controlled Stop ends the scan "done", its result is partial all the same
+    stopped = _scan(client, state, seeded, clinician, report=PARTIAL)
+    assert client.get(f"/api/v1/scans/{stopped}", headers=clinician).json()["state"] == "done"
+    assert client.get(f"/api/v1/fhir/DiagnosticReport/{stopped}", headers=clinician).json()["status"] == "partial"
+    assert str(stopped) in found("partial") and str(stopped) not in found("preliminary")
 
     text = pdf_text(client.get(f"/api/v1/scans/{scan_id}/export/pdf", headers=clinician).content)
     assert STATEMENT in text and STOP in text and "Curve 1: T5" in text
@@ -115,6 +120,11 @@ def test_an_aborted_scan_without_a_result_is_refused_with_the_reason_and_its_pdf
     assert refused.status_code == 409 and "too few frames" in refused.text and STOP in refused.text
     text = pdf_text(client.get(f"/api/v1/scans/{scan_id}/export/pdf", headers=clinician).content)
     assert "NO RESULT could be made: too few frames" in text and "measures no curvature" not in text
+    stopped = _scan(client, state, seeded, clinician, report=NO_RESULT)  # a Stop before enough frames: done
+    refused = client.get(f"/api/v1/fhir/DiagnosticReport/{stopped}", headers=clinician)
+    assert refused.status_code == 409 and "too few frames" in refused.text
+    bundle = client.get("/api/v1/fhir/DiagnosticReport", headers=clinician).json()
+    assert not {str(scan_id), str(stopped)} & {e["resource"]["id"] for e in bundle.get("entry", [])}
 
 
 def test_a_scan_whose_worker_left_no_report_says_why_none_could_be_made(
