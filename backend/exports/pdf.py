@@ -195,11 +195,12 @@ def build_pdf(
         fig.text(0.07, y, "\n".join(review_text), fontsize=8.5, va="top", wrap=True)
     measured = scan.report is not None and scan.report.get("schema") == REPORT_SCHEMA
     report = parse_report(scan.id, scan.report) if measured else None
+    top = y - 0.004 - 0.013 * len(review_text)  # under the header and the reading, above the image's title
     if report is not None and report.is_partial and report.completeness is not None:
-        fig.text(0.07, 0.752, report.completeness.statement(), fontsize=9, weight="bold", color=PRELIMINARY_COLOR,
-                 wrap=True)  # fmt: skip
+        fig.text(0.07, top, report.completeness.statement(), fontsize=8.5, weight="bold", color=PRELIMINARY_COLOR,
+                 va="top", wrap=True)  # fmt: skip
     if report is not None and not report.has_result:
-        fig.text(0.07, 0.78, no_result_text(scan, report), fontsize=9, weight="bold", va="top", wrap=True)
+        fig.text(0.07, top, no_result_text(scan, report), fontsize=9, weight="bold", va="top", wrap=True)
     elif report is not None:
         if png is not None:
             _coronal(fig, (0.07, 0.28, 0.45, 0.46), png, report, draw_curves=not curves_drawn)
@@ -207,7 +208,7 @@ def build_pdf(
             fig.text(0.07, 0.55, "No coronal image was stored.", fontsize=9)
         fig.text(0.55, 0.74, "\n".join(_measurement_text(report)), fontsize=8.5, va="top", wrap=True)
     elif scan.job == SCAN_JOB:
-        fig.text(0.07, 0.78, no_result_text(scan, None), fontsize=9, weight="bold", va="top", wrap=True)
+        fig.text(0.07, top, no_result_text(scan, None), fontsize=9, weight="bold", va="top", wrap=True)
     else:
         text = [f"This scan ran the '{scan.job}' job, which measures no curvature: no coronal image, no angles.", ""]
         text += _job_metrics(scan.report or {}) or ["The scan ended without a report."]
