@@ -249,8 +249,9 @@ class ScanJob:
             if math.isnan(self.record.started_s):
                 self.record.started_s = obs.time_s
             self.record.ended_s = obs.time_s
-            if not self.record.reached_y_mm >= status.sweep_y_mm:  # NaN-safe max
-                self.record.reached_y_mm = status.sweep_y_mm
+            y_mm = status.sweep_y_mm
+            if math.isfinite(y_mm) and not self.record.reached_y_mm >= y_mm:  # the max, from NaN (not yet swept)
+                self.record.reached_y_mm = y_mm
             self.record.force_error_n.append(pressing_n - float(ref.force_n[0]))
         if status.phase.finished and not self._done:
             self._done = True
