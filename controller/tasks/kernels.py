@@ -25,16 +25,54 @@ def projected_pd(
     U: FloatArray,
     out: FloatArray,
 ) -> None:
-    """out = Uᵀ (a_d − K_D (v − v_d) − K_P (p − p_d)); U (3, k) free directions, gains (3, 3)."""
-    a0 = a_d[0]
-    a1 = a_d[1]
-    a2 = a_d[2]
-    for j in range(3):
-        ep = p[j] - p_d[j]
-        ev = v[j] - v_d[j]
-        a0 -= K_P[0, j] * ep + K_D[0, j] * ev
-        a1 -= K_P[1, j] * ep + K_D[1, j] * ev
-        a2 -= K_P[2, j] * ep + K_D[2, j] * ev
+    """out = Uᵀ (a_d − K_D P (v − v_d) − K_P P (p − p_d)), P = U Uᵀ; U (3, k) free directions (orthonormal
+    columns), gains (3, 3).
+
+    The errors are projected on the free directions before the gains act: along the constrained direction the force
+    task rules, and the probe sits below its surface reference by the tissue's indentation. A learned stiffness is
+    anisotropic in world axes; applied to the whole error, its normal–tangential terms turned that indentation into a
+    tangential push (K_un e_n), which jumped when the gains switched from the isotropic default at the start of the
+    sweep and moved with the indentation along it: a four-demonstration model's peak probe speed in a sweep was
+    6.1 mm/s, mostly cranial, against a reference of 4 mm/s lateral; 4.7 mm/s projected (4.4 with the isotropic
+    default). For isotropic gains the two forms are equal."""
+    ep0 = p[0] - p_d[0]
+    ep1 = p[1] - p_d[1]
+    ep2 = p[2] - p_d[2]
+    ev0 = v[0] - v_d[0]
+    ev1 = v[1] - v_d[1]
+    ev2 = v[2] - v_d[2]
+    fp0 = ep0
+    fp1 = ep1
+    fp2 = ep2
+    fv0 = ev0
+    fv1 = ev1
+    fv2 = ev2
+    if U.shape[1] < 3:  # P e = Σ_k u_k (u_kᵀ e); with three free directions P = I
+        fp0 = fp1 = fp2 = fv0 = fv1 = fv2 = 0.0
+    for k in range(U.shape[1] if U.shape[1] < 3 else 0):
+        cp = U[0, k] * ep0 + U[1, k] * ep1 + U[2, k] * ep2
+        cv = U[0, k] * ev0 + U[1, k] * ev1 + U[2, k] * ev2
+        fp0 += U[0, k] * cp
+        fp1 += U[1, k] * cp
+        fp2 += U[2, k] * cp
+        fv0 += U[0, k] * cv
+        fv1 += U[1, k] * cv
+        fv2 += U[2, k] * cv
+    a0 = (
+        a_d[0]
+        - (K_P[0, 0] * fp0 + K_P[0, 1] * fp1 + K_P[0, 2] * fp2)
+        - (K_D[0, 0] * fv0 + K_D[0, 1] * fv1 + K_D[0, 2] * fv2)
+    )
+    a1 = (
+        a_d[1]
+        - (K_P[1, 0] * fp0 + K_P[1, 1] * fp1 + K_P[1, 2] * fp2)
+        - (K_D[1, 0] * fv0 + K_D[1, 1] * fv1 + K_D[1, 2] * fv2)
+    )
+    a2 = (
+        a_d[2]
+        - (K_P[2, 0] * fp0 + K_P[2, 1] * fp1 + K_P[2, 2] * fp2)
+        - (K_D[2, 0] * fv0 + K_D[2, 1] * fv1 + K_D[2, 2] * fv2)
+    )
     for k in range(U.shape[1]):
         out[k] = U[0, k] * a0 + U[1, k] * a1 + U[2, k] * a2
 

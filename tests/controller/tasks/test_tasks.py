@@ -91,10 +91,11 @@ def test_compiled_task_arithmetic_matches_numpy(rng: np.random.Generator) -> Non
 
     K_P, K_D = rng.normal(size=(3, 3)), rng.normal(size=(3, 3))
     p, p_d, v, v_d, a_d = (rng.normal(size=3) for _ in range(5))
-    U = rng.normal(size=(3, 2))
+    U = np.linalg.qr(rng.normal(size=(3, 2)))[0]  # free directions: orthonormal columns, as R B_u
+    P = U @ U.T
     out = np.zeros(2)
     projected_pd(K_P, K_D, p, p_d, v, v_d, a_d, U, out)
-    np.testing.assert_allclose(out, U.T @ (a_d - K_D @ (v - v_d) - K_P @ (p - p_d)), atol=1e-12)
+    np.testing.assert_allclose(out, U.T @ (a_d - K_D @ P @ (v - v_d) - K_P @ P @ (p - p_d)), atol=1e-12)
     J, dJdq = rng.normal(size=(6, 6)), rng.normal(size=6)
     S, d = np.zeros((2, 6)), np.zeros(2)
     projected_rows(U, J, dJdq, S, d)
@@ -110,3 +111,20 @@ def test_compiled_task_arithmetic_matches_numpy(rng: np.random.Generator) -> Non
     measured = np.zeros(3)
     wrench_in_basis(R, w, np.ascontiguousarray(B_c), measured)
     np.testing.assert_allclose(measured, B_c.T @ np.r_[R.T @ w[:3], R.T @ w[3:]], atol=1e-12)
+
+
+def test_an_error_along_the_constrained_direction_gives_no_push_along_the_free_ones(rng: np.random.Generator) -> None:
+    # A learned stiffness is anisotropic in world axes; the probe sits below its surface reference by the tissue's
+    # indentation. That normal error must not become a tangential push through K's normal–tangential terms.
+    from controller.tasks.kernels import projected_pd
+
+    A = rng.normal(size=(3, 3))
+    K_P = 1000.0 * (A @ A.T + np.eye(3))  # symmetric positive definite with off-diagonal terms
+    K_D = 40.0 * (A @ A.T + np.eye(3))
+    U = np.linalg.qr(rng.normal(size=(3, 2)))[0]
+    normal = np.cross(U[:, 0], U[:, 1])
+    p_d, v_d, a_d = rng.normal(size=3), np.zeros(3), np.zeros(3)
+    out = np.zeros(2)
+    projected_pd(K_P, K_D, p_d + 0.005 * normal, p_d, v_d + 0.002 * normal, v_d, a_d, U, out)
+    np.testing.assert_allclose(out, 0.0, atol=1e-12)
+    assert np.abs(U.T @ K_P @ (0.005 * normal)).max() > 0.1  # the unprojected form would have pushed
