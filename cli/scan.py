@@ -88,7 +88,11 @@ def scan(
         help=f"Choose the force from the BMI presets instead ({BMI_KG_M2.describe()}; default: the phantom's BMI).",
     ),
     gains: Path | None = typer.Option(None, help="Approved gains file (sonospine.gains/1); default gains if omitted."),
-    speed: float = typer.Option(3.0, "--speed", help="Sweep speed [mm/s] (≤ 10, the speed cap near the patient)."),
+    speed: float = typer.Option(
+        3.0,
+        "--speed",
+        help="Sweep speed [mm/s] (≤ 6: with the lateral corrections 20 % under the 10 mm/s cap near the patient).",
+    ),
     imaging: str = typer.Option("process", help="process (rendering/detection on the second core) or inline."),
     out: Path = typer.Option(Path("out/scan"), help="Folder for report.json, coronal.png, frames, telemetry."),
 ) -> None:

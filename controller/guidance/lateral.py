@@ -7,10 +7,17 @@ lagging it. A detection is used only if the network is confident and it falls wi
 prediction; otherwise it counts as a miss and the track coasts on its slope. Misses never move the probe
 sideways by more than the prediction, and the reference's lateral rate is limited, so a false detection cannot
 jerk the probe.
+
+The lateral rate also shares one speed budget with the sweep: sweep speed + lateral rate (a bound on the
+reference's speed in any direction) stays within ``speed_budget_mm_s`` (80 % of the safety layer's 10 mm/s cap near
+the patient), whatever the sweep speed, so that the sweep and the corrections together leave the impedance a
+margin under the cap. The sweep's speed ẏ
+is read from the reference's own cranial steps (``reference_mm`` is called once a tick with the sweep's y).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from controller.errors import ConfigError
@@ -24,6 +31,7 @@ class LateralConfig:
     beta: float = 0.05  # slope gain
     max_slope: float = 1.0  # |dx/dy| the spine's midline can plausibly have (45°)
     max_rate_mm_s: float = 4.0  # lateral speed of the reference
+    speed_budget_mm_s: float = 8.0  # total speed of the reference, sweep and lateral (see the module docstring)
     reacquire_after_misses: int = 15  # widen the gate after this many consecutive misses (1.5 s at 10 Hz)
     slope_step_mm: float = 0.1  # below this cranial travel per frame the slope is not observable (see update)
 
@@ -34,6 +42,13 @@ class LateralConfig:
             )
         if self.gate_mm <= 0 or self.max_rate_mm_s <= 0 or self.slope_step_mm <= 0:
             raise ConfigError("lateral gate_mm, max_rate_mm_s and slope_step_mm must be positive")
+        if not math.isfinite(self.speed_budget_mm_s) or self.speed_budget_mm_s <= 0:
+            raise ConfigError(f"lateral speed_budget_mm_s={self.speed_budget_mm_s}; it must be a finite number > 0")
+
+    def lateral_rate_mm_s(self, sweep_speed_mm_s: float) -> float:
+        """The lateral rate the reference may have while the sweep moves at ``sweep_speed_mm_s``: max_rate_mm_s, or
+        less, so that sweep + lateral stays within the budget (0 when the sweep alone uses all of it)."""
+        return max(0.0, min(self.max_rate_mm_s, self.speed_budget_mm_s - sweep_speed_mm_s))
 
 
 @dataclass(frozen=True)
@@ -57,6 +72,7 @@ class LateralGuidance:
         self.misses = 0
         self.accepted = 0
         self._reference_mm = float(x0_mm)
+        self._reference_y_mm: float | None = None  # the cranial y of the last reference
 
     def predict(self, y_mm: float) -> float:
         return self.x_mm + self.slope * (y_mm - self.y_mm)
@@ -89,8 +105,12 @@ class LateralGuidance:
         return LateralEstimate(y_mm, self.x_mm, self.slope, ok, innovation, self.misses)
 
     def reference_mm(self, y_mm: float, dt_s: float) -> float:
-        """The probe's lateral reference at ``y_mm``: the track's prediction, moved at most max_rate·dt per call."""
+        """The probe's lateral reference at ``y_mm``: the track's prediction, moved at most rate·dt per call, the rate
+        being ``lateral_rate_mm_s`` of the sweep's speed over this call (|Δy| / dt)."""
         target = self.predict(y_mm)
-        step = self.config.max_rate_mm_s * dt_s
+        last_y = self._reference_y_mm
+        sweep_mm_s = abs(y_mm - last_y) / dt_s if last_y is not None and dt_s > 0 else 0.0
+        self._reference_y_mm = y_mm
+        step = self.config.lateral_rate_mm_s(sweep_mm_s) * dt_s
         self._reference_mm += max(-step, min(step, target - self._reference_mm))
         return self._reference_mm

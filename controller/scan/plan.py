@@ -15,6 +15,13 @@ from controller.errors import ConfigError
 from controller.limits import BMI_RANGE, FORCE_RANGE_N  # the one definition, shared with the API and the CLI
 
 SPEED_CAP_MM_S = 10.0  # the safety layer's default speed limit near the patient
+# The references' own speed (sweep + lateral corrections) stays this fraction below the cap: the room the impedance
+# has to lag and overshoot in (approval checks a gain model against it: controller.impedance.speed).
+SPEED_MARGIN = 0.2
+REFERENCE_SPEED_LIMIT_MM_S = SPEED_CAP_MM_S * (1.0 - SPEED_MARGIN)  # 8 mm/s: LateralConfig.speed_budget_mm_s
+MIN_LATERAL_RATE_MM_S = 2.0  # the lateral guidance keeps at least this much of the budget at any planned speed
+MAX_SWEEP_SPEED_MM_S = REFERENCE_SPEED_LIMIT_MM_S - MIN_LATERAL_RATE_MM_S  # 6 mm/s
+DEFAULT_SWEEP_SPEED_MM_S = 3.0  # the paper's
 
 # Default force presets [N] by BMI (the paper used 7–15 N on a phantom and 10 N on a volunteer of normal BMI):
 # thicker soft tissue needs more pressure for the same coupling and image depth.
@@ -45,7 +52,7 @@ class ScanPlan:
     """How to scan (not where: the region comes from a person's marks, the back from the depth camera)."""
 
     target_force_n: float
-    speed_mm_s: float = 3.0
+    speed_mm_s: float = DEFAULT_SWEEP_SPEED_MM_S
     gains_file: Path | None = None  # an approved sonospine.gains/1 file; None: the documented default gains
     friction_mu: float = 0.05  # the controller's model of the probe on gel-covered skin
     imaging: Literal["process", "inline"] = "process"  # detection in a child process, or in the loop's process
@@ -57,10 +64,12 @@ class ScanPlan:
         low, high = FORCE_RANGE_N
         if not (math.isfinite(self.target_force_n) and low <= self.target_force_n <= high):
             raise ScanPlanError(f"target_force_n={self.target_force_n} N is outside the allowed range {low}–{high} N")
-        if not (math.isfinite(self.speed_mm_s) and 0 < self.speed_mm_s <= SPEED_CAP_MM_S):
+        if not (math.isfinite(self.speed_mm_s) and 0 < self.speed_mm_s <= MAX_SWEEP_SPEED_MM_S):
             raise ScanPlanError(
-                f"speed_mm_s={self.speed_mm_s} is not allowed; the sweep speed must be in (0, {SPEED_CAP_MM_S}] mm/s "
-                "(the safety layer's speed cap near the patient)"
+                f"speed_mm_s={self.speed_mm_s} is not allowed; the sweep speed must be in (0, {MAX_SWEEP_SPEED_MM_S}] "
+                f"mm/s: with at least {MIN_LATERAL_RATE_MM_S} mm/s of lateral correction it stays within "
+                f"{REFERENCE_SPEED_LIMIT_MM_S:g} mm/s, {100 * SPEED_MARGIN:.0f} % under the safety layer's speed cap "
+                f"near the patient ({SPEED_CAP_MM_S} mm/s)"
             )
         if not 0 <= self.friction_mu <= 1:
             raise ScanPlanError(f"friction_mu={self.friction_mu} is not allowed; use 0 <= μ <= 1")

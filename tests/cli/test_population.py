@@ -47,7 +47,7 @@ def test_a_ray_address_that_does_not_answer_is_a_clear_error(tmp_path: Path) -> 
 @pytest.mark.timeout(3600)  # one closed-loop scan: about a minute on a quiet machine, much longer on a loaded one
 def test_a_small_population_on_local_ray_resumes_and_its_table_matches_the_results(tmp_path: Path) -> None:
     out = tmp_path / "population"
-    request = ["eval", "population", "--seed", "31", "--count", "1", "--out", str(out), "--speed", "10"]
+    request = ["eval", "population", "--seed", "31", "--count", "1", "--out", str(out), "--speed", "6"]
     first = CliRunner().invoke(app, [*request, "--workers", "1"])
     assert first.exit_code == 0, first.output
     results = sorted((out / "phantoms").glob("*/result.json"))

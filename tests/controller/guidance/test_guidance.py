@@ -57,6 +57,33 @@ def test_reference_moves_no_faster_than_the_rate_limit() -> None:
         LateralConfig(alpha=0.0)
 
 
+@pytest.mark.parametrize(
+    "sweep_mm_s", [0.0, 3.0, 5.0, 6.0, 7.5, 9.0]
+)  # the plan refuses > 6; the guidance holds anyway
+def test_sweep_and_lateral_corrections_share_one_speed_budget(sweep_mm_s: float) -> None:
+    # The track asks for a large lateral correction while the sweep moves at sweep_mm_s: the reference's lateral
+    # rate is cut so that sweep + lateral stays within the budget (8 mm/s, 20 % under the 10 mm/s cap).
+    guidance = LateralGuidance(0.0, 0.0)
+    guidance.x_mm = 30.0
+    dt = 1e-3
+    y = [sweep_mm_s * dt * i for i in range(2000)]
+    x = np.array([guidance.reference_mm(yi, dt) for yi in y])
+    lateral_mm_s = np.abs(np.diff(x)).max() / dt
+    budget = guidance.config.speed_budget_mm_s
+    assert lateral_mm_s <= max(budget - sweep_mm_s, 0.0) + 1e-9  # a sweep alone above the budget gets no lateral
+    assert lateral_mm_s == pytest.approx(min(guidance.config.max_rate_mm_s, max(budget - sweep_mm_s, 0.0)))
+
+
+def test_the_speed_budget_is_the_plans_reference_limit() -> None:
+    from controller.scan.plan import MAX_SWEEP_SPEED_MM_S, MIN_LATERAL_RATE_MM_S, REFERENCE_SPEED_LIMIT_MM_S
+
+    config = LateralConfig()
+    assert config.speed_budget_mm_s == REFERENCE_SPEED_LIMIT_MM_S
+    assert config.lateral_rate_mm_s(MAX_SWEEP_SPEED_MM_S) >= MIN_LATERAL_RATE_MM_S  # the fastest plan keeps room
+    with pytest.raises(ConfigError, match="speed_budget_mm_s=0"):
+        LateralConfig(speed_budget_mm_s=0.0)
+
+
 def test_sweep_profile_runs_at_constant_speed_with_smooth_ends() -> None:
     sweep = SweepProfile(0.0, 300.0, 3.0, ramp_s=1.0)
     assert sweep.duration_s == pytest.approx(101.0)

@@ -23,7 +23,10 @@ from tests.controller.sim_parts import sim_parts
     [
         ({"target_force_n": 35.0}, r"target_force_n=35.0 N is outside the allowed range 2.0–20.0 N"),
         ({"target_force_n": -1.0}, r"target_force_n=-1.0 N"),
-        ({"speed_mm_s": 25.0}, r"speed_mm_s=25.0 is not allowed.*10.0\] mm/s"),
+        ({"speed_mm_s": 25.0}, r"speed_mm_s=25.0 is not allowed.*\(0, 6.0\] mm/s"),
+        # At the cap itself, or with no room for the lateral corrections under it with the margin, is refused too.
+        ({"speed_mm_s": 10.0}, r"speed_mm_s=10.0 is not allowed.*2.0 mm/s of lateral.*8 mm/s, 20 % under.*10.0 mm/s"),
+        ({"speed_mm_s": 6.5}, r"speed_mm_s=6.5 is not allowed"),
         ({"imaging": "gpu"}, r"imaging='gpu' is not known; allowed: process, inline"),
         ({"sweep_limit_mm": 1.0}, r"sweep_limit_mm=1.0 is not allowed"),
     ],
