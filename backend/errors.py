@@ -134,6 +134,12 @@ class InvalidTransition(Conflict):
     code = "invalid_transition"
 
 
+class SecondPersonRequired(Conflict):
+    """A step that needs two people (e.g. approving a gain model) was asked by the person who did the first."""
+
+    code = "second_person_required"
+
+
 class InUse(Conflict):
     """A record is still referenced by others and cannot be deleted."""
 

@@ -4,7 +4,7 @@ import datetime as dt
 from typing import Annotated, Literal, Self
 
 import numpy as np
-from pydantic import Field, StringConstraints, model_validator
+from pydantic import Field, StrictBool, StringConstraints, model_validator
 
 from backend.db.tables import GainModelState, SessionState, SubjectKind
 from backend.schemas.common import Finite, Id, Name128, PublicSchema, Schema, Text1000
@@ -191,6 +191,21 @@ class GainModelFit(Schema):
     def _distinct(self) -> Self:
         if len(set(self.demonstration_ids)) != len(self.demonstration_ids):
             raise ValueError(f"demonstration_ids repeat: {self.demonstration_ids}; give each once")
+        return self
+
+
+class GainModelApproval(Schema):
+    """Approving a model lets it drive the probe on patients: the approver confirms it explicitly, and must be
+    another person than the one who fitted it (the service checks that, and the model's speed)."""
+
+    confirm: StrictBool
+
+    @model_validator(mode="after")
+    def _confirmed(self) -> Self:
+        if self.confirm is not True:
+            raise ValueError(
+                f"confirm={self.confirm}; approving a gain model needs confirm=true (the approver has reviewed the fit)"
+            )
         return self
 
 

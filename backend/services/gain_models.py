@@ -1,4 +1,4 @@
-"""Gain models: fitted in the background from chosen demonstrations, then approved by a technician or admin.
+"""Gain models: fitted in the background from chosen demonstrations, then approved by a second technician or admin.
 
 Fitting runs on a single background thread (``GainFitter``); the row's ``progress`` and ``state`` tell the
 client how far it is. The gains file is written to the artifact store before the row says ``ready``.
@@ -18,11 +18,12 @@ from backend.artifacts import ArtifactStore
 from backend.db.base import utcnow
 from backend.db.engine import session_scope
 from backend.db.tables import GainModel, GainModelState, User
-from backend.errors import InvalidTransition, NotFound
+from backend.errors import InvalidInput, InvalidTransition, NotFound, SecondPersonRequired
 from backend.schemas.common import Page
-from backend.schemas.demonstrations import GainModelFit, GainModelPublic
+from backend.schemas.demonstrations import GainModelApproval, GainModelFit, GainModelPublic
 from backend.services import audit, demonstrations
 from controller.impedance.errors import ImpedanceError
+from controller.impedance.speed import SpeedCheck, check_schedule
 
 log = logging.getLogger(__name__)
 
@@ -60,7 +61,9 @@ def request_fit(db: Session, store: ArtifactStore, body: GainModelFit, by: User,
     return public(model)
 
 
-def approve(db: Session, model_id: int, by: User) -> GainModelPublic:
+def approve(db: Session, store: ArtifactStore, model_id: int, body: GainModelApproval, by: User) -> GainModelPublic:
+    """Approve a fitted model for scans: confirmed, by a second person, and only if its gains keep the probe under
+    the speed cap near the patient on the planned sweep (``controller.impedance.speed``). Refusals change nothing."""
     model = load(db, model_id)
     if model.state != GainModelState.ready:
         raise InvalidTransition(
@@ -68,10 +71,57 @@ def approve(db: Session, model_id: int, by: User) -> GainModelPublic:
         )
     if model.approved_at is not None:
         raise InvalidTransition(f"gain model {model.name!r} is already approved")
+    if not body.confirm:  # the schema refuses it already; the rule is the service's
+        raise InvalidInput("confirm", body.confirm, "approving a gain model needs confirm=true")
+    fitter = db.get(User, model.created_by_id)
+    fitted_by = fitter.username if fitter is not None else f"user {model.created_by_id}"
+    if model.created_by_id == by.id:
+        raise SecondPersonRequired(
+            f"gain model {model.name!r} was fitted by {fitted_by}; a second person must approve it "
+            "(another technician or an admin), not the one who fitted it"
+        )
+    speed = _speed_check(store, model)
     model.approved_by_id, model.approved_at = by.id, utcnow()
-    audit.record(db, by, "approve", "gain_model", model.id)
+    audit.record(
+        db,
+        by,
+        "approve",
+        "gain_model",
+        model.id,
+        {
+            "fitted_by": fitted_by,
+            "fitted_by_id": model.created_by_id,
+            "approved_by": by.username,
+            "approved_by_id": by.id,
+            "peak_speed_mm_s": round(speed.peak_speed_mm_s, 3),
+            "allowed_speed_mm_s": speed.allowed_mm_s,
+        },
+    )
     db.commit()
     return public(model)
+
+
+def _speed_check(store: ArtifactStore, model: GainModel) -> SpeedCheck:
+    """The model's worst probe speed on the planned sweep; refused (422) above what the cap allows."""
+    from controller.impedance.errors import ImpedanceError
+    from controller.impedance.gains_file import load_schedule
+
+    if model.gains_path is None:
+        raise InvalidTransition(f"gain model {model.name!r} has no gains file; fit it again")
+    try:
+        schedule = load_schedule(store.path(model.gains_path))
+    except (ImpedanceError, OSError, ValueError) as error:
+        raise InvalidTransition(f"gain model {model.name!r}: its gains file cannot be read ({error})") from error
+    check = check_schedule(schedule)
+    if not check.ok:
+        raise InvalidInput(
+            "peak_probe_speed_mm_s",
+            round(check.peak_speed_mm_s, 3),
+            f"gain model {model.name!r} would move the probe at up to {check.peak_speed_mm_s:.2f} mm/s on the planned "
+            f"sweep ({check.detail}); allowed: 0–{check.allowed_mm_s:.2f} mm/s (the speed cap near the patient, "
+            f"{check.cap_mm_s:.1f} mm/s, less its {100 * check.margin:.0f} % margin)",
+        )
+    return check
 
 
 def list_models(db: Session, *, limit: int, offset: int, approved: bool | None = None) -> Page[GainModelPublic]:

@@ -24,7 +24,7 @@ def _session(client: TestClient, robot_id: int, headers: dict[str, str]) -> dict
 
 
 def test_teach_session_upload_fit_approve_and_scan(
-    client: TestClient, state: AppState, seeded: dict[str, int], actors: dict[Role, Actor]
+    client: TestClient, state: AppState, seeded: dict[str, int], actors: dict[Role, Actor], make_user: Any
 ) -> None:
     tech, clinician = actors[Role.technician].headers, actors[Role.clinician].headers
     session = _session(client, seeded["robot"], tech)
@@ -73,11 +73,14 @@ def test_teach_session_upload_fit_approve_and_scan(
         headers=clinician,
     )
     assert unapproved.status_code == 422 and "not approved" in unapproved.json()["detail"]
-    assert client.post(f"/api/v1/gain-models/{model_id}/approve", headers=clinician).status_code == 403
-    approved = client.post(f"/api/v1/gain-models/{model_id}/approve", headers=tech)
+    approve_url, confirm = f"/api/v1/gain-models/{model_id}/approve", {"confirm": True}
+    assert client.post(approve_url, json=confirm, headers=clinician).status_code == 403
+    assert client.post(approve_url, json=confirm, headers=tech).status_code == 409  # the one who fitted it
+    second = make_user(Role.technician)
+    approved = client.post(approve_url, json=confirm, headers=second.headers)
     assert approved.status_code == 200 and approved.json()["approved"] is True
-    assert approved.json()["approved_by_id"] == actors[Role.technician].user_id
-    assert client.post(f"/api/v1/gain-models/{model_id}/approve", headers=tech).status_code == 409
+    assert approved.json()["approved_by_id"] == second.user_id
+    assert client.post(approve_url, json=confirm, headers=second.headers).status_code == 409
     scan_id = create_scan(client, seeded, clinician, gain_model_id=model_id)
     assert client.post(f"/api/v1/scans/{scan_id}/start", headers=clinician).status_code == 200
     scan = wait_for(
@@ -122,7 +125,8 @@ def test_a_fit_with_too_few_demonstrations_fails_with_the_reason(
         what="the fit",
     )
     assert model["state"] == "failed" and "at least 4" in model["error"]
-    assert client.post(f"/api/v1/gain-models/{fit['id']}/approve", headers=tech).status_code == 409
+    approval = client.post(f"/api/v1/gain-models/{fit['id']}/approve", json={"confirm": True}, headers=tech)
+    assert approval.status_code == 409
 
 
 def test_demonstrations_of_another_session_are_refused(

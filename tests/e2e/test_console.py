@@ -2,7 +2,7 @@
 
 First start (setup of the first admin), a patient, a scan started from the checklist-gated form and watched
 live (the force plot moves; Stop ends it), a short scan run to its end and its result page with the downloads,
-teach mode (two demonstrations recorded in simulation, a gain model fitted and approved), the technician
+teach mode (demonstrations recorded in simulation, a gain model fitted; its fitter may not approve it), the technician
 pages, and accessibility checks on every page. Each test fails if the browser logged an error.
 """
 
@@ -380,8 +380,12 @@ def test_record_two_demonstrations_fit_a_model_and_approve_it(page: Page, server
     page.get_by_label("Position axis").select_option("1")
     expect(page.locator("#fit-chart")).to_contain_text("Position y")
     expect(page.locator("#approval")).to_have_text("not approved")
+    # Approval needs a confirmation and a second person: the one who fitted the model is told so, nothing changes.
+    expect(page.get_by_role("button", name="Approve for scans")).to_be_disabled()
+    page.get_by_label("I have reviewed this fit").check()
     page.get_by_role("button", name="Approve for scans").click()
-    expect(page.locator("#approval")).to_contain_text("approved")
+    expect(page.locator("#approve-form .form-error")).to_contain_text("a second person must approve it")
+    expect(page.locator("#approval")).to_have_text("not approved")
     shoot("gain-model")
 
     page.get_by_role("link", name="Demonstrations").first.click()

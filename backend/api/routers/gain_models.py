@@ -6,7 +6,7 @@ from fastapi.responses import FileResponse
 from backend.api.deps import GainEditor, GainReader, IdPath, Limit, Offset, SessionDep, StateDep
 from backend.errors import NotFound
 from backend.schemas.common import Page
-from backend.schemas.demonstrations import GainModelFit, GainModelPublic
+from backend.schemas.demonstrations import GainModelApproval, GainModelFit, GainModelPublic
 from backend.services import gain_models
 
 router = APIRouter(prefix="/gain-models", tags=["gain-models"])
@@ -31,8 +31,12 @@ def get_gain_model(model_id: IdPath, db: SessionDep, _: GainReader) -> GainModel
 
 
 @router.post("/{model_id}/approve", response_model=GainModelPublic)
-def approve_gain_model(model_id: IdPath, db: SessionDep, by: GainEditor) -> GainModelPublic:
-    return gain_models.approve(db, model_id, by)
+def approve_gain_model(
+    model_id: IdPath, body: GainModelApproval, db: SessionDep, by: GainEditor, app: StateDep
+) -> GainModelPublic:
+    """A second person (not the one who fitted it) confirms the model; it must keep the probe under the speed cap
+    near the patient on the planned sweep (409 or 422 with the reason otherwise)."""
+    return gain_models.approve(db, app.store, model_id, body, by)
 
 
 @router.get("/{model_id}/gains", response_class=FileResponse, responses={200: {"content": {"application/json": {}}}})

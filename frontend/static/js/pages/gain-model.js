@@ -1,9 +1,10 @@
 // A gain model: its fit (Fig. 9 of the paper: the aligned demonstrations, the GMR mean with its ±2σ band, and
-// the stiffness profile it yields), its statistics, and approval by a technician or admin.
+// the stiffness profile it yields), its statistics, and approval by a second technician or admin (not the one who
+// fitted it), who confirms it explicitly; the server also refuses a model that would exceed the speed cap.
 
 import { get, post, session } from "../api.js";
 import { lineChart } from "../charts.js";
-import { announce, fmt, fmtDateTime, h, pageTitle, stateBadge } from "../ui.js";
+import { announce, clearErrors, fmt, fmtDateTime, h, pageTitle, showApiError, stateBadge } from "../ui.js";
 
 const AXES = ["x", "y", "z"];
 
@@ -19,12 +20,26 @@ export async function render(main, [id]) {
   const plots = [];
   let model = await get(`/gain-models/${id}`);
   const role = session.load().role;
-  const approve = h("button", { type: "button", class: "primary", id: "approve", hidden: !(model.state === "ready" && !model.approved && role !== "clinician") }, "Approve for scans");
+  const canApprove = model.state === "ready" && !model.approved && role !== "clinician";
+  const confirm = h("input", { type: "checkbox", id: "approve-confirm", name: "confirm" });
+  const approve = h("button", { type: "submit", class: "primary", id: "approve", disabled: true }, "Approve for scans");
+  const approveForm = h("form", { id: "approve-form", hidden: !canApprove },
+    h("div", {}, confirm, h("label", { for: "approve-confirm" }, "I have reviewed this fit and did not fit it myself")),
+    approve,
+    h("p", { class: "form-error", role: "alert" }));
   const approval = h("dd", { id: "approval" }, model.approved ? `approved ${fmtDateTime(model.approved_at)}` : "not approved");
-  approve.addEventListener("click", async () => {
-    model = await post(`/gain-models/${id}/approve`);
+  confirm.addEventListener("change", () => { approve.disabled = !confirm.checked; });
+  approveForm.addEventListener("submit", async (event) => {
+    event.preventDefault();
+    clearErrors(approveForm);
+    try {
+      model = await post(`/gain-models/${id}/approve`, { confirm: confirm.checked });
+    } catch (error) {
+      showApiError(approveForm, error);  // 409: the fitter; 422: unconfirmed, or over the speed cap (with the figures)
+      return;
+    }
     approval.textContent = `approved ${fmtDateTime(model.approved_at)}`;
-    approve.hidden = true;
+    approveForm.hidden = true;
     announce(`${model.name} approved: it can now be chosen for scans`);
   });
   main.append(
@@ -35,7 +50,7 @@ export async function render(main, [id]) {
       h("dt", {}, "From"), h("dd", {}, model.session_id ? h("a", { href: `/demonstrations/${model.session_id}` }, `session #${model.session_id}`) : "—", `, ${model.demonstration_ids.length} demonstration(s), ${model.components} GMM components`),
       h("dt", {}, "Fit time"), h("dd", {}, fmt(model.statistics.fit_time_s, 2, "s")),
       h("dt", {}, "Approval"), approval),
-    approve,
+    approveForm,
   );
   if (model.state !== "ready") return;
 
