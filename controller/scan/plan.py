@@ -77,7 +77,28 @@ class ScanPlan:
             raise ScanPlanError(f"imaging={self.imaging!r} is not known; allowed: process, inline")
         if self.gains_file is not None and not Path(self.gains_file).is_file():
             raise ScanPlanError(f"gains_file={self.gains_file} does not exist")
+        if self.gains_file is not None:
+            self._check_gains_speed(Path(self.gains_file))
         if not 0 <= self.sweep_margin_mm <= 40:
             raise ScanPlanError(f"sweep_margin_mm={self.sweep_margin_mm} is not allowed; use 0–40 mm")
         if self.sweep_limit_mm is not None and not 5 <= self.sweep_limit_mm <= 800:
             raise ScanPlanError(f"sweep_limit_mm={self.sweep_limit_mm} is not allowed; use 5–800 mm or none")
+
+    def _check_gains_speed(self, gains_file: Path) -> None:
+        """The gains' impedance must keep the probe under the cap at this plan's reference speed (sweep + lateral):
+        the check approval runs (controller.impedance.speed), here for any gains file, however it was approved."""
+        from controller.guidance.lateral import LateralConfig
+        from controller.impedance.errors import ImpedanceError
+        from controller.impedance.gains_file import load_schedule
+        from controller.impedance.speed import check_schedule
+
+        reference_mm_s = self.speed_mm_s + LateralConfig().lateral_rate_mm_s(self.speed_mm_s)
+        try:
+            check = check_schedule(load_schedule(gains_file), reference_speed_mm_s=reference_mm_s)
+        except (ImpedanceError, OSError, ValueError) as error:
+            raise ScanPlanError(f"gains_file={gains_file}: {error}") from error
+        if not check.ok:
+            raise ScanPlanError(
+                f"gains_file={gains_file}: peak probe speed {check.peak_speed_mm_s:.2f} mm/s ({check.detail}); "
+                f"allowed: 0–{check.allowed_mm_s:.2f} mm/s, under the speed cap near the patient ({check.cap_mm_s} mm/s)"
+            )

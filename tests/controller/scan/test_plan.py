@@ -41,6 +41,20 @@ def test_a_missing_gains_file_is_named(tmp_path: Path) -> None:
         ScanPlan(target_force_n=9.0, gains_file=tmp_path / "gains.json")
 
 
+def test_a_gains_file_whose_impedance_would_exceed_the_speed_cap_is_refused(tmp_path: Path) -> None:
+    from controller.impedance.expert import SimulatedExpert
+    from controller.impedance.fit import FitConfig, fit_gains
+    from controller.impedance.gains import GainRanges
+    from controller.impedance.gains_file import write_gains
+
+    demos = SimulatedExpert(seed=0).demonstrations(4)
+    write_gains(fit_gains(demos), tmp_path / "ok.json")
+    ScanPlan(target_force_n=9.0, gains_file=tmp_path / "ok.json")  # accepted
+    write_gains(fit_gains(demos, FitConfig(ranges=GainRanges(damping_ratio=(0.3, 0.5)))), tmp_path / "loose.json")
+    with pytest.raises(ScanPlanError, match=r"loose.json: peak probe speed 1\d\.\d\d mm/s .*allowed: 0–9.50 mm/s"):
+        ScanPlan(target_force_n=9.0, gains_file=tmp_path / "loose.json")
+
+
 def test_a_table_without_a_phantom_is_refused(tmp_path: Path) -> None:
     with pytest.raises(WorldError, match=r"phantom_dir=.*is not a folder"):
         WorldConfig(phantom_dir=tmp_path / "nowhere")
@@ -57,11 +71,11 @@ def _refused_before_moving(plan: ScanPlan, parts: object, error: type[Exception]
     assert not robot.is_connected, "a refused scan leaves the robot disconnected"
 
 
-def test_gains_of_another_schema_version_are_refused(tmp_path: Path, phantom_dir: Path) -> None:
+def test_gains_of_another_schema_version_are_refused(tmp_path: Path) -> None:
     gains = tmp_path / "gains.json"
     gains.write_text(json.dumps({"schema": "sonospine.gains/0"}))
-    plan = ScanPlan(target_force_n=9.0, gains_file=gains, imaging="inline")
-    _refused_before_moving(plan, sim_parts(phantom_dir), ScanPlanError, r"sonospine\.gains/1")
+    with pytest.raises(ScanPlanError, match=r"gains_file=.*sonospine\.gains/1"):  # the plan reads it (speed check)
+        ScanPlan(target_force_n=9.0, gains_file=gains, imaging="inline")
 
 
 def test_a_region_marked_upside_down_or_too_short_is_refused() -> None:
