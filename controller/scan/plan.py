@@ -100,5 +100,5 @@ class ScanPlan:
         if not check.ok:
             raise ScanPlanError(
                 f"gains_file={gains_file}: peak probe speed {check.peak_speed_mm_s:.2f} mm/s ({check.detail}); "
-                f"allowed: 0–{check.allowed_mm_s:.2f} mm/s, under the speed cap near the patient ({check.cap_mm_s} mm/s)"
+                f"allowed: 0–{check.allowed_mm_s:.2f} mm/s, under the cap near the patient ({check.cap_mm_s} mm/s)"
             )
