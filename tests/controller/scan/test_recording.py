@@ -15,8 +15,8 @@ from controller.worker.rig import RobotNotScanReady, scan_job
 
 
 def test_worker_parameters_become_a_plan_and_bad_ones_are_named(phantom_dir: Path) -> None:
-    job = make_job("scan", {"phantom_dir": str(phantom_dir), "target_force_n": 9.0, "speed_mm_s": 10.0, "scan_id": 3})
-    assert isinstance(job, RecordedScan) and job.plan.speed_mm_s == 10.0
+    job = make_job("scan", {"phantom_dir": str(phantom_dir), "target_force_n": 9.0, "speed_mm_s": 6.0, "scan_id": 3})
+    assert isinstance(job, RecordedScan) and job.plan.speed_mm_s == 6.0
     with pytest.raises(ConfigError, match=r"unknown parameter\(s\) \['colour'\]"):
         make_job("scan", {"phantom_dir": str(phantom_dir), "target_force_n": 9.0, "colour": "red"})
     with pytest.raises(ConfigError, match="missing parameter target_force_n"):
