@@ -23,7 +23,10 @@ from tests.controller.sim_parts import sim_parts
     [
         ({"target_force_n": 35.0}, r"target_force_n=35.0 N is outside the allowed range 2.0–20.0 N"),
         ({"target_force_n": -1.0}, r"target_force_n=-1.0 N"),
-        ({"speed_mm_s": 25.0}, r"speed_mm_s=25.0 is not allowed.*10.0\] mm/s"),
+        ({"speed_mm_s": 25.0}, r"speed_mm_s=25.0 is not allowed.*\(0, 6.0\] mm/s"),
+        # At the cap itself, or with no room for the lateral corrections under it with the margin, is refused too.
+        ({"speed_mm_s": 10.0}, r"speed_mm_s=10.0 is not allowed.*2.0 mm/s of lateral.*8 mm/s, 20 % under.*10.0 mm/s"),
+        ({"speed_mm_s": 6.5}, r"speed_mm_s=6.5 is not allowed"),
         ({"imaging": "gpu"}, r"imaging='gpu' is not known; allowed: process, inline"),
         ({"sweep_limit_mm": 1.0}, r"sweep_limit_mm=1.0 is not allowed"),
     ],
@@ -36,6 +39,20 @@ def test_plan_fields_out_of_range_are_refused(fields: dict[str, object], message
 def test_a_missing_gains_file_is_named(tmp_path: Path) -> None:
     with pytest.raises(ScanPlanError, match=r"gains_file=.*does not exist"):
         ScanPlan(target_force_n=9.0, gains_file=tmp_path / "gains.json")
+
+
+def test_a_gains_file_whose_impedance_would_exceed_the_speed_cap_is_refused(tmp_path: Path) -> None:
+    from controller.impedance.expert import SimulatedExpert
+    from controller.impedance.fit import FitConfig, fit_gains
+    from controller.impedance.gains import GainRanges
+    from controller.impedance.gains_file import write_gains
+
+    demos = SimulatedExpert(seed=0).demonstrations(4)
+    write_gains(fit_gains(demos), tmp_path / "ok.json")
+    ScanPlan(target_force_n=9.0, gains_file=tmp_path / "ok.json")  # accepted
+    write_gains(fit_gains(demos, FitConfig(ranges=GainRanges(damping_ratio=(0.3, 0.5)))), tmp_path / "loose.json")
+    with pytest.raises(ScanPlanError, match=r"loose.json: peak probe speed 1\d\.\d\d mm/s .*allowed: 0–9.50 mm/s"):
+        ScanPlan(target_force_n=9.0, gains_file=tmp_path / "loose.json")
 
 
 def test_a_table_without_a_phantom_is_refused(tmp_path: Path) -> None:
@@ -54,11 +71,11 @@ def _refused_before_moving(plan: ScanPlan, parts: object, error: type[Exception]
     assert not robot.is_connected, "a refused scan leaves the robot disconnected"
 
 
-def test_gains_of_another_schema_version_are_refused(tmp_path: Path, phantom_dir: Path) -> None:
+def test_gains_of_another_schema_version_are_refused(tmp_path: Path) -> None:
     gains = tmp_path / "gains.json"
     gains.write_text(json.dumps({"schema": "sonospine.gains/0"}))
-    plan = ScanPlan(target_force_n=9.0, gains_file=gains, imaging="inline")
-    _refused_before_moving(plan, sim_parts(phantom_dir), ScanPlanError, r"sonospine\.gains/1")
+    with pytest.raises(ScanPlanError, match=r"gains_file=.*sonospine\.gains/1"):  # the plan reads it (speed check)
+        ScanPlan(target_force_n=9.0, gains_file=gains, imaging="inline")
 
 
 def test_a_region_marked_upside_down_or_too_short_is_refused() -> None:
