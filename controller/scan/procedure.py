@@ -64,7 +64,8 @@ class ProcedureConfig:
     lift_ramp_s: float = 1.0
     stop_ramp_s: float = 0.3  # on a stop request
     lift_height_m: float = 0.04
-    lift_speed_m_s: float = 0.01
+    lift_speed_m_s: float = 0.008  # 20 % under the near-patient speed cap (10 mm/s), as the sweep keeps: at the cap
+    # itself the lift-off drew a probe-speed warning in every scan
     retract_speed_m_s: float = 0.05
     max_sweep_lag_mm: float = 8.0  # the probe behind its sweep reference by more than this: stop
 
