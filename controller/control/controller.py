@@ -8,7 +8,7 @@ import numpy as np
 
 from controller.control.config import ControllerConfig
 from controller.dynamics import ArmModel, DynamicsState
-from controller.errors import QpError
+from controller.errors import ConfigError, QpError
 from controller.qp.assemble import friction_per_newton
 from controller.qp.builder import InverseDynamicsQp
 from controller.qp.contact import ContactModel
@@ -24,6 +24,8 @@ from controller.tasks import (
     References,
     TickContext,
 )
+from controller.tasks.kernels import tick_context
+from controller.tasks.layout import CONTACT, CONTEXT, GAINS, N_JOINTS
 from controller.tasks.outer_loop import outer_loop
 from controller.types import FloatArray
 
@@ -51,10 +53,23 @@ class ForceMotionController:
         self.compiled = compiled
         self.config = c = config or ControllerConfig()
         self.solver = solver or make_solver(c.solver)
-        self.posture = PostureTask(c.posture_kp_per_s2, c.posture_kd_per_s, c.posture_weight)
-        self.position = PositionTask(c.position_kp_per_s2, c.position_kd_per_s, c.position_weight)
-        self.orientation = OrientationTask(c.orientation_kp_per_s2, c.orientation_kd_per_s, c.orientation_weight)
-        self.force = ContactForceTask(c.force_kp, c.force_ki_per_s, c.force_weight)
+        if model.n != N_JOINTS:
+            raise ConfigError(f"the arm model has {model.n} joints; the outer loop's references hold {N_JOINTS}")
+        # One flat buffer for every task's gains (``GAINS``); each task reads and writes its block through a view.
+        self.gains = np.zeros(GAINS.size)
+        self.posture = PostureTask(
+            c.posture_kp_per_s2, c.posture_kd_per_s, c.posture_weight, gains=GAINS.posture.of(self.gains)
+        )
+        self.position = PositionTask(
+            c.position_kp_per_s2, c.position_kd_per_s, c.position_weight, gains=GAINS.position.of(self.gains)
+        )
+        self.orientation = OrientationTask(
+            c.orientation_kp_per_s2,
+            c.orientation_kd_per_s,
+            c.orientation_weight,
+            gains=GAINS.orientation.of(self.gains),
+        )
+        self.force = ContactForceTask(c.force_kp, c.force_ki_per_s, c.force_weight, gains=GAINS.force.of(self.gains))
         self.motion_tasks: tuple[MotionTask, ...] = (self.posture, self.position, self.orientation)
         self.set_contact(contact)
 
@@ -70,18 +85,24 @@ class ForceMotionController:
         m = sum(dims)
         self.builder = InverseDynamicsQp(n, contact, m, self.model.tau_limit_nm, self.config.force_max_n)
         self._v_motion = np.zeros(m)
-        self._v_force = np.zeros(contact.n_c)
         self.builder.set_weights(
             np.concatenate([np.full(d, t.weight) for d, t in zip(dims, self.motion_tasks, strict=True)]),
             np.full(contact.n_c, self.force.weight),
         )
-        self._friction_per_n = np.zeros(3)
+        k = contact.n_u_linear
+        # The contact's constants and the tick's context, flat for the compiled loop (``CONTACT``, ``CONTEXT``).
+        self._contact_terms = np.zeros(CONTACT.size(k))
+        self._contact_terms[CONTACT.friction_mu.offset] = contact.friction_mu
+        if contact.n_c:
+            CONTACT.probe_normal.of(self._contact_terms)[:] = contact.B_c[:3, 0]
+        self._contact_terms[CONTACT.B_u_linear_offset :] = np.asarray(contact.B_u_linear, dtype=float).reshape(-1)
+        self._B_u_linear = self._contact_terms[CONTACT.B_u_linear_offset :].reshape(3, k)
+        self._context = np.zeros(CONTEXT.size(k))
+        self._friction_per_n = CONTEXT.friction_per_n.of(self._context)
         self._ctx = self._ctx_placeholder(contact)
-        self._ctx.U_world = np.zeros((3, contact.n_u_linear))
+        self._ctx.U_world = self._context[CONTEXT.U_world_offset :].reshape(3, k)
+        self._ctx.twist_world = CONTEXT.twist_world.of(self._context)
         self._ctx.B_c = self.builder.B_c
-        # Contiguous copies for the compiled outer loop (one specialisation for every contact model).
-        self._B_u_linear = np.ascontiguousarray(contact.B_u_linear, dtype=float)
-        self._B_c_probe_normal = contact.B_c[:3, 0].copy() if contact.n_c else np.zeros(3)
         # Views of the stacked buffers, one (task, v*, S, d, S-changes-per-tick) per motion task.
         self._bound: list[tuple[MotionTask, FloatArray, FloatArray, FloatArray, bool]] = []
         start = 0
@@ -94,6 +115,7 @@ class ForceMotionController:
             self._bound.append((task, self._v_motion[rows], S, d, not task.jacobian_is_constant))
         for each in (*self.motion_tasks, self.force):
             each.reset()
+        self.force.resize(contact.n_c)
         self.solver.reset()
 
     def _ctx_placeholder(self, contact: ContactModel) -> TickContext:
@@ -110,7 +132,7 @@ class ForceMotionController:
             self._outer_loop_compiled(ctx)
         else:
             self._outer_loop_tasks(ctx)
-        problem = self.builder.build(dyn, self._v_motion, self._v_force, self._friction_per_n)
+        problem = self.builder.build(dyn, self._v_motion, self.force.command, self._friction_per_n)
         solution = self.solver.solve(problem)
         if not solution.status.ok:
             raise QpError(
@@ -123,69 +145,49 @@ class ForceMotionController:
     def _outer_loop_tasks(self, ctx: TickContext) -> None:
         """(7) task by task: the context, each motion task's v* and rows, the force task and the friction model."""
         obs, ref = ctx.obs, ctx.ref
-        np.dot(obs.T_world_probe[:3, :3], self.contact.B_u_linear, out=ctx.U_world)
+        tick_context(
+            obs.T_world_probe[:3, :3], self._B_u_linear, ctx.dyn.J_world, obs.dq_rad_s, ctx.U_world, ctx.twist_world
+        )
         if self.contact.n_c:
             self.builder.set_normal(obs.T_world_probe[:3, :3], ref.contact_normal_world)
-        np.dot(ctx.dyn.J_world, obs.dq_rad_s, out=ctx.twist_world)
         for task, v, S, d, per_tick in self._bound:
             task.virtual_input(ctx, v)
             if per_tick:
                 task.jacobian(ctx, S, d)
         if self.contact.n_c:
-            self.force.virtual_input(ctx, self._v_force)
+            self._resize_force_state()
+            self.force.virtual_input(ctx, self.force.command)
             self._friction_model(ctx)
 
-    def _outer_loop_compiled(self, ctx: TickContext) -> None:
-        """(7) in one compiled call, with the tasks' current gains; writes the same buffers and task state.
+    def _resize_force_state(self) -> None:
+        if self.force.integral_ns.shape[0] != self.contact.n_c:  # a reset() between ticks left it empty
+            self.force.resize(self.contact.n_c)
 
-        Scalars are passed as floats so that an integer gain set at runtime cannot trigger a new compilation.
+    def _outer_loop_compiled(self, ctx: TickContext) -> None:
+        """(7) in one compiled call on the flat buffers the tasks and the references are views of.
+
+        The gains live in a float64 buffer, so an integer gain set at runtime is stored as a float and cannot make
+        numba compile a second specialisation; dt is passed as a float for the same reason.
         """
-        obs, ref, dyn, b = ctx.obs, ctx.ref, ctx.dyn, self.builder
-        posture, position, orientation, force = self.posture, self.position, self.orientation, self.force
-        if force.integral_ns.shape[0] != self.contact.n_c:
-            force.resize(self.contact.n_c)
+        obs, dyn, b = ctx.obs, ctx.dyn, self.builder
+        self._resize_force_state()
         outer_loop(
             obs.q_rad,
             obs.dq_rad_s,
             obs.T_world_probe,
             obs.wrench_world,
-            float(ctx.dt_s),
-            ref.q_rad,
-            ref.dq_rad_s,
-            ref.ddq_rad_s2,
-            ref.p_m,
-            ref.dp_m_s,
-            ref.ddp_m_s2,
-            ref.R,
-            ref.omega_rad_s,
-            ref.domega_rad_s2,
-            ref.force_n,
-            ref.sliding_dir_world,
-            ref.contact_normal_world,
             dyn.J_world,
             dyn.dJdq_world,
-            float(posture.kp_per_s2),
-            float(posture.kd_per_s),
-            position.K_P,
-            position.K_D,
-            orientation.K_P,
-            orientation.K_D,
-            float(force.kp),
-            float(force.ki_per_s),
-            float(force.integral_limit_n),
-            self._B_u_linear,
-            self._B_c_probe_normal,
-            float(self.contact.friction_mu),
-            ctx.U_world,
-            ctx.twist_world,
-            b.B_c,
+            float(ctx.dt_s),
+            ctx.ref.buffer,
+            self.gains,
+            self._contact_terms,
+            self._context,
             self._v_motion,
             b.S,
             b.d,
-            self._v_force,
-            force.measured,
-            force.integral_ns,
-            self._friction_per_n,
+            b.B_c,
+            self.force.state,
         )
 
     def _friction_model(self, ctx: TickContext) -> None:

@@ -6,24 +6,59 @@ command: the reference plus P and I corrections from the F/T sensor's measuremen
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from controller.qp.contact import ContactModel
 from controller.tasks.base import Task, TickContext
-from controller.tasks.kernels import wrench_in_basis
+from controller.tasks.kernels import clamped_pi, wrench_in_basis
+from controller.tasks.layout import GAINS, own_view
 from controller.types import FloatArray
+
+# Rows of ``ContactForceTask.state``, (3, n_c): what the compiled outer loop writes for this task in one array.
+COMMAND, MEASURED, INTEGRAL = 0, 1, 2
 
 
 class ContactForceTask(Task):
     name = "force"
 
-    def __init__(self, kp: float, ki_per_s: float, weight: float, integral_limit_n: float = 5.0) -> None:
+    def __init__(
+        self,
+        kp: float,
+        ki_per_s: float,
+        weight: float,
+        integral_limit_n: float = 5.0,
+        gains: FloatArray | None = None,
+    ) -> None:
+        """``gains``: this task's block of the controller's gain buffer (``GAINS.force``); a new one if None."""
         super().__init__(weight)
+        self.gains = own_view(GAINS.force, gains, "force")  # [K_P [N/N], K_I [1/s], limit of |K_I ∫e| [N]]
         self.kp, self.ki_per_s = kp, ki_per_s
         self.integral_limit_n = integral_limit_n  # anti-windup: |K_I ∫e| is clamped to this [N]
         self.reset()
+
+    @property
+    def kp(self) -> float:
+        return float(self.gains[0])
+
+    @kp.setter
+    def kp(self, value: float) -> None:
+        self.gains[0] = value
+
+    @property
+    def ki_per_s(self) -> float:
+        return float(self.gains[1])
+
+    @ki_per_s.setter
+    def ki_per_s(self, value: float) -> None:
+        self.gains[1] = value
+
+    @property
+    def integral_limit_n(self) -> float:
+        return float(self.gains[2])
+
+    @integral_limit_n.setter
+    def integral_limit_n(self, value: float) -> None:
+        self.gains[2] = value
 
     def dim(self, contact: ContactModel) -> int:
         return contact.n_c
@@ -32,9 +67,11 @@ class ContactForceTask(Task):
         self.resize(0)
 
     def resize(self, n_c: int) -> None:
-        """Size the integrator and the measurement for ``n_c`` contact directions, zeroed."""
-        self._integral = np.zeros(n_c)  # [N·s] per contact direction
-        self.measured = np.zeros(n_c)  # the last measured f_c, in the contact basis
+        """Size the state for ``n_c`` contact directions, zeroed: rows v* (``command``), ``measured``, integral."""
+        self.state = np.zeros((3, n_c))
+        self.command = self.state[COMMAND]  # the last v* block the compiled outer loop wrote
+        self.measured = self.state[MEASURED]  # the last measured f_c, in the contact basis
+        self._integral = self.state[INTEGRAL]  # [N·s] per contact direction
 
     @property
     def integral_ns(self) -> FloatArray:
@@ -45,17 +82,22 @@ class ContactForceTask(Task):
         wrench_in_basis(ctx.obs.T_world_probe[:3, :3], ctx.obs.wrench_world, ctx.B_c, self.measured)
         return self.measured
 
+    def integral_limit_ns(self) -> float:
+        """The clamp on ∫e [N·s] that keeps |K_I ∫e| within ``integral_limit_n`` (none without an integral gain)."""
+        ki = self.ki_per_s
+        return self.integral_limit_n / ki if ki > 0 else float("inf")
+
     def virtual_input(self, ctx: TickContext, out: FloatArray) -> None:
-        n_c = ctx.contact.n_c
-        if self._integral.shape[0] != n_c:
-            self.resize(n_c)
-        measured, reference, integral = self.measure(ctx), ctx.ref.force_n, self._integral
-        kp, ki, dt = self.kp, self.ki_per_s, ctx.dt_s
-        limit = self.integral_limit_n / ki if ki > 0 else math.inf
-        # n_c <= 3: scalar arithmetic is several times cheaper than numpy calls on 1–3 element arrays.
-        for i in range(n_c):
-            f_d = float(reference[i])
-            error = float(measured[i]) - f_d
-            accumulated = min(limit, max(-limit, float(integral[i]) + error * dt))
-            integral[i] = accumulated
-            out[i] = f_d - kp * error - ki * accumulated
+        """f_d − K_P e − K_I ∫e, e = f − f_d, with the clamped integral advanced by e dt."""
+        if self._integral.shape[0] != ctx.contact.n_c:
+            self.resize(ctx.contact.n_c)
+        clamped_pi(
+            self.kp,
+            self.ki_per_s,
+            self.integral_limit_ns(),
+            self.measure(ctx),
+            ctx.ref.force_n,
+            ctx.dt_s,
+            self._integral,
+            out,
+        )

@@ -141,3 +141,18 @@ def clamped_pi(
             accumulated = integral_limit
         integral[i] = accumulated
         out[i] = f_d - kp * error - ki * accumulated
+
+
+@numba.njit(cache=True)
+def tick_context(
+    R: FloatArray, B_u_linear: FloatArray, J: FloatArray, dq: FloatArray, U_out: FloatArray, twist_out: FloatArray
+) -> None:
+    """U = R B_u (the free linear directions in world axes, (3, k)) and the tip twist J q̇ (world axes)."""
+    for i in range(3):
+        for c in range(U_out.shape[1]):
+            U_out[i, c] = R[i, 0] * B_u_linear[0, c] + R[i, 1] * B_u_linear[1, c] + R[i, 2] * B_u_linear[2, c]
+    for r in range(6):
+        s = 0.0
+        for j in range(dq.shape[0]):
+            s += J[r, j] * dq[j]
+        twist_out[r] = s

@@ -7,6 +7,7 @@ import numpy as np
 from controller.qp.contact import ContactModel
 from controller.tasks.base import MotionTask, TickContext
 from controller.tasks.kernels import orientation_pd
+from controller.tasks.layout import GAINS, own_view
 from controller.tasks.position import as_gain_matrix
 from controller.types import FloatArray
 
@@ -28,10 +29,35 @@ def rotation_error(R: FloatArray, R_d: FloatArray) -> FloatArray:
 class OrientationTask(MotionTask):
     name = "orientation"
 
-    def __init__(self, kp_per_s2: float | FloatArray, kd_per_s: float | FloatArray, weight: float) -> None:
+    def __init__(
+        self,
+        kp_per_s2: float | FloatArray,
+        kd_per_s: float | FloatArray,
+        weight: float,
+        gains: FloatArray | None = None,
+    ) -> None:
+        """``gains``: this task's block of the controller's gain buffer (``GAINS.orientation``); a new one if None."""
         super().__init__(weight)
-        self.K_P = as_gain_matrix(kp_per_s2)  # (3, 3) [1/s²]
-        self.K_D = as_gain_matrix(kd_per_s)  # (3, 3) [1/s]
+        self.gains = own_view(GAINS.orientation, gains, "orientation")  # (2, 3, 3): [K_P [1/s²], K_D [1/s]]
+        self.K_P, self.K_D = as_gain_matrix(kp_per_s2), as_gain_matrix(kd_per_s)
+
+    @property
+    def K_P(self) -> FloatArray:
+        """(3, 3) [1/s²], a view of ``gains``: change it in place or assign it (the values are copied)."""
+        return self.gains[0]
+
+    @K_P.setter
+    def K_P(self, value: FloatArray) -> None:
+        self.gains[0] = value
+
+    @property
+    def K_D(self) -> FloatArray:
+        """(3, 3) [1/s], a view of ``gains``."""
+        return self.gains[1]
+
+    @K_D.setter
+    def K_D(self, value: FloatArray) -> None:
+        self.gains[1] = value
 
     def set_impedance(self, K_P_nm_rad: FloatArray, K_D_nms_rad: FloatArray, apparent_inertia_kgm2: float) -> None:
         np.divide(K_P_nm_rad, apparent_inertia_kgm2, out=self.K_P)

@@ -13,16 +13,42 @@ import numpy as np
 from controller.qp.contact import ContactModel
 from controller.tasks.base import MotionTask, TickContext
 from controller.tasks.kernels import projected_pd, projected_rows
+from controller.tasks.layout import GAINS, own_view
 from controller.types import FloatArray
 
 
 class PositionTask(MotionTask):
     name = "position"
 
-    def __init__(self, kp_per_s2: float | FloatArray, kd_per_s: float | FloatArray, weight: float) -> None:
+    def __init__(
+        self,
+        kp_per_s2: float | FloatArray,
+        kd_per_s: float | FloatArray,
+        weight: float,
+        gains: FloatArray | None = None,
+    ) -> None:
+        """``gains``: this task's block of the controller's gain buffer (``GAINS.position``); a new one if None."""
         super().__init__(weight)
-        self.K_P = as_gain_matrix(kp_per_s2)  # (3, 3) [1/s²]
-        self.K_D = as_gain_matrix(kd_per_s)  # (3, 3) [1/s]
+        self.gains = own_view(GAINS.position, gains, "position")  # (2, 3, 3): [K_P [1/s²], K_D [1/s]]
+        self.K_P, self.K_D = as_gain_matrix(kp_per_s2), as_gain_matrix(kd_per_s)
+
+    @property
+    def K_P(self) -> FloatArray:
+        """(3, 3) [1/s²], a view of ``gains``: change it in place or assign it (the values are copied)."""
+        return self.gains[0]
+
+    @K_P.setter
+    def K_P(self, value: FloatArray) -> None:
+        self.gains[0] = value
+
+    @property
+    def K_D(self) -> FloatArray:
+        """(3, 3) [1/s], a view of ``gains``."""
+        return self.gains[1]
+
+    @K_D.setter
+    def K_D(self, value: FloatArray) -> None:
+        self.gains[1] = value
 
     def set_impedance(self, K_P_n_m: FloatArray, K_D_n_s_m: FloatArray, apparent_mass_kg: float) -> None:
         np.divide(K_P_n_m, apparent_mass_kg, out=self.K_P)

@@ -14,6 +14,8 @@ from controller.qp.assemble import friction_per_newton
 from controller.qp.builder import InverseDynamicsQp
 from controller.robots.base import Observation
 from controller.tasks import ContactForceTask, OrientationTask, PositionTask, PostureTask, References, TickContext
+from controller.tasks.force import COMMAND, INTEGRAL, MEASURED
+from controller.tasks.layout import CONTACT, CONTEXT, GAINS
 from controller.tasks.outer_loop import outer_loop
 from tests.controller.conftest import random_configuration
 
@@ -35,34 +37,69 @@ class Tasks:
 
 @dataclass
 class Compiled:
-    """The kernel's outputs and the force task's state, sized for one contact model."""
+    """The kernel's outputs and the force task's state, sized for one contact model: flat buffers and their views."""
 
-    U_world: np.ndarray
-    twist_world: np.ndarray
+    context: np.ndarray
+    force_state: np.ndarray
     B_c: np.ndarray
     v_motion: np.ndarray
     S: np.ndarray
     d: np.ndarray
-    v_force: np.ndarray
-    measured: np.ndarray
-    integral: np.ndarray
-    friction_per_n: np.ndarray
 
     @classmethod
     def allocate(cls, contact: ContactModel, n: int) -> Compiled:
-        m, n_c = n + contact.n_u_linear + 3, contact.n_c
+        m, n_c, k = n + contact.n_u_linear + 3, contact.n_c, contact.n_u_linear
         return cls(
-            np.zeros((3, contact.n_u_linear)),
-            np.zeros(6),
+            np.zeros(CONTEXT.size(k)),
+            np.zeros((3, n_c)),
             np.ascontiguousarray(contact.B_c, dtype=float).copy(),
             np.zeros(m),
             np.zeros((m, n)),
             np.zeros(m),
-            np.zeros(n_c),
-            np.zeros(n_c),
-            np.zeros(n_c),
-            np.zeros(3),
         )
+
+    @property
+    def U_world(self) -> np.ndarray:
+        return self.context[CONTEXT.U_world_offset :].reshape(3, -1)
+
+    @property
+    def twist_world(self) -> np.ndarray:
+        return CONTEXT.twist_world.of(self.context)
+
+    @property
+    def friction_per_n(self) -> np.ndarray:
+        return CONTEXT.friction_per_n.of(self.context)
+
+    @property
+    def v_force(self) -> np.ndarray:
+        return self.force_state[COMMAND]
+
+    @property
+    def measured(self) -> np.ndarray:
+        return self.force_state[MEASURED]
+
+    @property
+    def integral(self) -> np.ndarray:
+        return self.force_state[INTEGRAL]
+
+
+def _gains(tasks: Tasks) -> np.ndarray:
+    """The tasks' gains gathered into the controller's layout (the controller's tasks are views of such a buffer)."""
+    gains = np.zeros(GAINS.size)
+    GAINS.posture.of(gains)[:] = tasks.posture.kp_per_s2, tasks.posture.kd_per_s
+    GAINS.position.of(gains)[:] = tasks.position.K_P, tasks.position.K_D
+    GAINS.orientation.of(gains)[:] = tasks.orientation.K_P, tasks.orientation.K_D
+    GAINS.force.of(gains)[:] = tasks.force.kp, tasks.force.ki_per_s, tasks.force.integral_limit_n
+    return gains
+
+
+def _contact_terms(contact: ContactModel) -> np.ndarray:
+    terms = np.zeros(CONTACT.size(contact.n_u_linear))
+    terms[CONTACT.friction_mu.offset] = contact.friction_mu
+    if contact.n_c:
+        CONTACT.probe_normal.of(terms)[:] = contact.B_c[:3, 0]
+    terms[CONTACT.B_u_linear_offset :] = contact.B_u_linear.reshape(-1)
+    return terms
 
 
 def _random_tasks(rng: np.random.Generator, integral_limit_n: float) -> Tasks:
@@ -102,49 +139,23 @@ def _random_tick(
 def _run_compiled(
     tasks: Tasks, contact: ContactModel, obs: Observation, dyn: DynamicsState, ref: References, out: Compiled
 ) -> None:
-    probe_normal = contact.B_c[:3, 0].copy() if contact.n_c else np.zeros(3)
     outer_loop(
         obs.q_rad,
         obs.dq_rad_s,
         obs.T_world_probe,
         obs.wrench_world,
-        1e-3,
-        ref.q_rad,
-        ref.dq_rad_s,
-        ref.ddq_rad_s2,
-        ref.p_m,
-        ref.dp_m_s,
-        ref.ddp_m_s2,
-        ref.R,
-        ref.omega_rad_s,
-        ref.domega_rad_s2,
-        ref.force_n,
-        ref.sliding_dir_world,
-        ref.contact_normal_world,
         dyn.J_world,
         dyn.dJdq_world,
-        tasks.posture.kp_per_s2,
-        tasks.posture.kd_per_s,
-        tasks.position.K_P,
-        tasks.position.K_D,
-        tasks.orientation.K_P,
-        tasks.orientation.K_D,
-        tasks.force.kp,
-        tasks.force.ki_per_s,
-        tasks.force.integral_limit_n,
-        contact.B_u_linear,
-        probe_normal,
-        contact.friction_mu,
-        out.U_world,
-        out.twist_world,
-        out.B_c,
+        1e-3,
+        ref.buffer,
+        _gains(tasks),
+        _contact_terms(contact),
+        out.context,
         out.v_motion,
         out.S,
         out.d,
-        out.v_force,
-        out.measured,
-        out.integral,
-        out.friction_per_n,
+        out.B_c,
+        out.force_state,
     )
 
 

@@ -110,3 +110,57 @@ def test_compiled_task_arithmetic_matches_numpy(rng: np.random.Generator) -> Non
     measured = np.zeros(3)
     wrench_in_basis(R, w, np.ascontiguousarray(B_c), measured)
     np.testing.assert_allclose(measured, B_c.T @ np.r_[R.T @ w[:3], R.T @ w[3:]], atol=1e-12)
+
+
+def test_posture_force_and_context_kernels_match_numpy(rng: np.random.Generator) -> None:
+    """The readable formulas the task classes used to spell out in Python, against the kernels they now call."""
+    from controller.tasks.kernels import clamped_pi, joint_pd, tick_context
+
+    q, q_d, dq, dq_d, ddq_d = (rng.normal(size=6) for _ in range(5))
+    out6 = np.zeros(6)
+    for kp in (0.0, 7.5):
+        joint_pd(kp, 2.5, q, q_d, dq, dq_d, ddq_d, out6)
+        np.testing.assert_allclose(out6, ddq_d + 2.5 * (dq_d - dq) - kp * (q - q_d), rtol=0, atol=1e-12)
+    kp, ki, dt, limit = 1.5, 40.0, 1e-3, 0.01
+    integral, out3 = rng.uniform(-0.011, 0.011, size=3), np.zeros(3)
+    measured, reference = rng.normal(10.0, 3.0, size=3), rng.normal(10.0, 3.0, size=3)
+    expected_integral = np.clip(integral + (measured - reference) * dt, -limit, limit)
+    clamped_pi(kp, ki, limit, measured, reference, dt, integral, out3)
+    np.testing.assert_allclose(integral, expected_integral, rtol=0, atol=1e-15)
+    expected = reference - kp * (measured - reference) - ki * expected_integral
+    np.testing.assert_allclose(out3, expected, rtol=0, atol=1e-12)
+    R, B_u, J = _random_rotation(rng), np.eye(3)[:, :2], rng.normal(size=(6, 6))
+    U, twist = np.zeros((3, 2)), np.zeros(6)
+    tick_context(R, B_u, J, dq, U, twist)
+    np.testing.assert_allclose(U, R @ B_u, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(twist, J @ dq, rtol=0, atol=1e-12)
+
+
+def test_task_gains_are_views_of_one_buffer() -> None:
+    """What the controller relies on: writing a task's gains writes the flat buffer the compiled loop reads."""
+    from controller.tasks import PostureTask
+    from controller.tasks.layout import GAINS
+
+    gains = np.zeros(GAINS.size)
+    posture = PostureTask(1.0, 2.0, 1e-3, gains=GAINS.posture.of(gains))
+    position = PositionTask(400.0, 40.0, 1.0, gains=GAINS.position.of(gains))
+    orientation = OrientationTask(300.0, 30.0, 1.0, gains=GAINS.orientation.of(gains))
+    force = ContactForceTask(1.0, 50.0, 1.0, integral_limit_n=5.0, gains=GAINS.force.of(gains))
+    np.testing.assert_array_equal(gains[GAINS.posture.offset : GAINS.posture.stop], [1.0, 2.0])
+    np.testing.assert_array_equal(GAINS.orientation.of(gains)[0], 300.0 * np.eye(3))
+    position.set_impedance(np.diag([800.0, 600.0, 400.0]), np.diag([80.0, 60.0, 40.0]), 2.0)
+    np.testing.assert_array_equal(GAINS.position.of(gains)[0], np.diag([400.0, 300.0, 200.0]))
+    np.testing.assert_array_equal(GAINS.position.of(gains)[1], np.diag([40.0, 30.0, 20.0]))
+    orientation.K_D = np.full((3, 3), 0.5)  # assignment copies into the buffer; the view stays
+    np.testing.assert_array_equal(GAINS.orientation.of(gains)[1], 0.5)
+    posture.kp_per_s2, force.ki_per_s = 5, 20.0
+    assert gains[GAINS.posture.offset] == 5.0 and posture.kp_per_s2 == 5.0
+    np.testing.assert_array_equal(GAINS.force.of(gains), [1.0, 20.0, 5.0])
+    assert force.integral_limit_ns() == pytest.approx(5.0 / 20.0)
+
+
+def test_a_gain_block_of_the_wrong_shape_is_refused() -> None:
+    from controller.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"position gains have shape \(9,\)"):
+        PositionTask(400.0, 40.0, 1.0, gains=np.zeros(9))
