@@ -60,15 +60,32 @@ class References:
 
     __slots__ = ("_force_n", "_views", "buffer")
 
-    def __init__(self, **values: Any) -> None:
+    def __init__(
+        self,
+        *,
+        q_rad: ArrayLike | None = None,
+        dq_rad_s: ArrayLike | None = None,
+        ddq_rad_s2: ArrayLike | None = None,
+        p_m: ArrayLike | None = None,
+        dp_m_s: ArrayLike | None = None,
+        ddp_m_s2: ArrayLike | None = None,
+        R: ArrayLike | None = None,
+        omega_rad_s: ArrayLike | None = None,
+        domega_rad_s2: ArrayLike | None = None,
+        force_n: ArrayLike | None = None,
+        sliding_dir_world: ArrayLike | None = None,
+        contact_normal_world: ArrayLike | None = None,
+    ) -> None:
         self.buffer: FloatArray = np.zeros(REFERENCES.size)
         self._views: dict[str, FloatArray] = {name: getattr(REFERENCES, name).of(self.buffer) for name in _FIELDS}
         self._views["R"][:] = np.eye(3)
         self._force_n: FloatArray = self.buffer[REFERENCES.force_n.offset : REFERENCES.force_n.offset]
-        for name, value in values.items():
-            if name not in _FIELDS and name != "force_n":
-                raise TypeError(f"References has no field '{name}'; fields are {(*_FIELDS, 'force_n')}")
-            setattr(self, name, value)
+        given = locals()  # the keyword arguments, by field name
+        for name in _FIELDS:
+            if given[name] is not None:
+                setattr(self, name, given[name])
+        if force_n is not None:
+            self.force_n = force_n
 
     q_rad = _Field()
     dq_rad_s = _Field()

@@ -76,6 +76,4 @@ def test_a_reference_of_the_wrong_shape_is_refused_and_changes_nothing() -> None
         ref.p_m = [1.0, 2.0]
     with pytest.raises(ConfigError, match=r"References.force_n has shape \(4,\)"):
         ref.force_n = np.ones(4)
-    with pytest.raises(TypeError, match="no field 'position'"):
-        References(position=[0.0, 0.0, 0.0])
     np.testing.assert_array_equal(ref.buffer, before)
