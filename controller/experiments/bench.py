@@ -91,6 +91,29 @@ def _replayed_ticks(min_ticks: int, on_tick: Callable[[], None] | None) -> list[
     return samples
 
 
+def _outer_loop_call_us(calls: int = 20_000) -> float:
+    """Median µs of the compiled outer loop's call alone (``_outer_loop_compiled``) on one board state, repeated.
+
+    Most of it is numba unboxing the call's arguments, which is what laying the references and gains out in flat
+    buffers cut; the tick's figures are too noisy on a shared machine to show a 2 µs change on their own.
+    """
+    experiment = BoardExperiment(BoardConfig(reference="sine"))
+    experiment.start()
+    try:
+        while experiment.time_s < 0.5:
+            experiment.step()
+    finally:
+        experiment.close()
+    controller = experiment.controller
+    call, ctx = controller._outer_loop_compiled, controller._ctx  # the last tick's context: its obs, ref and dyn
+    samples = np.empty(calls)
+    for i in range(calls):
+        t0 = time.perf_counter()
+        call(ctx)
+        samples[i] = (time.perf_counter() - t0) * 1e6
+    return float(np.median(samples))
+
+
 CHUNK_TICKS = 2_000  # the compiled and the task-by-task outer loop take turns in chunks of this many ticks
 
 
@@ -105,6 +128,7 @@ def bench_controller(min_ticks: int = 10_000, on_tick: Callable[[], None] | None
     fast, by_task = np.asarray(fast_samples), np.asarray(task_samples)
     replay = np.asarray(_replayed_ticks(min_ticks, on_tick))
     paper = np.asarray(_timed_ticks("osqp", min_ticks, on_tick))
+    outer_loop_call_us = _outer_loop_call_us()
     return {
         "tick_median_us": float(np.median(fast)),
         "tick_p99_us": float(np.percentile(fast, 99)),
@@ -116,6 +140,8 @@ def bench_controller(min_ticks: int = 10_000, on_tick: Callable[[], None] | None
         "task_path_ticks": int(by_task.size),
         "task_path": "ForceMotionController(compiled=False): the outer loop task by task, in the running loop",
         "compiled_outer_loop_speedup": float(np.median(by_task) / np.median(fast)),
+        "outer_loop_call_median_us": outer_loop_call_us,
+        "outer_loop_call": "ForceMotionController._outer_loop_compiled alone, 20,000 calls on one board state",
         "solver": "daqp",
         "paper_path_tick_median_us": float(np.median(paper)),
         "paper_path_tick_p99_us": float(np.percentile(paper, 99)),

@@ -15,3 +15,4 @@ def test_bench_controller_times_the_asked_ticks_on_every_path() -> None:
     assert 0.0 < float(result["tick_median_us"]) <= float(result["tick_p99_us"])  # type: ignore[arg-type]
     assert float(result["speedup"]) > 1.0  # type: ignore[arg-type]
     assert float(result["compiled_outer_loop_speedup"]) > 0.0  # type: ignore[arg-type]
+    assert 0.0 < float(result["outer_loop_call_median_us"]) < float(result["tick_replay_median_us"])  # type: ignore[arg-type]
