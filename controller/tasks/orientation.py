@@ -39,25 +39,26 @@ class OrientationTask(MotionTask):
         """``gains``: this task's block of the controller's gain buffer (``GAINS.orientation``); a new one if None."""
         super().__init__(weight)
         self.gains = own_view(GAINS.orientation, gains, "orientation")  # (2, 3, 3): [K_P [1/s²], K_D [1/s]]
+        self._K_P, self._K_D = self.gains[0], self.gains[1]  # views, made once: the task path reads them every tick
         self.K_P, self.K_D = as_gain_matrix(kp_per_s2), as_gain_matrix(kd_per_s)
 
     @property
     def K_P(self) -> FloatArray:
         """(3, 3) [1/s²], a view of ``gains``: change it in place or assign it (the values are copied)."""
-        return self.gains[0]
+        return self._K_P
 
     @K_P.setter
     def K_P(self, value: FloatArray) -> None:
-        self.gains[0] = value
+        self._K_P[:] = value
 
     @property
     def K_D(self) -> FloatArray:
         """(3, 3) [1/s], a view of ``gains``."""
-        return self.gains[1]
+        return self._K_D
 
     @K_D.setter
     def K_D(self, value: FloatArray) -> None:
-        self.gains[1] = value
+        self._K_D[:] = value
 
     def set_impedance(self, K_P_nm_rad: FloatArray, K_D_nms_rad: FloatArray, apparent_inertia_kgm2: float) -> None:
         np.divide(K_P_nm_rad, apparent_inertia_kgm2, out=self.K_P)
