@@ -54,11 +54,18 @@ class WorkerSettings(BaseModel):
     worker_timeout_s: float = Field(
         2.0, gt=0, le=30, description="a worker silent this long is killed and its scan aborted"
     )
+    stall_timeout_s: float = Field(
+        30.0,
+        gt=0,
+        le=600,
+        description="a worker that beats but whose control loop makes no tick this long is hung: killed, scan aborted "
+        "(a loop that merely crawls on a busy machine slows the scan down and is never killed for it)",
+    )
     startup_timeout_s: float = Field(
         30.0, gt=0, le=300, description="time a new worker gets to start (imports, job set-up) before it is killed"
     )
     stop_grace_s: float = Field(
-        15.0, gt=0, le=120, description="time a stopping worker gets to retract before it is killed"
+        15.0, gt=0, le=120, description="time a stopping worker gets to retract, on its own clock, before it is killed"
     )
     telemetry_hz: float = Field(100.0, ge=50, le=1000, description="telemetry publishing and recording rate")
     realtime: bool = Field(True, description="pace the control job at its own dt (off: as fast as it can run)")

@@ -60,13 +60,17 @@ class WorkerExit:
 @dataclass
 class _Status:
     last_heard: float = field(default_factory=time.monotonic)
-    stop_deadline: float | None = None
+    stop_deadline: float | None = None  # set when a stop was asked (wall clock; the grace is judged on the job's)
     kill_reason: str | None = None
     done: Done | None = None
     errors: list[Error] = field(default_factory=list)
     hello: Hello | None = None
     running: bool = False  # the control loop has ticked (heartbeats with tick > 0, or any job event)
     launched_at: float = field(default_factory=time.monotonic)
+    ticks: int = 0  # the loop's progress, from its heartbeats
+    job_time_s: float = 0.0
+    progressed_at: float = field(default_factory=time.monotonic)  # when the tick count last rose
+    stop_from_job_time_s: float | None = None  # the job's own clock when a stop was asked
 
 
 def _describe_exit(returncode: int | None, status: _Status) -> str:
@@ -173,6 +177,7 @@ class WorkerProcess:
         """Controlled stop (``abort`` only changes how the outcome is recorded). Never blocks for long."""
         if self._status.stop_deadline is None:
             self._status.stop_deadline = time.monotonic() + self._settings.stop_grace_s
+            self._status.stop_from_job_time_s = self._status.job_time_s
         link = self._link
         if link is None:
             return
@@ -202,6 +207,9 @@ class WorkerProcess:
                     continue
                 if isinstance(message, WorkerHeartbeat):
                     self._status.running = self._status.running or message.tick > 0
+                    if message.tick > self._status.ticks:
+                        self._status.ticks, self._status.progressed_at = message.tick, self._status.last_heard
+                    self._status.job_time_s = max(self._status.job_time_s, message.time_s)
                     continue
                 if isinstance(message, Hello):
                     self._status.hello = message
@@ -288,14 +296,28 @@ class WorkerProcess:
                     self._settings.backend_patience_s,
                 )
             last_sent = now
-            silent_s = now - self._status.last_heard
-            starting_s = now - self._status.launched_at
-            if not self._status.running and starting_s > self._settings.startup_timeout_s:
-                self.kill(f"worker did not start its control loop within {self._settings.startup_timeout_s:g} s")
-            elif self._status.running and silent_s > self._settings.worker_timeout_s:
-                self.kill(f"worker silent for {silent_s:.1f} s (limit {self._settings.worker_timeout_s:g} s)")
-            elif silent_s > self._settings.startup_timeout_s:
-                self.kill(f"worker silent for {silent_s:.1f} s while starting")
-            deadline = self._status.stop_deadline
-            if deadline is not None and now > deadline:
-                self.kill(f"worker did not finish its controlled stop within {self._settings.stop_grace_s:g} s")
+            self._judge(now)
+
+    def _judge(self, now: float) -> None:
+        """Dead, hung or merely slow. The worker's beat comes from a thread of its own: silence means the process
+        is dead or frozen. Its progress (ticks) says whether the loop moves on: on a busy machine it may crawl
+        (a simulated scan waits for its renderer and detector), which slows the scan down and is never a reason
+        to kill it; no tick at all for ``stall_timeout_s`` is a hung job. A stop's grace is counted on the job's
+        own clock, so that a stop that crawls on a busy machine still gets its 15 s of retract."""
+        status, settings = self._status, self._settings
+        silent_s = now - status.last_heard
+        if not status.running and now - status.launched_at > settings.startup_timeout_s:
+            self.kill(f"worker did not start its control loop within {settings.startup_timeout_s:g} s")
+        elif status.running and silent_s > settings.worker_timeout_s:
+            self.kill(f"worker silent for {silent_s:.1f} s (limit {settings.worker_timeout_s:g} s)")
+        elif silent_s > settings.startup_timeout_s:
+            self.kill(f"worker silent for {silent_s:.1f} s while starting")
+        elif status.running and now - status.progressed_at > settings.stall_timeout_s:
+            stalled_s = now - status.progressed_at
+            self.kill(f"worker made no progress for {stalled_s:.1f} s (limit {settings.stall_timeout_s:g} s)")
+        if status.stop_from_job_time_s is not None:
+            stopping_s = status.job_time_s - status.stop_from_job_time_s
+            if stopping_s > settings.stop_grace_s:
+                self.kill(
+                    f"worker did not finish its controlled stop within {settings.stop_grace_s:g} s of its own clock"
+                )

@@ -84,6 +84,7 @@ class WorkerShell:
         self._watchdog = BackendWatchdog(0.2, clock)
         self._records_frames = True
         self._lease: RobotLease | None = None  # held until the process ends (the kernel releases it then)
+        self._progress: tuple[int, float] = (0, 0.0)  # ticks done and job time, written by the loop (one assignment)
 
     # reader thread -----------------------------------------------------------------------------------------------
 
@@ -141,24 +142,27 @@ class WorkerShell:
         self._outbox.put_event(Error(kind, f"{type(error).__name__}: {error}"))
         return EXIT_JOB_FAILED
 
-    def _setup_pulse(self, loop_started: threading.Event) -> None:
-        """Heartbeats (tick 0) while the job is built, started and runs its first tick (imports, simulator set-up,
-        JIT compilation); the loop's own heartbeats take over after. The backend bounds this phase separately."""
+    def _beat(self, ended: threading.Event) -> None:
+        """Heartbeats to the backend from a thread of their own, for the whole life of the worker, each with the
+        loop's progress (ticks, job time). The loop may wait for seconds on a busy machine (a simulated scan waits
+        for its renderer and detector): the beat says the worker lives, the progress whether it moves on; the
+        backend judges the two apart (``backend.services.worker_process``)."""
         seq = 0
-        while not loop_started.wait(HEARTBEAT_PERIOD_S):
+        while not ended.wait(HEARTBEAT_PERIOD_S):
             seq += 1
-            self._outbox.put_event(WorkerHeartbeat(seq, 0, 0.0))
+            ticks, time_s = self._progress
+            self._outbox.put_event(WorkerHeartbeat(seq, ticks, time_s))
 
     def _run_job(self, start: Start) -> int:
         self._watchdog.timeout_s = start.backend_silence_s
-        loop_started = threading.Event()
-        threading.Thread(target=self._setup_pulse, args=(loop_started,), name="worker-setup-pulse", daemon=True).start()
+        ended = threading.Event()
+        threading.Thread(target=self._beat, args=(ended,), name="worker-beat", daemon=True).start()
         try:
-            return self._build_and_run(start, loop_started)
+            return self._build_and_run(start)
         finally:
-            loop_started.set()
+            ended.set()
 
-    def _build_and_run(self, start: Start, loop_started: threading.Event) -> int:
+    def _build_and_run(self, start: Start) -> int:
         if start.robot_lease is not None:  # before anything that can move the arm is built
             try:
                 self._lease = RobotLease(Path(start.robot_lease))
@@ -179,15 +183,8 @@ class WorkerShell:
         writer.start()
         try:
             job.start()
-            stats = self._loop(job, writer, start, loop_started)
-            finished = threading.Event()  # heartbeats go on while the job reports (a scan reconstructs its images)
-            threading.Thread(
-                target=self._setup_pulse, args=(finished,), name="worker-result-pulse", daemon=True
-            ).start()
-            try:
-                result = job.result()
-            finally:
-                finished.set()
+            stats = self._loop(job, writer, start)
+            result = job.result()  # the beat goes on meanwhile (a scan reconstructs its images here)
         except Exception as e:
             writer.close()  # keep what was recorded (as .partial) for the backend to register
             return self._fail("job_failed", e)
@@ -240,9 +237,7 @@ class WorkerShell:
         if stop is not None:
             job.request_stop(stop.reason)
 
-    def _loop(
-        self, job: ControlJob, writer: ArtifactWriter, start: Start, loop_started: threading.Event
-    ) -> dict[str, Any]:
+    def _loop(self, job: ControlJob, writer: ArtifactWriter, start: Start) -> dict[str, Any]:
         dt_s = job.dt_s
         publish_period_s = 1.0 / start.telemetry_hz
         step_us: list[float] = []
@@ -251,8 +246,6 @@ class WorkerShell:
         state: str | None = None
         stop_forwarded = False
         next_publish_s = 0.0
-        heartbeat_seq = 0
-        next_heartbeat = self._clock()
         next_tick = self._clock()
         set_link_alive = getattr(job, "set_link_alive", None)
         while True:
@@ -264,8 +257,8 @@ class WorkerShell:
             t0 = time.perf_counter()
             tick = job.step()
             step_us.append(1e6 * (time.perf_counter() - t0))
-            if len(step_us) == 1:  # the first tick may compile (numba) or warm caches; the loop beats from now on
-                loop_started.set()
+            self._progress = (len(step_us), tick.time_s)
+            if len(step_us) == 1:  # the first tick may compile (numba) or warm caches: pace from after it
                 next_tick = self._clock()
             if tick.state != state:
                 state = tick.state
@@ -280,11 +273,6 @@ class WorkerShell:
                 self._outbox.offer_telemetry(tick)
                 writer.record_sample(tick)
                 next_publish_s = max(next_publish_s + publish_period_s, tick.time_s)
-            now = self._clock()
-            if now >= next_heartbeat:
-                heartbeat_seq += 1
-                self._outbox.put_event(WorkerHeartbeat(heartbeat_seq, len(step_us), tick.time_s))
-                next_heartbeat = now + HEARTBEAT_PERIOD_S
             if tick.done:
                 break
             if start.realtime:

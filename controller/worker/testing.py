@@ -28,6 +28,7 @@ _ALLOWED = {
     "retract_ticks",
     "fail_at_tick",
     "hang_at_tick",
+    "tick_wait_s",
     "self_stop_at_tick",
     "gains_file",
 }
@@ -42,6 +43,7 @@ class HoldJob:
     retract_ticks: int = 5
     fail_at_tick: int | None = None
     hang_at_tick: int | None = None
+    tick_wait_s: float = 0.0  # each tick waits this long (as a simulated scan waits for its renderer on a busy machine)
     self_stop_at_tick: int | None = None
     gains_file: str | None = None  # not used; reported back so tests can check what a scan's plan hands a job
 
@@ -76,6 +78,8 @@ class HoldJob:
             raise RuntimeError(f"hold job: injected failure at tick {self._tick}")
         if self.hang_at_tick is not None and self._tick >= self.hang_at_tick:
             time.sleep(3600.0)
+        if self.tick_wait_s > 0:
+            time.sleep(self.tick_wait_s)
         if self.self_stop_at_tick is not None and self._tick == self.self_stop_at_tick and self._stop_reason is None:
             self._stop_reason, self._self_stopped = f"safety: injected stop at tick {self._tick}", True
         if self._state == "hold" and (self._stop_reason is not None or self._tick >= self.ticks):

@@ -89,14 +89,34 @@ def test_killed_worker_aborts_the_scan_and_keeps_its_frames(
 class TestFaultyJobs:
     @pytest.fixture
     def worker_options(self) -> dict[str, Any]:
-        return {"job_params": {"ticks": 100_000, "hang_at_tick": 20}, "worker_timeout_s": 0.5}
+        return {"job_params": {"ticks": 100_000, "hang_at_tick": 20}, "stall_timeout_s": 1.0}
 
     def test_a_hung_worker_is_killed_and_the_scan_aborted(
         self, client: TestClient, seeded: dict[str, int], clinician: dict[str, str]
     ) -> None:
         scan_id = _start(client, seeded, clinician)
         scan = wait_for_state(client, scan_id, clinician, ("aborted", "done"))
-        assert scan["state"] == "aborted" and "worker silent for" in scan["abort_reason"]
+        # It still beats (its beat has a thread of its own), but its loop makes no tick: hung, not slow.
+        assert scan["state"] == "aborted" and "worker made no progress for" in scan["abort_reason"]
+
+
+@pytest.mark.sqlite_only
+class TestCrawlingJob:
+    """Ticks that each take longer than the worker timeout (0.5 s here): a loop that crawls, as a simulated scan
+    does while it waits for its renderer on a busy machine. It lives (its beat has a thread of its own) and it
+    progresses, so it is slow, not dead: it ends done."""
+
+    @pytest.fixture
+    def worker_options(self) -> dict[str, Any]:
+        return {"job_params": {"ticks": 6, "tick_wait_s": 0.8, "retract_ticks": 1}, "worker_timeout_s": 0.5}
+
+    def test_a_crawling_worker_is_not_killed(
+        self, client: TestClient, seeded: dict[str, int], clinician: dict[str, str]
+    ) -> None:
+        scan_id = _start(client, seeded, clinician)
+        scan = wait_for_state(client, scan_id, clinician, ("aborted", "done"), timeout_s=120)
+        assert scan["state"] == "done", scan["abort_reason"]
+        assert scan["report"]["ticks"] == 7
 
 
 @pytest.mark.sqlite_only

@@ -261,6 +261,8 @@ def test_the_audit_page_lists_refused_requests_and_filters_by_who_and_outcome(
 def test_an_admin_changes_a_role_and_sets_a_new_password(page: Page, server: Server, shoot: Shoot) -> None:
     username = f"tech-{int(time.time())}"
     sign_in(page, server, path="/users")
+    # The page is drawn once the list is in (on a busy machine a form filled earlier may be the superseded one).
+    expect(page.locator("#user-list table")).to_be_visible()
     page.get_by_label("User name").fill(username)
     page.get_by_label("Full name").fill("Temporary Technician")
     page.get_by_label("Role", exact=True).select_option("technician")
@@ -287,6 +289,37 @@ def test_an_admin_changes_a_role_and_sets_a_new_password(page: Page, server: Ser
         assert token.status_code == 200 and token.json()["role"] == "clinician"
     page.goto(f"{server.url}/audit?resource=user&who={ADMIN[0]}")
     expect(page.locator("#audit-results")).to_contain_text("technician → clinician")
+
+
+def test_a_technician_edits_a_robots_calibration_and_bad_numbers_are_refused_before_saving(
+    page: Page, server: Server, clinic: dict[str, Any], console_log: ConsoleLog, shoot: Shoot
+) -> None:
+    console_log.allow("status of 422")  # the server refuses the 9 kg probe; the page says why, in the form
+    sign_in(page, server, path="/robots")  # the admin, who may do what a technician does here
+    expect(page.locator("#robot-list table")).to_be_visible()
+    page.get_by_role("button", name=f"Edit the calibration of {ROBOT}").click()
+    form = page.get_by_role("form", name=f"Calibration of {ROBOT}")
+    form.get_by_label("F/T bias").fill("0.5 -0.2 1.1")  # three of the six
+    form.get_by_role("button", name="Save calibration").click()
+    expect(form.locator(".form-error")).to_contain_text("ft_bias: give 6 numbers")
+    form.get_by_label("Probe mount T_flange_probe").fill("1 0 0 0\n0 1 0 0\n0 0 1 0.2\n0 0 0 1")
+    form.get_by_label("F/T bias").fill("0.5 -0.2 1.1 0.01 0 -0.02")
+    form.get_by_label("Probe mass (kg)").fill("9")  # over the API's 5 kg: the server names the field
+    form.get_by_role("button", name="Save calibration").click()
+    expect(form).to_contain_text("less than or equal to 5")
+    form.get_by_label("Probe mass (kg)").fill("0.35")
+    form.get_by_role("button", name="Save calibration").click()
+    expect(page.locator("#status")).to_contain_text(f"Calibration of {ROBOT} saved")
+    shoot("robots-calibration")
+    with server.api() as api:
+        robot = api.get(f"/robots/{clinic['robot_id']}", headers=clinic["admin"]).json()
+    assert robot["calibration"]["ft_bias"] == [0.5, -0.2, 1.1, 0.01, 0.0, -0.02]
+    assert (
+        robot["calibration"]["T_flange_probe"][2] == [0.0, 0.0, 1.0, 0.2]
+        and robot["calibration"]["probe_mass_kg"] == 0.35
+    )
+    with server.api() as api:  # leave the module's robot as it was found (nominal)
+        api.patch(f"/robots/{clinic['robot_id']}", json={"calibration": {}}, headers=clinic["admin"]).raise_for_status()
 
 
 def test_the_api_docs_work_with_every_other_host_blocked(page: Page, server: Server, shoot: Shoot) -> None:

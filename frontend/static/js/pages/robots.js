@@ -1,10 +1,69 @@
 // Robots: simulated or xArm, what each is doing, a stop that is always accepted, a latched stop to acknowledge
-// (after an aborted scan nothing starts on the robot until a person does), and (technicians) adding one.
+// (after an aborted scan nothing starts on the robot until a person does), and (technicians) adding one and
+// editing what was measured on it (its calibration).
 
-import { ApiError, get, post, session } from "../api.js";
+import { ApiError, get, patch, post, session } from "../api.js";
 import { announce, clearErrors, confirmDialog, field, fmtDateTime, h, pageTitle, showApiError, stopSummary, table } from "../ui.js";
 
 const BADGE = { idle: "ready", stopped: "stopped" };
+
+/** Numbers typed by a person: blank is none (the robot model's nominal value); anything else must be `count` numbers. */
+function numbers(text, count, what) {
+  const parts = text.trim() ? text.trim().split(/[\s,;]+/) : [];
+  if (!parts.length) return null;
+  const values = parts.map(Number);
+  if (values.length !== count || values.some((v) => !Number.isFinite(v))) {
+    throw new Error(`${what}: give ${count} numbers (got ${JSON.stringify(text.trim())}), or leave it blank for the nominal value`);
+  }
+  return values;
+}
+
+/** The calibration form of one robot: the probe mount, the F/T sensor's bias, the probe's mass, a note. */
+function calibrationEditor(robot, onSaved) {
+  const c = robot.calibration || {};
+  const mount = field({
+    label: "Probe mount T_flange_probe",
+    name: "T_flange_probe",
+    help: "4 × 4 transform flange → probe tip in metres, 16 numbers row by row; blank: the nominal mount",
+    value: c.T_flange_probe ? c.T_flange_probe.map((row) => row.join(" ")).join("\n") : "",
+  });
+  const bias = field({ label: "F/T bias", name: "ft_bias", help: "Fx Fy Fz [N] Tx Ty Tz [N·m]; blank: none", value: c.ft_bias ? c.ft_bias.join(" ") : "" });
+  const mass = field({ label: "Probe mass (kg)", name: "probe_mass_kg", type: "number", step: "any", value: c.probe_mass_kg ?? "" });
+  const notes = field({ label: "Notes", name: "notes", value: c.notes || "", maxlength: 500 });
+  const form = h(
+    "form",
+    { class: "card", novalidate: true, "aria-label": `Calibration of ${robot.name}` },
+    h("h2", {}, `Calibration of ${robot.name}`),
+    h("div", { class: "grid2" }, mount, bias, mass, notes),
+    h("p", { class: "form-error", role: "alert" }),
+    h("button", { type: "submit", class: "primary" }, "Save calibration"),
+  );
+  form.addEventListener("submit", async (event) => {
+    event.preventDefault();
+    clearErrors(form);
+    let calibration;
+    try {
+      const flat = numbers(mount.input.value, 16, "T_flange_probe");
+      calibration = {
+        T_flange_probe: flat && [0, 4, 8, 12].map((i) => flat.slice(i, i + 4)),
+        ft_bias: numbers(bias.input.value, 6, "ft_bias"),
+        probe_mass_kg: mass.input.value === "" ? null : Number(mass.input.value),
+        notes: notes.input.value,
+      };
+    } catch (error) {
+      form.querySelector(".form-error").textContent = error.message;
+      return;
+    }
+    try {
+      await patch(`/robots/${robot.id}`, { calibration });
+      announce(`Calibration of ${robot.name} saved`);
+      await onSaved();
+    } catch (error) {
+      showApiError(form, error);
+    }
+  });
+  return form;
+}
 
 /** A latched robot, plainly: why and when it stopped, the scan, and the button that releases it. */
 function stopNotice(robot, onAcknowledged) {
@@ -53,7 +112,8 @@ export async function render(main) {
   const role = session.load().role;
   const canEdit = role === "admin" || role === "technician";
   const list = h("div", { id: "robot-list" });
-  main.append(pageTitle("Robots"), list);
+  const editor = h("div", { id: "calibration-editor" });
+  main.append(pageTitle("Robots"), list, editor);
 
   async function load() {
     const robots = await get("/robots?limit=100");
@@ -79,6 +139,17 @@ export async function render(main) {
             },
           }, "Stop"),
         },
+        ...(canEdit
+          ? [{
+            label: "Calibration",
+            cell: (r) => h("button", {
+              type: "button",
+              class: "link",
+              "aria-label": `Edit the calibration of ${r.name}`,
+              onclick: () => editor.replaceChildren(calibrationEditor(r, load)),
+            }, r.calibration && (r.calibration.T_flange_probe || r.calibration.ft_bias) ? "measured · edit" : "nominal · edit"),
+          }]
+          : []),
       ], robots.items, "No robots yet."),
       h("p", { class: "help" }, "Stop is a controlled software stop (lift off, retract); it is not the hardware emergency stop."),
     );
@@ -98,7 +169,7 @@ export async function render(main) {
 
   if (!canEdit) return;
   const kind = field({ label: "Kind", name: "kind", options: [["sim", "simulation"], ["xarm", "xArm 6"]], value: "sim" });
-  const address = field({ label: "Address (xArm only)", name: "address", help: "IP or host name of the xArm controller box", disabled: true });
+  const address = field({ label: "Address (xArm only)", name: "address", help: "IP address of the xArm controller box (host names are refused: what they resolve to can change)", disabled: true });
   kind.input.addEventListener("change", () => {
     address.input.disabled = kind.input.value !== "xarm";
     if (address.input.disabled) address.input.value = "";
