@@ -15,7 +15,7 @@ from controller.worker.rig import RobotNotScanReady, scan_job
 
 PARTIAL_SWEEP_MM = 70.0  # the planned sweep of the stopped scan
 PARTIAL_STOP_Y_MM = 30.0  # where Stop is pressed (S's y; the sweep starts 15 mm before the start mark)
-PARTIAL_SPEED_MM_S = 8.0  # a short test: faster than the 3 mm/s default, under the 10 mm/s cap
+PARTIAL_SPEED_MM_S = 6.0  # a short test: twice the 3 mm/s default, the fastest sweep a plan allows
 
 
 def test_worker_parameters_become_a_plan_and_bad_ones_are_named(phantom_dir: Path) -> None:
