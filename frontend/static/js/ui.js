@@ -33,6 +33,9 @@ export function field({ label, name, type = "text", value = "", help = "", optio
   if (options) {
     input = h("select", { id, name, ...attrs }, options.map(([v, text]) => h("option", { value: v }, text)));
     input.value = value;
+  } else if (type === "textarea") {
+    input = h("textarea", { id, name, ...attrs });
+    input.value = String(value);
   } else {
     input = h("input", { id, name, type, value, ...attrs });
   }

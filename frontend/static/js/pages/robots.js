@@ -24,6 +24,9 @@ function calibrationEditor(robot, onSaved) {
   const mount = field({
     label: "Probe mount T_flange_probe",
     name: "T_flange_probe",
+    type: "textarea",
+    rows: 4,
+    spellcheck: "false",
     help: "4 × 4 transform flange → probe tip in metres, 16 numbers row by row; blank: the nominal mount",
     value: c.T_flange_probe ? c.T_flange_probe.map((row) => row.join(" ")).join("\n") : "",
   });
