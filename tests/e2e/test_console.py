@@ -354,7 +354,9 @@ def test_coronal_image_and_angles_of_a_full_scan(page: Page, scan_server: Server
 # -- technician ------------------------------------------------------------------------------------------------------
 
 
-def test_record_two_demonstrations_fit_a_model_and_approve_it(page: Page, server: Server, shoot: Shoot) -> None:
+def test_record_two_demonstrations_fit_a_model_and_approve_it(
+    page: Page, server: Server, console_log: ConsoleLog, shoot: Shoot
+) -> None:
     sign_in(page, server, path="/demonstrations")
     page.get_by_label("Phantom").fill("parametric-back")
     page.get_by_role("button", name="Start teach session").click()
@@ -383,6 +385,7 @@ def test_record_two_demonstrations_fit_a_model_and_approve_it(page: Page, server
     # Approval needs a confirmation and a second person: the one who fitted the model is told so, nothing changes.
     expect(page.get_by_role("button", name="Approve for scans")).to_be_disabled()
     page.get_by_label("I have reviewed this fit").check()
+    console_log.allow("status of 409")  # the fitter's own approval is refused; the page says why, in the form
     page.get_by_role("button", name="Approve for scans").click()
     expect(page.locator("#approve-form .form-error")).to_contain_text("a second person must approve it")
     expect(page.locator("#approval")).to_have_text("not approved")
