@@ -40,13 +40,12 @@ def static_url() -> Iterator[str]:
 
 
 @pytest.fixture(scope="module")
-def banner(static_url: str) -> Iterator[Any]:
+def banner(static_url: str, playwright_instance: Any) -> Iterator[Any]:
     """``banner(scan, report)``: the banner's id and text (None when the page shows none)."""
-    playwright = pytest.importorskip("playwright.sync_api")
-    if not Path(CHROMIUM).exists():
-        pytest.skip(f"{CHROMIUM} is missing: run `make browser`")
-    with playwright.sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox", "--disable-gpu"], headless=True)
+    browser = playwright_instance.chromium.launch(
+        executable_path=CHROMIUM, args=["--no-sandbox", "--disable-gpu"], headless=True
+    )
+    try:
         page = browser.new_page()
         page.goto(f"{static_url}/css/console.css")  # any page of the origin, so that the modules load from it
 
@@ -61,6 +60,7 @@ def banner(static_url: str) -> Iterator[Any]:
             )
 
         yield render
+    finally:
         browser.close()
 
 
