@@ -16,6 +16,7 @@ import numpy as np
 from controller.dynamics import DynamicsState
 from controller.qp.contact import ContactModel
 from controller.robots.base import Observation
+from controller.tasks.layout import Block, own_view
 from controller.tasks.references import References
 from controller.types import FloatArray
 
@@ -61,3 +62,50 @@ class MotionTask(Task):
     @abc.abstractmethod
     def jacobian(self, ctx: TickContext, S_out: FloatArray, d_out: FloatArray) -> None:
         """Write S (dim, n) and d (dim,) such that the task's measured acceleration is S q̈ + d."""
+
+
+class PdTask(MotionTask):
+    """A motion task driven by a (3, 3) K_P and K_D pair held in its block of the controller's gain buffer
+    (``gains``, shape (2, 3, 3)): the position task (per metre) and the orientation task (per radian)."""
+
+    def __init__(
+        self,
+        block: Block,
+        kp_per_s2: float | FloatArray,
+        kd_per_s: float | FloatArray,
+        weight: float,
+        gains: FloatArray | None = None,
+    ) -> None:
+        super().__init__(weight)
+        self.gains = own_view(block, gains, self.name)  # (2, 3, 3): [K_P [1/s²], K_D [1/s]]
+        self._K_P, self._K_D = self.gains[0], self.gains[1]  # views, made once: the task path reads them every tick
+        self.K_P, self.K_D = as_gain_matrix(kp_per_s2), as_gain_matrix(kd_per_s)
+
+    @property
+    def K_P(self) -> FloatArray:
+        """(3, 3) [1/s²], a view of ``gains``: change it in place or assign it (the values are copied)."""
+        return self._K_P
+
+    @K_P.setter
+    def K_P(self, value: FloatArray) -> None:
+        self._K_P[:] = value
+
+    @property
+    def K_D(self) -> FloatArray:
+        """(3, 3) [1/s], a view of ``gains``."""
+        return self._K_D
+
+    @K_D.setter
+    def K_D(self, value: FloatArray) -> None:
+        self._K_D[:] = value
+
+    def set_impedance(self, stiffness: FloatArray, damping: FloatArray, apparent_inertia: float) -> None:
+        """Physical stiffness and damping (per metre or per radian) over the inertia the closed loop is given."""
+        np.divide(stiffness, apparent_inertia, out=self.K_P)
+        np.divide(damping, apparent_inertia, out=self.K_D)
+
+
+def as_gain_matrix(gain: float | FloatArray) -> FloatArray:
+    """A scalar gain becomes an isotropic (3, 3) matrix; a matrix is copied."""
+    matrix = np.asarray(gain, dtype=float)
+    return matrix * np.eye(3) if matrix.ndim == 0 else matrix.copy()

@@ -5,10 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from controller.qp.contact import ContactModel
-from controller.tasks.base import MotionTask, TickContext
+from controller.tasks.base import PdTask, TickContext
 from controller.tasks.kernels import orientation_pd
-from controller.tasks.layout import GAINS, own_view
-from controller.tasks.position import as_gain_matrix
+from controller.tasks.layout import GAINS
 from controller.types import FloatArray
 
 # Flat indices of the skew part's (2,1), (0,2), (1,0) entries: the vee map of a 3x3 matrix.
@@ -26,7 +25,7 @@ def rotation_error(R: FloatArray, R_d: FloatArray) -> FloatArray:
     return 0.5 * (E - E.T).reshape(-1)[_VEE]
 
 
-class OrientationTask(MotionTask):
+class OrientationTask(PdTask):
     name = "orientation"
 
     def __init__(
@@ -36,33 +35,12 @@ class OrientationTask(MotionTask):
         weight: float,
         gains: FloatArray | None = None,
     ) -> None:
-        """``gains``: this task's block of the controller's gain buffer (``GAINS.orientation``); a new one if None."""
-        super().__init__(weight)
-        self.gains = own_view(GAINS.orientation, gains, "orientation")  # (2, 3, 3): [K_P [1/s²], K_D [1/s]]
-        self._K_P, self._K_D = self.gains[0], self.gains[1]  # views, made once: the task path reads them every tick
-        self.K_P, self.K_D = as_gain_matrix(kp_per_s2), as_gain_matrix(kd_per_s)
-
-    @property
-    def K_P(self) -> FloatArray:
-        """(3, 3) [1/s²], a view of ``gains``: change it in place or assign it (the values are copied)."""
-        return self._K_P
-
-    @K_P.setter
-    def K_P(self, value: FloatArray) -> None:
-        self._K_P[:] = value
-
-    @property
-    def K_D(self) -> FloatArray:
-        """(3, 3) [1/s], a view of ``gains``."""
-        return self._K_D
-
-    @K_D.setter
-    def K_D(self, value: FloatArray) -> None:
-        self._K_D[:] = value
+        """``gains``: this task's block of the controller's gain buffer (``GAINS.orientation``); a new one if None.
+        ``set_impedance`` takes [N·m/rad], [N·m·s/rad] and the apparent inertia [kg·m²]."""
+        super().__init__(GAINS.orientation, kp_per_s2, kd_per_s, weight, gains)
 
     def set_impedance(self, K_P_nm_rad: FloatArray, K_D_nms_rad: FloatArray, apparent_inertia_kgm2: float) -> None:
-        np.divide(K_P_nm_rad, apparent_inertia_kgm2, out=self.K_P)
-        np.divide(K_D_nms_rad, apparent_inertia_kgm2, out=self.K_D)
+        super().set_impedance(K_P_nm_rad, K_D_nms_rad, apparent_inertia_kgm2)
 
     def dim(self, contact: ContactModel) -> int:
         return 3

@@ -8,16 +8,14 @@ damping [N/m], [N·s/m] with the apparent mass the closed loop is given.
 
 from __future__ import annotations
 
-import numpy as np
-
 from controller.qp.contact import ContactModel
-from controller.tasks.base import MotionTask, TickContext
+from controller.tasks.base import PdTask, TickContext
 from controller.tasks.kernels import projected_pd, projected_rows
-from controller.tasks.layout import GAINS, own_view
+from controller.tasks.layout import GAINS
 from controller.types import FloatArray
 
 
-class PositionTask(MotionTask):
+class PositionTask(PdTask):
     name = "position"
 
     def __init__(
@@ -27,33 +25,12 @@ class PositionTask(MotionTask):
         weight: float,
         gains: FloatArray | None = None,
     ) -> None:
-        """``gains``: this task's block of the controller's gain buffer (``GAINS.position``); a new one if None."""
-        super().__init__(weight)
-        self.gains = own_view(GAINS.position, gains, "position")  # (2, 3, 3): [K_P [1/s²], K_D [1/s]]
-        self._K_P, self._K_D = self.gains[0], self.gains[1]  # views, made once: the task path reads them every tick
-        self.K_P, self.K_D = as_gain_matrix(kp_per_s2), as_gain_matrix(kd_per_s)
-
-    @property
-    def K_P(self) -> FloatArray:
-        """(3, 3) [1/s²], a view of ``gains``: change it in place or assign it (the values are copied)."""
-        return self._K_P
-
-    @K_P.setter
-    def K_P(self, value: FloatArray) -> None:
-        self._K_P[:] = value
-
-    @property
-    def K_D(self) -> FloatArray:
-        """(3, 3) [1/s], a view of ``gains``."""
-        return self._K_D
-
-    @K_D.setter
-    def K_D(self, value: FloatArray) -> None:
-        self._K_D[:] = value
+        """``gains``: this task's block of the controller's gain buffer (``GAINS.position``); a new one if None.
+        ``set_impedance`` takes [N/m], [N·s/m] and the apparent mass [kg]."""
+        super().__init__(GAINS.position, kp_per_s2, kd_per_s, weight, gains)
 
     def set_impedance(self, K_P_n_m: FloatArray, K_D_n_s_m: FloatArray, apparent_mass_kg: float) -> None:
-        np.divide(K_P_n_m, apparent_mass_kg, out=self.K_P)
-        np.divide(K_D_n_s_m, apparent_mass_kg, out=self.K_D)
+        super().set_impedance(K_P_n_m, K_D_n_s_m, apparent_mass_kg)
 
     def dim(self, contact: ContactModel) -> int:
         return contact.n_u_linear
@@ -76,9 +53,3 @@ class PositionTask(MotionTask):
     def jacobian(self, ctx: TickContext, S_out: FloatArray, d_out: FloatArray) -> None:
         """S = Uᵀ J_lin, d = Uᵀ (J̇q̇)_lin (classical acceleration of the tip, world axes)."""
         projected_rows(ctx.U_world, ctx.dyn.J_world, ctx.dyn.dJdq_world, S_out, d_out)
-
-
-def as_gain_matrix(gain: float | FloatArray) -> FloatArray:
-    """A scalar gain becomes an isotropic (3, 3) matrix; a matrix is copied."""
-    matrix = np.asarray(gain, dtype=float)
-    return matrix * np.eye(3) if matrix.ndim == 0 else matrix.copy()
