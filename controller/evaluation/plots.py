@@ -4,6 +4,7 @@ measured against true, one panel per angle."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -49,10 +50,7 @@ def bland_altman_figure(series: AngleSeries, summary: PopulationSummary, path: P
         ax.set_title(f"{name}: Bland–Altman (n = {int(ok.sum())})")
         ax.legend(loc="upper left", fontsize=8)
         ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def measured_vs_true_figure(series: AngleSeries, path: Path) -> Path:
@@ -71,6 +69,10 @@ def measured_vs_true_figure(series: AngleSeries, path: Path) -> Path:
         ax.set_title(f"{name}: measured vs true")
         ax.legend(loc="upper left", fontsize=8)
         ax.grid(alpha=0.3)
+    return _save(plt, fig, path)
+
+
+def _save(plt: Any, fig: Any, path: Path) -> Path:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
