@@ -135,12 +135,18 @@ def test_a_worker_process_keeps_running_on_heartbeats_and_stops_when_they_end(tm
     link.send(
         Start(scan_id=1, job="hold", params=params, artifact_dir=str(tmp_path), realtime=True, backend_silence_s=1.0)
     )
-    for seq in range(40):  # 2 s of heartbeats every 50 ms
+    # Heartbeats every 50 ms until the loop has run 100 ticks (1 s of job time). Counted in the worker's ticks, not
+    # in the test's seconds: on a loaded machine the process may take seconds to import and start its loop, and
+    # a fixed 2 s window then saw too few ticks although nothing was wrong.
+    started = time.monotonic()
+    seq, ticks = 0, 0
+    while ticks <= 100 and time.monotonic() - started < 60.0:
         link.send(Heartbeat(seq))
+        seq += 1
         time.sleep(0.05)
+        ticks = max((e.tick for e in list(events) if isinstance(e, WorkerHeartbeat)), default=0)
     assert not [e for e in events if isinstance(e, SafetyNotice | Done)], "stopped although the backend spoke"
-    held = [e for e in events if isinstance(e, WorkerHeartbeat)]
-    assert held and max(h.tick for h in held) > 50  # the loop was running all along
+    assert ticks > 100, f"the loop ran {ticks} ticks in 60 s of heartbeats"
     assert proc.wait(30) == EXIT_OK  # silence from here on
     reader.join(10)
     notice = next(e for e in events if isinstance(e, SafetyNotice))
