@@ -26,7 +26,7 @@ from pydicom.dataset import Dataset, FileMetaDataset
 from pydicom.uid import PYDICOM_IMPLEMENTATION_UID, UID, ExplicitVRLittleEndian
 
 from backend.db.tables import Patient, Scan, Sex
-from backend.exports.report import ScanReport
+from backend.exports.report import ScanReport, completeness_statement
 from backend.settings import DicomSettings
 
 SECONDARY_CAPTURE = "1.2.840.10008.5.1.4.1.1.7"
@@ -65,11 +65,15 @@ class InstanceIdentity:
     sop_instance_uid: str
 
 
+def _deg(value: float | None) -> str:
+    return "not measured" if value is None else f"{value:.1f} deg"
+
+
 def angle_summary(report: ScanReport) -> str:
     """One line per curve, top to bottom, e.g. ``T5–T12 convex right: SPA 27.9°, Cobb estimate 30.4°``."""
     lines = []
     for c in report.curves:
-        line = f"{c.level_text} convex {c.convex}: SPA {c.spa_deg:.1f} deg, Cobb estimate {c.cobb_estimate_deg:.1f} deg"
+        line = f"{c.level_text} convex {c.convex}: SPA {_deg(c.spa_deg)}, Cobb estimate {_deg(c.cobb_estimate_deg)}"
         if c.cobb_equivalent is not None:
             low, high = c.cobb_equivalent.ci95_deg
             eq = c.cobb_equivalent
@@ -79,7 +83,9 @@ def angle_summary(report: ScanReport) -> str:
         lines.append(f"max Cobb estimate {report.max_cobb_estimate_deg:.1f} deg")
     summary = "; ".join(lines) or "no curve found"
     if report.is_partial and report.completeness is not None:
-        return f"{report.completeness.statement()} {summary}"  # a stopped sweep's angles never read as whole
+        return (
+            f"{completeness_statement(report.completeness)} {summary}"  # a stopped sweep's angles never read as whole
+        )
     return summary
 
 

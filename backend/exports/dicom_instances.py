@@ -35,7 +35,7 @@ from backend.exports.dicom import (
     to_bytes,
 )
 from backend.exports.dicom_uids import new_uid
-from backend.exports.report import parse_report, png_pixel_spacing_mm
+from backend.exports.report import parse_report, png_pixel_spacing_mm, report_pixel_spacing_mm
 from backend.services import scans
 from backend.settings import DicomSettings
 
@@ -127,7 +127,7 @@ def context(db: Session, store: ArtifactStore, scan_id: int, settings: DicomSett
 
 def coronal_image(db: Session, store: ArtifactStore, scan_id: int, settings: DicomSettings) -> ExportedObject:
     ctx, png = context(db, store, scan_id, settings)
-    spacing = ctx.report.pixel_spacing_mm() or png_pixel_spacing_mm(png)
+    spacing = report_pixel_spacing_mm(ctx.report) or png_pixel_spacing_mm(png)
     if spacing is None:
         raise Conflict(
             f"scan {scan_id}: the coronal image's pixel spacing is unknown (neither report.coronal.pixel_spacing_mm "

@@ -27,7 +27,7 @@ from pydicom.valuerep import DA, TM
 
 from backend.exports.dicom import COMPREHENSIVE_SR, MANUFACTURER, InstanceIdentity, StudyContext, da, tm
 from backend.exports.dicom_uids import derived_uid
-from backend.exports.report import Curve
+from backend.exports.report import CurveRecord, completeness_statement
 
 LOCAL_SCHEME = "99SONOSPINE"
 COBB_ANGLE = hd.sr.CodedConcept("285285000", "SCT", "Cobb angle")
@@ -56,7 +56,11 @@ def vertebra(level: str) -> hd.sr.CodedConcept | None:
     return None if code is None else hd.sr.CodedConcept(code.value, code.scheme_designator, code.meaning)
 
 
-def _group(index: int, curve: Curve, ctx: StudyContext) -> hd.sr.MeasurementsAndQualitativeEvaluations:
+def _angle(name: hd.sr.CodedConcept, value_deg: float | None) -> hd.sr.Measurement | None:
+    return None if value_deg is None else hd.sr.Measurement(name=name, value=round(value_deg, 1), unit=DEGREE)
+
+
+def _group(index: int, curve: CurveRecord, ctx: StudyContext) -> hd.sr.MeasurementsAndQualitativeEvaluations:
     eq = curve.cobb_equivalent
     if eq is not None:
         low, high = eq.ci95_deg
@@ -70,14 +74,13 @@ def _group(index: int, curve: Curve, ctx: StudyContext) -> hd.sr.MeasurementsAnd
                 lower_measurement_uncertainty=round(max(eq.deg - low, 0.0), 1),
             ),
         )
-    else:
+    elif curve.cobb_estimate_deg is not None:
         cobb = hd.sr.Measurement(name=COBB_ANGLE, value=round(curve.cobb_estimate_deg, 1), unit=DEGREE)
-    measurements = [
-        cobb,
-        hd.sr.Measurement(name=SPA, value=round(curve.spa_deg, 1), unit=DEGREE),
-        hd.sr.Measurement(name=COBB_TILTS, value=round(curve.cobb_estimate_deg, 1), unit=DEGREE),
-    ]
-    sites = [hd.sr.FindingSite(code) for code in (vertebra(lv) for lv in curve.level_list) if code is not None]
+    else:
+        cobb = None
+    # An angle the imaging could not measure (null in the report) is left out, never written as a number.
+    measurements = [m for m in (cobb, _angle(SPA, curve.spa_deg), _angle(COBB_TILTS, curve.cobb_estimate_deg)) if m]
+    sites = [hd.sr.FindingSite(code) for code in (vertebra(lv) for lv in curve.levels or []) if code is not None]
     severity = _SEVERITY.get(eq.category) if eq is not None else None
     evaluations = (
         [hd.sr.QualitativeEvaluation(name=codes.SCT.Severity, value=severity)] if severity is not None else None
@@ -113,7 +116,12 @@ def build_measurement_report(
     report = hd.sr.MeasurementReport(
         observation_context=hd.sr.ObservationContext(observer_device_context=device),
         procedure_reported=PROCEDURE,
-        imaging_measurements=[_group(i, c, ctx) for i, c in enumerate(ctx.report.curves, start=1)] or None,
+        imaging_measurements=[
+            _group(i, c, ctx)
+            for i, c in enumerate(ctx.report.curves, start=1)
+            if c.spa_deg is not None or c.cobb_estimate_deg is not None
+        ]
+        or None,
         title=codes.DCM.ImagingMeasurementReport,
     )
     sr = hd.sr.ComprehensiveSR(
@@ -145,5 +153,5 @@ def build_measurement_report(
     sr.StationName = ctx.settings.station_name
     sr.SOPClassUID = COMPREHENSIVE_SR
     if ctx.report.is_partial and ctx.report.completeness is not None:
-        sr.CompletionFlagDescription = ctx.report.completeness.statement()[:64]  # LO: at most 64 characters
+        sr.CompletionFlagDescription = completeness_statement(ctx.report.completeness)[:64]  # LO: at most 64 characters
     return sr

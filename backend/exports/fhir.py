@@ -33,7 +33,7 @@ from sqlalchemy.orm import Session
 from backend.db.tables import Patient, ReviewStatus, Scan, ScanState, Sex
 from backend.errors import Conflict, NotFound
 from backend.exports.dicom import angle_summary
-from backend.exports.report import Curve, ScanReport, parse_report
+from backend.exports.report import CurveRecord, ScanReport, completeness_statement, parse_report
 from backend.services import patients, reviews, scans
 from backend.services.reviews import Verification
 
@@ -110,28 +110,30 @@ class CobbEquivalent:
     high_deg: float
 
 
-def cobb_equivalent(curve: Curve) -> CobbEquivalent | None:
-    """The curve's Cobb-equivalent with its 95 % interval, when the report carries one (``curves[].cobb_equivalent``
-    = ``{deg, ci95_deg: [low, high], category}``, written by the imaging; read whether the report model types it or
-    keeps it as an extra field)."""
-    value: Any = getattr(curve, "cobb_equivalent", None) or (curve.model_extra or {}).get("cobb_equivalent")
+def cobb_equivalent(curve: CurveRecord) -> CobbEquivalent | None:
+    """The curve's Cobb-equivalent with its 95 % interval, when the imaging gave one that contains its value."""
+    value = curve.cobb_equivalent
     if value is None:
         return None
-    if not isinstance(value, dict):
-        value = value.model_dump() if hasattr(value, "model_dump") else vars(value)
-    try:
-        deg = float(value["deg"])
-        low, high = (float(v) for v in value["ci95_deg"])
-    except (KeyError, TypeError, ValueError):
-        return None
-    return CobbEquivalent(deg, low, high) if low <= deg <= high else None
+    low, high = value.ci95_deg
+    return CobbEquivalent(value.deg, low, high) if low <= value.deg <= high else None
+
+
+def _value_deg(curve: CurveRecord, kind: str) -> float | None:
+    return curve.spa_deg if kind == "spa" else curve.cobb_estimate_deg
+
+
+def _measured_kinds(curve: CurveRecord) -> list[str]:
+    """The angles the imaging measured on this curve: one Observation each (an angle it could not measure has none)."""
+    return [kind for kind in _KINDS if _value_deg(curve, kind) is not None]
 
 
 def _observation(
-    scan: Scan, curve: Curve, index: int, kind: str, verification: Verification | None, ctx: FhirContext
+    scan: Scan, curve: CurveRecord, index: int, kind: str, verification: Verification | None, ctx: FhirContext
 ) -> dict[str, Any]:
     code, display, standard = _KINDS[kind]
-    value = curve.spa_deg if kind == "spa" else curve.cobb_estimate_deg
+    value = _value_deg(curve, kind)
+    assert value is not None, "only measured kinds become Observations (_measured_kinds)"
     codings = [{"system": ctx.code_system, "code": code, "display": display}]
     if standard is not None:
         codings.append(standard)
@@ -222,7 +224,7 @@ def observations_of(found: FinishedScan, ctx: FhirContext) -> list[dict[str, Any
     return [
         _observation(found.scan, curve, i, kind, found.verification, ctx)
         for i, curve in enumerate(found.report.curves, start=1)
-        for kind in _KINDS
+        for kind in _measured_kinds(curve)
     ]
 
 
@@ -239,7 +241,7 @@ def observation(db: Session, observation_id_: str, ctx: FhirContext) -> dict[str
     except ValueError as e:
         raise NotFound("Observation", observation_id_) from e
     found = finished(db, scan_id)
-    if not 1 <= index <= len(found.report.curves):
+    if not 1 <= index <= len(found.report.curves) or parts[4] not in _measured_kinds(found.report.curves[index - 1]):
         raise NotFound("Observation", observation_id_)
     return _observation(found.scan, found.report.curves[index - 1], index, parts[4], found.verification, ctx)
 
@@ -248,8 +250,8 @@ def report_resource(found: FinishedScan, ctx: FhirContext) -> dict[str, Any]:
     scan, report, verification = found.scan, found.report, found.verification
     results = [
         {"reference": f"Observation/{observation_id(scan.id, i, kind)}"}
-        for i in range(1, len(report.curves) + 1)
-        for kind in _KINDS
+        for i, curve in enumerate(report.curves, start=1)
+        for kind in _measured_kinds(curve)
     ]
     measured = angle_summary(report)
     body: dict[str, Any] = {
@@ -276,7 +278,7 @@ def report_resource(found: FinishedScan, ctx: FhirContext) -> dict[str, Any]:
     else:
         body["note"] = [{"text": "Preliminary: measured automatically, not yet signed by a clinician."}]
     if report.is_partial and report.completeness is not None:
-        body["note"].insert(0, {"text": report.completeness.statement()})
+        body["note"].insert(0, {"text": completeness_statement(report.completeness)})
     if report.max_cobb_estimate_deg is not None and report.max_cobb_estimate_deg >= SCOLIOSIS_THRESHOLD_DEG:
         snomed = {"system": SNOMED, "code": "298382003", "display": "Scoliosis deformity of spine"}
         body["conclusionCode"] = [{"coding": [snomed]}]

@@ -24,7 +24,7 @@ from sqlalchemy.orm import Session
 from backend.artifacts import ArtifactStore
 from backend.db.tables import FINAL_SCAN_STATES, Patient, Scan, ScanEventKind
 from backend.errors import Conflict
-from backend.exports.report import REPORT_SCHEMA, ScanReport, parse_report
+from backend.exports.report import REPORT_SCHEMA, ScanReport, completeness_statement, parse_report
 from backend.services import reviews, scans
 from backend.services.reviews import Verification
 
@@ -89,11 +89,9 @@ def review_lines(review: Verification | None) -> tuple[str, list[str]]:
 
 def _row_of(report: ScanReport, rows: int, y_mm: float) -> float | None:
     """Image row of patient height ``y_mm`` (cranial at the top), as the console draws it; None if unknown."""
-    c = report.coronal
-    display = c.get("display")
-    c = c.get("projection") or c
-    if isinstance(display, dict) and display.get("mm_per_px"):
-        return (float(display["top_y_mm"]) - y_mm) / float(display["mm_per_px"])
+    if report.coronal is None:
+        return None
+    c = report.coronal.projection
     origin, spacing = c.get("origin_mm"), c.get("pixel_spacing_mm")
     if isinstance(origin, list) and len(origin) == 2 and isinstance(spacing, int | float) and spacing > 0:
         return rows - 1 - (y_mm - float(origin[1])) / float(spacing)
@@ -108,9 +106,8 @@ def _coronal(
     ax.imshow(image, cmap="gray", interpolation="nearest")
     ax.set_axis_off()
     rows, cols = image.shape
-    grid = report.coronal.get("projection") or report.coronal
-    shape = grid.get("shape_yx") if isinstance(grid, dict) else None
-    drawable = "display" in report.coronal or (isinstance(shape, list) and tuple(shape) == (rows, cols))
+    shape = report.coronal.projection.get("shape_yx") if report.coronal is not None else None
+    drawable = isinstance(shape, list) and tuple(shape) == (rows, cols)  # the stored image is the projection itself
     for k, curve in enumerate(report.curves if drawable and draw_curves else []):
         color = CURVE_COLORS[k % len(CURVE_COLORS)]
         top, bottom = _row_of(report, rows, curve.upper_mm), _row_of(report, rows, curve.lower_mm)
@@ -123,7 +120,7 @@ def _coronal(
         ax.text(
             cols / 2,
             min(top, bottom) - 4,
-            f"{curve.level_text}  Cobb {curve.cobb_estimate_deg:.1f}°",
+            f"{curve.level_text}  Cobb {_fmt(curve.cobb_estimate_deg, 1, '°')}",
             color=color,
             ha="center",
             va="bottom",
@@ -139,30 +136,28 @@ def _measurement_text(report: ScanReport) -> list[str]:
         lines.append("No curve found.")
     for k, curve in enumerate(report.curves, start=1):
         lines.append(f"Curve {k}: {curve.level_text}, convex {curve.convex}")
-        lines.append(f"  SPA {curve.spa_deg:.1f}°, Cobb estimate {curve.cobb_estimate_deg:.1f}°")
+        lines.append(f"  SPA {_fmt(curve.spa_deg, 1, '°')}, Cobb estimate {_fmt(curve.cobb_estimate_deg, 1, '°')}")
         if curve.cobb_equivalent is not None:
             eq = curve.cobb_equivalent
             lines.append(
                 f"  Cobb-equivalent {eq.deg:.1f}° (95 % {eq.ci95_deg[0]:.1f}–{eq.ci95_deg[1]:.1f}°), {eq.category}"
             )
-    extra: dict[str, Any] = report.model_extra or {}
-    gaps = (extra.get("coverage") or {}).get("gaps") or []
+    gaps = report.coverage.gaps if report.coverage is not None else []
     if gaps:
         lines.append(
             "Coverage gaps (no good detections): "
             + "; ".join(
-                f"{g['from_mm']:.0f}–{g['to_mm']:.0f} mm" + (f" ({', '.join(g['levels'])})" if g.get("levels") else "")
-                for g in gaps
+                f"{g.from_mm:.0f}–{g.to_mm:.0f} mm" + (f" ({', '.join(g.levels)})" if g.levels else "") for g in gaps
             )
         )
-    force, tracking = extra.get("force") or {}, extra.get("tracking") or {}
+    force, tracking = report.force, report.tracking
     lines += [
         "",
         "During the sweep:",
-        f"  target force {_fmt(force.get('target_n'), 1, 'N')}",
-        f"  force error RMS {_fmt(force.get('rms_error_n'), 2, 'N')}, max {_fmt(force.get('max_abs_error_n'), 2, 'N')}",
-        f"  lateral tracking RMS {_fmt(tracking.get('lateral_rms_mm'), 2, 'mm')}",
-        f"  ultrasound frames {extra.get('frames', '—')}",
+        f"  target force {_fmt(force.target_n, 1, 'N')}",
+        f"  force error RMS {_fmt(force.rms_error_n, 2, 'N')}, max {_fmt(force.max_abs_error_n, 2, 'N')}",
+        f"  lateral tracking RMS {_fmt(tracking.lateral_rms_mm, 2, 'mm')}",
+        f"  ultrasound frames {report.frames}",
     ]
     return lines
 
@@ -197,8 +192,8 @@ def build_pdf(
     report = parse_report(scan.id, scan.report) if measured else None
     top = y - 0.004 - 0.013 * len(review_text)  # under the header and the reading, above the image's title
     if report is not None and report.is_partial and report.completeness is not None:
-        fig.text(0.07, top, report.completeness.statement(), fontsize=8.5, weight="bold", color=PRELIMINARY_COLOR,
-                 va="top", wrap=True)  # fmt: skip
+        statement = completeness_statement(report.completeness)
+        fig.text(0.07, top, statement, fontsize=8.5, weight="bold", color=PRELIMINARY_COLOR, va="top", wrap=True)
     if report is not None and not report.has_result:
         fig.text(0.07, top, no_result_text(scan, report), fontsize=9, weight="bold", va="top", wrap=True)
     elif report is not None:

@@ -213,6 +213,11 @@ class ScanReport(_Part):
     def is_partial(self) -> bool:
         return self.completeness is not None and self.completeness.status == "partial"
 
+    @property
+    def has_result(self) -> bool:
+        """False only when the report says no result could be made; reports older than ``completeness`` have one."""
+        return self.completeness is None or self.completeness.status != "none"
+
     def to_json(self) -> dict[str, Any]:
         document: dict[str, Any] = self.model_dump(mode="json", by_alias=True)
         return document

@@ -12,8 +12,16 @@ from backend.api.state import AppState
 from backend.db.engine import session_scope
 from backend.services import scans
 
+# Every field the scan job writes (controller.scan.report.ScanReport validates it, as the exports do).
 REPORT: dict[str, Any] = {
     "schema": "sonospine.report/1",
+    "state": "done",
+    "stop_reason": None,
+    "force": {"target_n": 10.0, "rms_error_n": 0.2, "max_abs_error_n": 0.7},
+    "tracking": {"lateral_rms_mm": 1.1, "detection_rate": 0.97},
+    "frames": 2150,
+    "durations": {"sweep_s": 72.0, "total_s": 96.0},
+    "sweep": {"start_y_mm": -10.0, "end_y_mm": 420.0, "speed_mm_s": 6.0},
     "curves": [
         {
             "upper_mm": 40.0,
@@ -33,9 +41,12 @@ REPORT: dict[str, Any] = {
         },
     ],
     "max_cobb_estimate_deg": 28.7,
-    "force": {"target_n": 10.0, "rms_error_n": 0.2, "max_abs_error_n": 0.7},
-    "tracking": {"lateral_rms_mm": 1.1},
-    "coronal": {"pixel_spacing_mm": 0.5},
+    "coronal": {
+        "file": "coronal.png",
+        "pixel_spacing_mm": [0.5, 0.5],
+        "view": "posterior",
+        "orientation": "cranial at the top; patient's right on the right",
+    },
     "artifacts": {"coronal": "coronal.png", "telemetry": "telemetry.csv", "frames": "frames.ssf"},
 }
 

@@ -123,7 +123,7 @@ def test_pixel_spacing_from_the_png_when_the_report_has_none(
     client: TestClient, state: AppState, seeded: dict[str, int], actors: dict[Role, Actor]
 ) -> None:
     headers = actors[Role.clinician].headers
-    report = {**REPORT, "coronal": {}}
+    report = {**REPORT, "coronal": None}
     with_dpi = create_scan(client, seeded, headers)
     finish_scan(state, with_dpi, report=report, png=coronal_png(dpi=25.4 / 0.4))
     ds = _dicom(client, f"/api/v1/scans/{with_dpi}/export/dicom", headers)
@@ -212,7 +212,12 @@ def test_the_sr_carries_the_cobb_equivalent_with_its_interval_levels_and_severit
 ) -> None:
     headers = actors[Role.clinician].headers
     report = {**REPORT, "curves": [dict(c) for c in REPORT["curves"]]}
-    report["curves"][0]["cobb_equivalent"] = {"deg": 31.2, "ci95_deg": [27.0, 35.9], "category": "moderate"}
+    report["curves"][0]["cobb_equivalent"] = {
+        "deg": 31.2,
+        "ci95_deg": [27.0, 35.9],
+        "category": "moderate",
+        "model": "with_tilts",
+    }
     scan_id = create_scan(client, seeded, headers)
     finish_scan(state, scan_id, report=report)
     sr = _dicom(client, f"/api/v1/scans/{scan_id}/export/dicom-sr", headers)
@@ -240,3 +245,33 @@ def test_the_sr_carries_the_cobb_equivalent_with_its_interval_levels_and_severit
     assert sites == {"T5 vertebra", "T12 vertebra"}
     severity = [i for i in first if i.ValueType == "CODE" and i.ConceptNameCodeSequence[0].CodeValue == "246112005"]
     assert severity[0].ConceptCodeSequence[0].CodeMeaning == "Moderate"
+
+
+def test_an_angle_the_imaging_could_not_measure_is_left_out_never_written_as_a_number(
+    client: TestClient, state: AppState, seeded: dict[str, int], actors: dict[Role, Actor], integration: dict[str, str]
+) -> None:
+    headers = actors[Role.clinician].headers
+    report = {**REPORT, "curves": [dict(c) for c in REPORT["curves"]]}
+    report["curves"][1]["spa_deg"] = None  # the report's schema allows it: no SPA on this curve
+    scan_id = create_scan(client, seeded, headers)
+    finish_scan(state, scan_id, report=report)
+    fhir = DiagnosticReport.model_validate(
+        client.get(f"/api/v1/fhir/DiagnosticReport/{scan_id}", headers=integration).json()
+    )
+    assert [r.reference.split("-", 2)[2] for r in fhir.result] == ["curve-1-spa", "curve-1-cobb", "curve-2-cobb"]
+    missing = client.get(f"/api/v1/fhir/Observation/scan-{scan_id}-curve-2-spa", headers=integration)
+    assert missing.status_code == 404
+    sr = _dicom(client, f"/api/v1/scans/{scan_id}/export/dicom-sr", headers)
+    groups = [
+        item
+        for container in sr.ContentSequence
+        if container.ValueType == "CONTAINER"
+        for item in container.get("ContentSequence", [])
+        if item.ValueType == "CONTAINER"
+    ]
+    names = [
+        {i.ConceptNameCodeSequence[0].CodeValue for i in g.ContentSequence if i.ValueType == "NUM"} for g in groups
+    ]
+    assert "SPA" in names[0] and "SPA" not in names[1] and "285285000" in names[1]
+    dicom = _dicom(client, f"/api/v1/scans/{scan_id}/export/dicom", headers)
+    assert "T12–L4 convex left: SPA not measured, Cobb estimate 19.9 deg" in dicom.ImageComments

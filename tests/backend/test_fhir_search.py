@@ -51,7 +51,12 @@ def test_search_patients_reports_and_observations(
     plain = create_scan(client, seeded, clinician)
     finish_scan(state, plain)
     interval_report = copy.deepcopy(REPORT)
-    interval_report["curves"][0]["cobb_equivalent"] = {"deg": 31.0, "ci95_deg": [26.9, 35.1], "category": "moderate"}
+    interval_report["curves"][0]["cobb_equivalent"] = {
+        "deg": 31.0,
+        "ci95_deg": [26.9, 35.1],
+        "category": "moderate",
+        "model": "with_tilts",
+    }
     signed = create_scan(client, seeded, clinician)
     finish_scan(state, signed, report=interval_report)
     client.post(f"/api/v1/scans/{signed}/review/sign", json={}, headers=clinician)

@@ -36,11 +36,10 @@ PARTIAL: dict[str, Any] = {
         "levels_method": "estimated from the marks",
     },
 }
-NO_RESULT: dict[str, Any] = {
-    "schema": "sonospine.report/1",
+NO_RESULT: dict[str, Any] = {  # the scan's own fields, and no imaging
+    **{k: v for k, v in REPORT.items() if k not in ("curves", "max_cobb_estimate_deg", "coronal", "artifacts")},
     "state": "aborted",
     "stop_reason": STOP,
-    "curves": [],
     "completeness": {
         "status": "none",
         "reason": f"too few frames to reconstruct (4; at least 11) (the scan stopped: {STOP})",
