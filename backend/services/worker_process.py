@@ -60,7 +60,6 @@ class WorkerExit:
 @dataclass
 class _Status:
     last_heard: float = field(default_factory=time.monotonic)
-    stop_deadline: float | None = None  # set when a stop was asked (wall clock; the grace is judged on the job's)
     kill_reason: str | None = None
     done: Done | None = None
     errors: list[Error] = field(default_factory=list)
@@ -175,8 +174,7 @@ class WorkerProcess:
 
     def request_stop(self, reason: str, abort: bool) -> None:
         """Controlled stop (``abort`` only changes how the outcome is recorded). Never blocks for long."""
-        if self._status.stop_deadline is None:
-            self._status.stop_deadline = time.monotonic() + self._settings.stop_grace_s
+        if self._status.stop_from_job_time_s is None:  # the first stop starts the grace; later ones don't renew it
             self._status.stop_from_job_time_s = self._status.job_time_s
         link = self._link
         if link is None:
