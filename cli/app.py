@@ -11,6 +11,7 @@ from cli import (
     bench_auth,
     bench_controller,
     bench_igtl,
+    bench_loop,
     bench_reconstruction,
     database,
     demo,
@@ -52,6 +53,7 @@ for name, group in {
 bench_app = typer.Typer(help="Benchmarks; each prints JSON with medians (this machine is noisy).", no_args_is_help=True)
 for benchmarks in (
     bench_controller.bench,
+    bench_loop.bench,
     safety.bench,
     faults.bench,
     gains.bench,

@@ -178,7 +178,7 @@ class Done(Message):
     artifacts: list[ArtifactInfo]
     stop_reason: str | None = None
     aborted: bool = False
-    loop: dict[str, float] = field(default_factory=dict)  # ticks, overruns, step time percentiles [µs], drops
+    loop: dict[str, float] = field(default_factory=dict)  # ticks, deadline misses, overruns, lateness, step [µs]
 
 
 COMMANDS: dict[str, type[Message]] = {m.TYPE: m for m in (Start, Stop, Abort, Heartbeat)}

@@ -241,7 +241,8 @@ class WorkerShell:
         dt_s = job.dt_s
         publish_period_s = 1.0 / start.telemetry_hz
         step_us: list[float] = []
-        overruns = 0
+        late_us: list[float] = []  # how late each paced tick started after its slot [µs]
+        overruns = deadline_misses = 0
         tick: JobTick | None = None
         state: str | None = None
         stop_forwarded = False
@@ -254,6 +255,8 @@ class WorkerShell:
                 stop_forwarded = True
             if set_link_alive is not None:  # the job's safety monitor hears what the watchdog hears
                 set_link_alive(not self._watchdog.expired())
+            if start.realtime and step_us:
+                late_us.append(max(0.0, 1e6 * (self._clock() - next_tick)))
             t0 = time.perf_counter()
             tick = job.step()
             step_us.append(1e6 * (time.perf_counter() - t0))
@@ -276,6 +279,8 @@ class WorkerShell:
             if tick.done:
                 break
             if start.realtime:
+                if len(step_us) > 1 and self._clock() > next_tick + dt_s:  # the tick's work outlasted its period
+                    deadline_misses += 1
                 next_tick += dt_s
                 delay = next_tick - self._clock()
                 if delay > 0:
@@ -283,11 +288,15 @@ class WorkerShell:
                 elif delay < -dt_s:  # fell behind by more than a tick: count it, don't try to catch up
                     overruns += 1
                     next_tick = self._clock()
-        steps = np.asarray(step_us)
+        steps, late = np.asarray(step_us), np.asarray(late_us or [0.0])
         return {
             "ticks": len(step_us),
             "overruns": overruns,
+            "deadline_misses": deadline_misses,
             "step_median_us": float(np.median(steps)),
             "step_p99_us": float(np.percentile(steps, 99)),
+            "late_median_us": float(np.median(late)),
+            "late_p99_us": float(np.percentile(late, 99)),
+            "late_max_us": float(late.max()),
             "telemetry_dropped": self._outbox.dropped,
         }
