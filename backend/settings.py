@@ -69,6 +69,13 @@ class WorkerSettings(BaseModel):
     )
     telemetry_hz: float = Field(100.0, ge=50, le=1000, description="telemetry publishing and recording rate")
     realtime: bool = Field(True, description="pace the control job at its own dt (off: as fast as it can run)")
+    rt_priority: int = Field(
+        10,
+        ge=0,
+        le=49,
+        description="SCHED_FIFO priority of a hardware robot's paced control loop where the OS permits it (0: the "
+        "normal class; simulated robots always run in it); see controller/worker/scheduling.py",
+    )
     scan_job: str = Field(
         "scan", description="control job a scan runs (see controller.worker.jobs; 'scan' needs job_params.phantom_dir)"
     )

@@ -3,7 +3,8 @@
 The real worker process (``python -m controller.worker``, as the backend starts it) runs the board job — the
 QP controller against the simulated arm, paced in real time at its control period — while this process sends it
 the backend's heartbeats. Each phase runs under a CPU load made with ``stress-ng --cpu K`` (Debian; ``make
-stress-ng``) and with the worker at a given nice value. The worker's own loop statistics answer the question:
+stress-ng``) and with the loop's real-time priority (``controller.worker.scheduling``: 0 = the normal class).
+The worker's own loop statistics answer the question:
 deadline misses (ticks whose command was not out within their period), how late paced ticks started (median, p99,
 max) and the step time. Prints JSON, one entry per phase, all in one run (compare phases, not runs: the machine is
 noisy).
@@ -28,6 +29,7 @@ import typer
 
 from controller.worker.link import Link
 from controller.worker.protocol import EVENTS, Done, Heartbeat, Start
+from controller.worker.scheduling import MAX_RT_PRIORITY
 
 bench = typer.Typer()
 
@@ -51,7 +53,7 @@ def _cpu_load(hogs: int) -> Iterator[None]:
         process.wait(10)
 
 
-def run_phase(seconds: float, nice: int | None) -> dict[str, Any]:
+def run_phase(seconds: float, rt_priority: int) -> dict[str, Any]:
     """One board run in a fresh worker process; its ``Done.loop`` statistics and how the run ended."""
     backend_sock, worker_sock = socket.socketpair()
     proc = subprocess.Popen(
@@ -60,20 +62,14 @@ def run_phase(seconds: float, nice: int | None) -> dict[str, Any]:
         stderr=subprocess.DEVNULL,
     )
     worker_sock.close()
-    applied = None
-    if nice is not None:
-        try:
-            os.setpriority(os.PRIO_PROCESS, proc.pid, nice)
-            applied = nice
-        except PermissionError:
-            applied = None  # lowering the nice value needs CAP_SYS_NICE; reported as not applied
     link = Link(backend_sock, EVENTS)
     done: list[Done] = []
     reader = threading.Thread(target=lambda: done.extend(m for m in link.receive() if isinstance(m, Done)))
     reader.start()
     with tempfile.TemporaryDirectory(prefix="sonospine-bench-loop-") as artifacts:
         params = {"duration_s": seconds, "speed_m_s": BOARD_SPEED_M_S}
-        link.send(Start(1, "board", params, artifacts, realtime=True, backend_silence_s=2.0))
+        start = Start(1, "board", params, artifacts, realtime=True, backend_silence_s=2.0, rt_priority=rt_priority)
+        link.send(start)
         seq = 0
         while not done and proc.poll() is None:
             link.send(Heartbeat(seq))
@@ -83,10 +79,11 @@ def run_phase(seconds: float, nice: int | None) -> dict[str, Any]:
         reader.join(10)
     link.close()
     if not done:
-        return {"nice": applied, "ended": f"worker exited {proc.returncode} without a result"}
+        return {"rt_priority_asked": rt_priority, "ended": f"worker exited {proc.returncode} without a result"}
     loop = done[0].loop
     return {
-        "nice": applied,
+        "rt_priority_asked": rt_priority,
+        "rt_priority": int(loop.get("rt_priority", 0)),  # 0 if the system did not permit the real-time class
         "ended": done[0].stop_reason or "done",
         "ticks": int(loop.get("ticks", 0)),
         "deadline_misses": int(loop.get("deadline_misses", 0)),
@@ -103,16 +100,19 @@ def run_phase(seconds: float, nice: int | None) -> dict[str, Any]:
 def bench_loop(
     seconds: float = typer.Option(15.0, min=2.0, max=120.0, help="length of each board run [s]"),
     cpu: list[int] = typer.Option([0, 4], help="stress-ng CPU hogs per phase (repeat the option)"),
-    nice: list[int] = typer.Option([0, -10], help="worker nice values per phase (negative needs CAP_SYS_NICE)"),
+    rt_priority: list[int] = typer.Option([0, 10], help="the loop's SCHED_FIFO priority per phase (0: normal class)"),
 ) -> None:
-    """Deadline misses and tick lateness of the real control loop, per CPU load and worker priority."""
+    """Deadline misses and tick lateness of the real control loop, per CPU load and real-time priority."""
     for hogs in cpu:
         if not 0 <= hogs <= 64:
             raise typer.BadParameter(f"cpu={hogs}; allowed 0–64 hogs", param_hint="--cpu")
+    for value in rt_priority:
+        if not 0 <= value <= MAX_RT_PRIORITY:
+            raise typer.BadParameter(f"rt_priority={value}; allowed 0–{MAX_RT_PRIORITY}", param_hint="--rt-priority")
     phases = []
     for hogs in cpu:
         with _cpu_load(hogs):
-            for value in nice:
+            for value in rt_priority:
                 result = run_phase(seconds, value)
                 phases.append({"cpu_hogs": hogs, **result})
                 typer.echo(json.dumps(phases[-1]), err=True)

@@ -69,6 +69,9 @@ class Supervisor:
             telemetry_hz=self._settings.telemetry_hz,
             backend_silence_s=self._settings.backend_silence_s,
             realtime=self._settings.realtime,
+            # Real hardware keeps its period in the real-time class; a simulated robot runs on its own clock,
+            # whose results do not depend on wall time, and stays in the normal class with the rest of the machine.
+            rt_priority=self._settings.rt_priority if _drives_hardware(plan) else 0,
             # The robot's side of "one owner": a worker left from a backend that died holds this until it exits.
             robot_lease=str(self.lease_path(plan.robot_id)),
             lease_wait_s=min(self._settings.stop_grace_s, self._settings.startup_timeout_s / 2),
@@ -248,6 +251,11 @@ class Supervisor:
             sha256=sha256_of(header),
             complete=complete,
         )
+
+
+def _drives_hardware(plan: scans.RunPlan) -> bool:
+    robot = plan.params.get("robot")
+    return isinstance(robot, dict) and robot.get("kind", "sim") != "sim"
 
 
 def _media_type(path: Path) -> str:

@@ -50,6 +50,7 @@ class Start(Message):
     realtime: bool = True
     robot_lease: str | None = None  # the robot's lease file (controller.worker.lease); None: no lease (tests)
     lease_wait_s: float = 15.0  # how long to wait for a worker left from before to end its stop and retract
+    rt_priority: int = 0  # a paced loop runs in SCHED_FIFO at this priority where permitted (0: normal class)
 
 
 @dataclass(frozen=True)

@@ -40,6 +40,7 @@ from controller.worker.protocol import (
     Stop,
     WorkerHeartbeat,
 )
+from controller.worker.scheduling import enter_realtime, leave_realtime
 from controller.worker.watchdog import BackendWatchdog
 
 log = logging.getLogger(__name__)
@@ -183,7 +184,13 @@ class WorkerShell:
         writer.start()
         try:
             job.start()
-            stats = self._loop(job, writer, start)
+            scheduling = enter_realtime(start.rt_priority if start.realtime else 0)
+            try:
+                stats = self._loop(job, writer, start)
+            finally:
+                if scheduling.rt_priority:
+                    leave_realtime()  # the imaging after the sweep is heavy and not time-critical: normal class
+            stats["rt_priority"] = scheduling.rt_priority
             result = job.result()  # the beat goes on meanwhile (a scan reconstructs its images here)
         except Exception as e:
             writer.close()  # keep what was recorded (as .partial) for the backend to register
