@@ -25,6 +25,9 @@ def bench_igtl(
     frames: int = typer.Option(100, min=10, help="Frames to time."),
     rate_hz: float = typer.Option(10.0, "--rate-hz", help="The streamer's frame rate."),
     phantom: Path | None = typer.Option(None, help="Phantom spec (default: the demo's)."),
+    render_scale: float = typer.Option(
+        1.0, "--render-scale", help="The simulated scanner's image formation scale (the scan world's probe: 0.25)."
+    ),
 ) -> None:
     """Median and p99 (ms) of the stamp → received and stamp → detected latencies, with the frames dropped."""
     from controller.scan.detection import Detector
@@ -34,7 +37,7 @@ def bench_igtl(
 
     spec = phantom or DEFAULT_PHANTOM_SPEC
     command = [sys.executable, "-c", "from cli.app import main; main()", "sim", "us-server", "--phantom", str(spec)]
-    command += ["--port", "0", "--rate-hz", str(rate_hz), "--pose", "sweep"]
+    command += ["--port", "0", "--rate-hz", str(rate_hz), "--pose", "sweep", "--render-scale", str(render_scale)]
     server = subprocess.Popen(command, stdout=subprocess.PIPE, text=True)
     try:
         assert server.stdout is not None
@@ -49,6 +52,7 @@ def bench_igtl(
         source.start()
         received_ms: list[float] = []
         detected_ms: list[float] = []
+        pipeline_ms: list[float] = []  # received → detected: SonoSpine's own part
         deadline = time.monotonic() + 120.0 + 5.0 * frames / rate_hz
         try:
             while len(detected_ms) < frames:
@@ -58,7 +62,9 @@ def bench_igtl(
                 for image in source.poll(time.time()):  # the robot clock here is the wall clock
                     received_ms.append((image.received_s - image.time_s) * 1e3)
                     detector.process(image)
-                    detected_ms.append((time.time() - image.time_s) * 1e3)
+                    detected_s = time.time()
+                    detected_ms.append((detected_s - image.time_s) * 1e3)
+                    pipeline_ms.append((detected_s - image.received_s) * 1e3)
                 time.sleep(0.002)
             stats = source.stats()
         finally:
@@ -76,6 +82,8 @@ def bench_igtl(
         "dropped": stats.dropped,
         "stamp_to_received_ms": summary(received_ms),
         "stamp_to_detected_ms": summary(detected_ms),
+        "received_to_detected_ms": summary(pipeline_ms),
+        "render_scale": render_scale,
         "target": "stamp to detected ≤ 50 ms median at 10 frames/s",
     }
     typer.echo(json.dumps(result, indent=2))

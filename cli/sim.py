@@ -104,6 +104,9 @@ def us_server(
     speed: float = typer.Option(10.0, help="Sweep speed on the skin [mm/s]."),
     force: float = typer.Option(9.0, help="Contact force the images are rendered at [N]."),
     duration_s: float | None = typer.Option(None, "--duration-s", help="Stop after this long (default: Ctrl-C)."),
+    render_scale: float = typer.Option(
+        1.0, "--render-scale", help="Form the image at 1, 0.5 or 0.25 of full resolution (the scan world uses 0.25)."
+    ),
 ) -> None:
     """Render simulated B-mode frames and serve them over OpenIGTLink as PLUS Server does (IMAGE with its
     timestamp and image-to-reference matrix, TRANSFORM ProbeToReference). Prints one JSON line when listening and
@@ -119,7 +122,7 @@ def us_server(
             phantom_spec=phantom, host=host, port=port, device_name=device_name, rate_hz=rate_hz,
             pose=pose,  # type: ignore[arg-type]
             level=level, sweep_from=sweep_from, sweep_to=sweep_to, speed_mm_s=speed, force_n=force,
-            duration_s=duration_s,
+            duration_s=duration_s, render_scale=render_scale,
         )  # fmt: skip
         summary = serve(config, announce_json)
     except (ValueError, OSError, InteropError, ModelsError) as error:
