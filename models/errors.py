@@ -25,3 +25,7 @@ class WeightsNotFound(ModelsError, FileNotFoundError):
 
 class PoseError(ModelsError, ValueError):
     """A probe pose is not a proper 4×4 rigid transform, or is far outside the phantom."""
+
+
+class AcousticParameterError(ModelsError, ValueError):
+    """An ultrasound simulator parameter is outside its physical range; the message names field, value and range."""

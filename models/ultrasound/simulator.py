@@ -18,6 +18,11 @@ Per frame, one ray per scanline (image column) leaves the probe face along probe
    85 % of it given back by time-gain compensation, a small focal-zone gain; the image is formed in dB and
    mapped over a 60 dB dynamic range onto 0–255, above a noise floor fixed in the probe (electronic noise).
 
+``UltrasoundConfig(model="physics")`` forms the image instead with the convolution model of
+:mod:`models.ultrasound.physics` (impedances, partial transmission into and behind bone, multiples, a
+depth-dependent PSF, speckle from tissue-fixed scatterers). The default stays ``"legacy"``: the shipped detector
+was trained on legacy frames and the closed-loop figures depend on it; retraining on physics frames is a later step.
+
 ``render_scale`` < 1 forms the image at a coarser pixel and upsamples it bilinearly to 640 × 480 (the
 benchmark reports which). The ground-truth spinous process in the plane is computed analytically from the
 plane–ellipsoid cut (the top of the cross-section) and reported only if no other bone hides it.
@@ -30,10 +35,13 @@ from dataclasses import dataclass
 import numpy as np
 from PIL import Image
 
-from models.errors import PoseError
+from models.errors import AcousticParameterError, PoseError
 from models.phantom import Phantom
+from models.ultrasound.acoustics import LinearArray, check_physics_parameters
 from models.ultrasound.frame import SpinousTruth, UltrasoundFrame
 from models.ultrasound.geometry import ProbeGeometry
+from models.ultrasound.physics import PhysicsImager, PhysicsParameters, RayMedium
+from models.ultrasound.scatterers import scatterer_field
 from models.ultrasound.speckle import SpeckleTexture, speckle_texture
 
 # Echo levels [dB re. white]; the display shows [-dynamic_range, 0].
@@ -44,6 +52,7 @@ _FASCIA_DB = 15.0
 _BONE_DB = -1.0
 _NOISE_DB = -57.0
 _SP_PARTS = ("sp_tip", "sp_shaft")
+MODELS = ("legacy", "physics")
 
 
 @dataclass(frozen=True)
@@ -61,10 +70,59 @@ class UltrasoundConfig:
     conformity_mm_per_n: float = 0.6
     no_coupling_force_n: float = 0.5
     full_coupling_force_n: float = 5.0
+    # the image-formation model and the physics model's probe and receive chain (models.ultrasound.acoustics)
+    model: str = "legacy"
+    bandwidth_fraction: float = 0.60  # pulse-echo -6 dB fractional bandwidth
+    focus_mm: float = 25.0  # transmit focus depth
+    tx_elements: int = 32
+    rx_f_number: float = 2.0
+    side_lobe_db: float = -40.0  # far side-lobe clutter of strong echoes
+    reverberation_db: float = -12.0  # the probe face's reflection (multiples)
+    structure_db: float = 3.0  # coarse tissue structure on top of speckle; 0 = homogeneous tissue
 
     def __post_init__(self) -> None:
         if self.render_scale not in (0.25, 0.5, 1.0):
             raise ValueError(f"render_scale={self.render_scale} is not allowed; allowed: 1.0, 0.5, 0.25")
+        if self.model not in MODELS:
+            raise AcousticParameterError(f"model={self.model!r} is not a simulator model; allowed: {', '.join(MODELS)}")
+        if not 0.0 <= self.structure_db <= 12.0:
+            raise AcousticParameterError(f"structure_db={self.structure_db!r} is outside [0.0, 12.0]")
+        self.check_physics(ProbeGeometry().depth_mm)
+
+    def check_physics(self, depth_mm: float) -> None:
+        """Raise ``AcousticParameterError`` if a parameter is outside its physical range for an image ``depth_mm`` deep."""
+        check_physics_parameters(
+            frequency_mhz=self.frequency_mhz,
+            bandwidth_fraction=self.bandwidth_fraction,
+            attenuation_db_per_cm_mhz=self.attenuation_db_per_cm_mhz,
+            focus_mm=self.focus_mm,
+            depth_mm=depth_mm,
+            tx_elements=self.tx_elements,
+            rx_f_number=self.rx_f_number,
+            dynamic_range_db=self.dynamic_range_db,
+            tgc_fraction=self.tgc_fraction,
+            side_lobe_db=self.side_lobe_db,
+            reverberation_db=self.reverberation_db,
+        )
+
+    def physics_parameters(self) -> PhysicsParameters:
+        array = LinearArray(
+            frequency_mhz=self.frequency_mhz,
+            bandwidth_fraction=self.bandwidth_fraction,
+            tx_elements=self.tx_elements,
+            focus_mm=self.focus_mm,
+            rx_f_number=self.rx_f_number,
+        )
+        return PhysicsParameters(
+            array=array,
+            attenuation_db_per_cm_mhz=self.attenuation_db_per_cm_mhz,
+            tgc_fraction=self.tgc_fraction,
+            gain_db=self.gain_db,
+            dynamic_range_db=self.dynamic_range_db,
+            side_lobe_db=self.side_lobe_db,
+            reverberation_db=self.reverberation_db,
+            structure_db=self.structure_db,
+        )
 
 
 @dataclass(frozen=True)
@@ -85,6 +143,7 @@ class UltrasoundSimulator:
         self.config = config or UltrasoundConfig()
         self.geometry = geometry or ProbeGeometry()
         cfg, g = self.config, self.geometry
+        cfg.check_physics(g.depth_mm)
         bones = phantom.bones
         self._bones = _Bones(
             centre=np.array([b.centre_mm for b in bones]),
@@ -115,6 +174,19 @@ class UltrasoundSimulator:
             rings += np.exp(-(((self._zs_mm - 1.6 * k) / 0.25) ** 2)).astype(np.float32) * (1.0 - k / 10.0)
         self._reverb_db = np.where(rings > 1e-3, -14.0 + 20.0 * np.log10(rings + 1e-6), -200.0).astype(np.float32)
         self._tex_rows = self._zs_mm[:, None]
+        self._physics: PhysicsImager | None = None
+        if cfg.model == "physics":
+            # Lines every 0.25 mm (the lateral PSF is ≥ 0.4 mm wide), samples every pixel; upsampled to the image.
+            self._physics = PhysicsImager(
+                cfg.physics_parameters(),
+                scatterer_field(cfg.speckle_seed),
+                self._texture_shift,
+                g.aperture_mm,
+                g.depth_mm,
+                line_pitch_mm=2.0 * g.pixel_mm / cfg.render_scale,
+                sample_mm=g.pixel_mm / cfg.render_scale,
+                output_shape=(g.height_px, g.width_px),
+            )
 
     # ------------------------------------------------------------------ public
     def render(self, T_patient_probe: np.ndarray, contact_force_n: float) -> UltrasoundFrame:
@@ -132,6 +204,8 @@ class UltrasoundSimulator:
         u = float(np.clip((force - cfg.no_coupling_force_n) / span, 0.0, 1.0))
         force_factor = u * u * (3.0 - 2.0 * u)
 
+        if self._physics is not None:
+            return self._render_physics(T, force, force_factor)
         t_bone, cos_inc, sel, a, b, v = self._cast_bones(origin, ex, ey, ez)
         spinous = self._spinous(sel, a, b, v, t_bone)
         image = self._form_image(face, ez, t_skin, coupled, t_bone, cos_inc, force_factor)
@@ -142,6 +216,64 @@ class UltrasoundSimulator:
             contact_force_n=force,
             spinous=spinous,
             coupled_columns=np.repeat(coupled, self.geometry.width_px // self._w),
+            force_factor=force_factor,
+        )
+
+    def ray_medium(self, T_patient_probe: np.ndarray, contact_force_n: float) -> tuple[RayMedium, np.ndarray]:
+        """What the physics model's scanlines cross at this pose, and their origins (W, 3) [mm, P]."""
+        medium, face, _ = self._ray_medium(_checked_pose(T_patient_probe), contact_force_n)
+        return medium, face
+
+    def _ray_medium(
+        self, T: np.ndarray, contact_force_n: float
+    ) -> tuple[RayMedium, np.ndarray, tuple[np.ndarray, ...] | None]:
+        if self._physics is None:
+            raise AcousticParameterError("ray_medium needs UltrasoundConfig(model='physics')")
+        R, origin = T[:3, :3], T[:3, 3] * 1000.0
+        ex, ey, ez = R[:, 0], R[:, 1], R[:, 2]
+        xs = self._physics.line_x_mm
+        face = origin + xs[:, None] * ex
+        cfg = self.config
+        t_skin = self._skin_entry_mm(face, ez)
+        coupled = t_skin <= cfg.gel_mm + cfg.conformity_mm_per_n * max(float(contact_force_n), 0.0)
+        cos_axis = max(abs(ez[2]), 0.2)
+        fat = self.phantom.layers.fat_mm / cos_axis
+        fascia = np.maximum(t_skin + fat, 0.4 * fat)
+        t_in = np.full((0, len(xs)), np.inf)
+        t_out, cos = t_in, t_in
+        cast = _cast_all_bones(self._bones, self.geometry, origin, ex, ey, ez, xs)
+        if cast is not None:
+            t_in, t_out, cos = cast[0], cast[1], cast[2]
+        medium = RayMedium(
+            skin_mm=t_skin,
+            dermis_mm=self.phantom.layers.dermis_mm,
+            fascia_mm=fascia,
+            bone_in_mm=t_in,
+            bone_out_mm=t_out,
+            bone_cos=cos,
+            coupled=coupled,
+            layer_cos=float(cos_axis),
+        )
+        return medium, face, cast
+
+    def _render_physics(self, T: np.ndarray, force: float, force_factor: float) -> UltrasoundFrame:
+        assert self._physics is not None
+        R, origin = T[:3, :3], T[:3, 3] * 1000.0
+        ex, ey, ez = R[:, 0], R[:, 1], R[:, 2]
+        medium, face, cast = self._ray_medium(T, force)
+        formed = self._physics.form(medium, face, ez, force_factor)
+        xs = self._physics.line_x_mm
+        spinous = None
+        if cast is not None:
+            t_first = np.min(cast[0], axis=0)
+            spinous = self._spinous(cast[3], cast[4], cast[5], cast[6], t_first, float(xs[1] - xs[0]), len(xs))
+        return UltrasoundFrame(
+            image=formed.image,
+            geometry=self.geometry,
+            T_patient_probe=T,
+            contact_force_n=force,
+            spinous=spinous,
+            coupled_columns=np.repeat(medium.coupled, self.geometry.width_px // len(xs)),
             force_factor=force_factor,
         )
 
@@ -201,7 +333,14 @@ class UltrasoundSimulator:
         return t_hit, np.where(hit, cos, 0.0), sel, a, b, v
 
     def _spinous(
-        self, sel: np.ndarray, a: np.ndarray, b: np.ndarray, v: np.ndarray, t_bone: np.ndarray
+        self,
+        sel: np.ndarray,
+        a: np.ndarray,
+        b: np.ndarray,
+        v: np.ndarray,
+        t_bone: np.ndarray,
+        pitch_mm: float | None = None,
+        n_cols: int | None = None,
     ) -> SpinousTruth | None:
         """The visible spinous-process cut with the most superficial top, from the plane–ellipsoid conic.
 
@@ -211,6 +350,8 @@ class UltrasoundSimulator:
         one process merge: the shallower top, the wider cut.
         """
         g = self.geometry
+        pitch = self._pix_mm if pitch_mm is None else pitch_mm
+        n = self._w if n_cols is None else n_cols
         cuts: dict[str, list[tuple[float, float, float]]] = {}  # level -> [(depth, lateral, half width)]
         for i, k in enumerate(sel):
             if not self._bones.is_sp[k]:
@@ -233,7 +374,7 @@ class UltrasoundSimulator:
             col = lateral / g.pixel_mm + g.centre_col
             if not (0.0 <= col <= g.width_px - 1 and 0.0 <= depth <= g.depth_mm):
                 continue
-            c = min(max(round(lateral / self._pix_mm + (self._w - 1) / 2.0), 0), self._w - 1)
+            c = min(max(round(lateral / pitch + (n - 1) / 2.0), 0), n - 1)
             if abs(t_bone[c] - depth) > 1.5:  # another bone lies above it
                 continue
             if found is None or depth < found.depth_mm:
@@ -308,6 +449,53 @@ class UltrasoundSimulator:
             row_part = np.floor(self._zs_mm * (ez[axis] / vox)).astype(np.int32)
             idx.append(row_part[:, None] + col_part[None, :])  # power-of-two wrap makes negatives fine
         return tex.lookup(idx[0], idx[1], idx[2])
+
+
+def _cast_all_bones(
+    bones: _Bones, geometry: ProbeGeometry, origin: np.ndarray, ex: np.ndarray, ey: np.ndarray, ez: np.ndarray,
+    xs: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """Entry, exit (K, W) [mm, inf = missed] and |cos incidence| at entry of every bone near the image plane.
+
+    Bones are culled first by their bounding radius against the image plane's slab (|d·ey| ≤ radius) and the
+    image's rectangle, so a phantom with many more bones (ribs) costs only the few near the plane. Also returns
+    the culled indices and the ray terms (a, b, v) for the spinous-process truth.
+    """
+    d = bones.centre - origin
+    half = geometry.aperture_mm / 2.0
+    near = (
+        (np.abs(d @ ey) <= bones.radius)
+        & (np.abs(d @ ex) <= half + bones.radius)
+        & (d @ ez >= -bones.radius)
+        & (d @ ez <= geometry.depth_mm + bones.radius)
+    )
+    sel = np.flatnonzero(near)
+    if sel.size == 0:
+        return None
+    Ak = bones.A[sel]
+    a = np.einsum("kij,kj->ki", Ak, -d[sel])
+    b = Ak @ ex
+    v = Ak @ ez
+    qa = np.einsum("ki,ki->k", v, v)[:, None]
+    qb = np.einsum("ki,ki->k", a, v)[:, None] + np.einsum("ki,ki->k", b, v)[:, None] * xs
+    qc = (
+        np.einsum("ki,ki->k", a, a)[:, None]
+        + 2.0 * np.einsum("ki,ki->k", a, b)[:, None] * xs
+        + np.einsum("ki,ki->k", b, b)[:, None] * xs**2
+        - 1.0
+    )
+    disc = qb * qb - qa * qc
+    root = np.sqrt(np.maximum(disc, 0.0))
+    t0 = (-qb - root) / qa
+    t1 = (-qb + root) / qa
+    hit = (disc > 0.0) & (t1 > 0.0)
+    t_in = np.where(hit, np.maximum(t0, 0.0), np.inf)
+    t_out = np.where(hit, t1, np.inf)
+    th = np.where(hit, t_in, 0.0)
+    u = a[:, None, :] + xs[None, :, None] * b[:, None, :] + th[:, :, None] * v[:, None, :]  # (K, W, 3)
+    n = np.einsum("kji,kwj->kwi", Ak, u)
+    cos = np.abs(n @ ez) / np.maximum(np.linalg.norm(n, axis=2), 1e-12)
+    return t_in, t_out, np.where(hit, cos, 0.0), sel, a, b, v
 
 
 def _beam_smooth(values: np.ndarray, sigma_px: float) -> np.ndarray:
