@@ -91,6 +91,7 @@ def render(
     out: Path = typer.Option(Path("frame.png"), help="PNG to write (640 × 480, 8-bit grey)."),
     force_n: float = typer.Option(10.0, "--force-n", help="Contact force [N] (also sets the tissue indentation)."),
     render_scale: float = typer.Option(1.0, help="1.0 full resolution, 0.5 render at half and upsample."),
+    model: str = typer.Option("legacy", help="Image formation: 'legacy' (the default) or 'physics'."),
 ) -> None:
     """Render one frame; prints its ground truth (spinous process in pixels) as JSON."""
     from PIL import Image
@@ -101,7 +102,8 @@ def render(
     try:
         phantom = load_phantom(phantom_dir)
         T = _parse_pose(phantom, pose, force_n)
-        frame = UltrasoundSimulator(phantom, UltrasoundConfig(render_scale=render_scale)).render(T, force_n)
+        config = UltrasoundConfig(render_scale=render_scale, model=model)
+        frame = UltrasoundSimulator(phantom, config).render(T, force_n)
     except (ModelsError, ValueError, OSError, KeyError) as exc:
         raise _fail(exc) from None
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -182,48 +184,68 @@ def gallery(
 
 @bench.command("ultrasound")
 def bench_ultrasound(
-    frames: int = typer.Option(150, help="Frames timed (a sweep up the example phantom's spine)."),
-    render_scale: float = typer.Option(1.0, help="1.0 = form the image at 640 × 480; 0.5 = at 320 × 240, upsampled."),
+    frames: int = typer.Option(150, help="Frames timed per model (a sweep up the example phantom's spine)."),
+    render_scale: float = typer.Option(1.0, help="1.0 = form the image at full resolution; 0.5 = at half, upsampled."),
 ) -> None:
-    """Render rate of the simulator on this machine: JSON with frames_per_s, resolution and settings."""
+    """Render rate of both simulator models on this machine, in the same run: JSON with each model's median
+    frames_per_s and the physics/legacy ratio. The two are timed frame by frame in turn, so a busy machine slows
+    both alike; the medians are what to quote."""
     from cli.phantom import EXAMPLE_SPEC
     from models.phantom import build_phantom, parse_spec
     from models.ultrasound import UltrasoundConfig, UltrasoundSimulator, probe_pose_on_skin
 
     phantom = build_phantom(parse_spec(EXAMPLE_SPEC))
-    started = time.perf_counter()
-    config = UltrasoundConfig(render_scale=render_scale)
-    sim = UltrasoundSimulator(phantom, config)
-    setup_s = time.perf_counter() - started
+    sims, setup_s = {}, {}
+    for model in ("legacy", "physics"):
+        started = time.perf_counter()
+        config = UltrasoundConfig(render_scale=render_scale, model=model)
+        sims[model] = UltrasoundSimulator(phantom, config)
+        setup_s[model] = round(time.perf_counter() - started, 2)
     y0, y1 = phantom.y_range_mm
     ys = np.linspace(y0, y1, frames)
     poses = [
         probe_pose_on_skin(phantom, float(phantom.skin.midline_mm(np.array(y))[0]), float(y), press_mm=2.0) for y in ys
     ]
-    for T in poses[:10]:
-        sim.render(T, 10.0)
-    times = []
-    cpu_started = time.process_time()
+    for T in poses[:10]:  # warm-up (numba compiles the physics kernels on the very first call)
+        for sim in sims.values():
+            sim.render(T, 10.0)
+    times: dict[str, list[float]] = {m: [] for m in sims}
+    cpu: dict[str, float] = dict.fromkeys(sims, 0.0)
     for T in poses:
-        t = time.perf_counter()
-        sim.render(T, 10.0)
-        times.append((time.perf_counter() - t) * 1e3)
-    cpu_ms = (time.process_time() - cpu_started) * 1e3 / len(poses)
-    times.sort()
-    median = statistics.median(times)
+        for model, sim in sims.items():
+            c, t = time.process_time(), time.perf_counter()
+            sim.render(T, 10.0)
+            times[model].append((time.perf_counter() - t) * 1e3)
+            cpu[model] += time.process_time() - c
+    results = {}
+    for model, ts in times.items():
+        ts.sort()
+        median = statistics.median(ts)
+        results[model] = {
+            "frames_per_s": round(1000.0 / median, 1),
+            "frames_per_cpu_s": round(len(ts) / max(cpu[model], 1e-9), 1),  # one uncontended core; see load_average
+            "median_ms": round(median, 3),
+            "p99_ms": round(ts[int(0.99 * (len(ts) - 1))], 3),
+            "setup_s": setup_s[model],
+        }
+    legacy_cfg = sims["legacy"].config
     out = {
         "benchmark": "ultrasound",
-        "frames_per_s": round(1000.0 / median, 1),
-        "frames_per_cpu_s": round(1000.0 / cpu_ms, 1),  # what one uncontended core gives; see load_average
-        "median_ms": round(median, 3),
-        "p99_ms": round(times[int(0.99 * (len(times) - 1))], 3),
+        "frames_per_s": results["legacy"]["frames_per_s"],  # the default model's rate (as before)
+        "models": results,
+        "physics_over_legacy_rate": round(results["physics"]["frames_per_s"] / results["legacy"]["frames_per_s"], 3),
         "frames": frames,
         "output_resolution": [640, 480],
         "formed_resolution": [round(640 * render_scale), round(480 * render_scale)],
+        "physics_grid": {
+            "lines": round(320 * render_scale),
+            "samples": round(480 * render_scale),
+            "line_pitch_mm": 0.25 / render_scale,
+            "sample_mm": 0.125 / render_scale,
+        },
         "render_scale": render_scale,
-        "upsampled": render_scale != 1.0,
-        "settings": {k: getattr(config, k) for k in ("frequency_mhz", "dynamic_range_db", "tgc_fraction")},
-        "setup_s": round(setup_s, 2),
+        "upsampled": {"legacy": render_scale != 1.0, "physics": True},
+        "settings": {k: getattr(legacy_cfg, k) for k in ("frequency_mhz", "dynamic_range_db", "tgc_fraction")},
         "target_frames_per_s": 30,
         "threads": 1,
         "cpu_count": os.cpu_count(),

@@ -2,12 +2,12 @@
 
 **Axial.** The pulse-echo RF pulse is the transducer's two-way response times the spectrum of the excitation
 (``tx_cycles`` cycles of f₀), then the IQ demodulator's low-pass (zero-phase 5th-order Butterworth at half the
-bandwidth, as a scanner's — and MUST's ``rf2iq`` — demodulation does). The response is the generalized normal window ``exp(-(|f−f₀|/a)^p)`` with -6 dB
-fractional bandwidth ``B`` and ``p = ln 126 / ln(2/B)`` (flat-topped, as a backed PZT stack; the definition MUST
-uses), not a Gaussian: a Gaussian-modulated cosine of the same -6 dB bandwidth has a 35 % shorter envelope
-(0.151 mm FWHM at 7.5 MHz, 60 %) than the field simulator gives for this transducer (0.23–0.24 mm). The IQ
-(baseband) pulse is tabulated in depth (two-way: depth = c·t/2); :func:`axial_sigma_mm` is the Gaussian's σ,
-kept for reference.
+bandwidth, as a scanner's — and MUST's ``rf2iq`` — demodulation does). The response is the generalized normal
+window ``exp(-(|f−f₀|/a)^p)`` with -6 dB fractional bandwidth ``B`` and ``p = ln 126 / ln(2/B)`` (flat-topped,
+as a backed PZT stack; the definition MUST uses). A plain Gaussian-modulated cosine of the same -6 dB bandwidth
+would have a 35 % shorter envelope (0.151 mm FWHM at 7.5 MHz, 60 %) than the field simulator gives for this
+transducer (0.23–0.24 mm); this chain gives 0.230 mm. The IQ (baseband) pulse is tabulated in depth (two-way:
+depth = c·t/2); :func:`axial_sigma_mm` is the Gaussian's σ, kept for reference.
 
 **Lateral.** The two-way beam of one scanline is the product of the transmit field (the ``tx_elements``
 sub-aperture, focused at ``focus_mm``) and the receive field (dynamically focused at every depth over
@@ -85,7 +85,7 @@ def _one_way_field(
     """Complex CW field at lateral offsets ``x_mm`` and depth ``z_mm`` of the elements within ``aperture_mm``."""
     k = 2.0 * math.pi / wavelength_mm
     half = aperture_mm / 2.0
-    n = max(int(round(aperture_mm / array.pitch_mm)), 1)
+    n = max(round(aperture_mm / array.pitch_mm), 1)
     xe = (np.arange(n) - (n - 1) / 2.0) * array.pitch_mm
     xe = xe[np.abs(xe) <= half + 1e-9]
     r_focus = np.hypot(xe, focus_mm)
@@ -109,13 +109,17 @@ class LateralBeam:
 
 
 def lateral_beam(
-    array: LinearArray, line_pitch_mm: float, max_depth_mm: float, half_width_mm: float = 2.0, depth_step_mm: float = 1.0
+    array: LinearArray,
+    line_pitch_mm: float,
+    max_depth_mm: float,
+    half_width_mm: float = 2.0,
+    depth_step_mm: float = 1.0,
 ) -> LateralBeam:
     """The tabulated two-way kernel of ``array`` sampled at ``line_pitch_mm`` up to ``half_width_mm`` each side."""
-    n_half = max(int(round(half_width_mm / line_pitch_mm)), 1)
+    n_half = max(round(half_width_mm / line_pitch_mm), 1)
     taps = np.arange(-n_half, n_half + 1) * line_pitch_mm
     # Fine lateral grid for the field, then averaged into each tap's cell so a coarse pitch does not alias.
-    sub = max(int(math.ceil(line_pitch_mm / 0.05)), 1)
+    sub = max(math.ceil(line_pitch_mm / 0.05), 1)
     fine = (taps[:, None] + (np.arange(sub) - (sub - 1) / 2.0)[None, :] * (line_pitch_mm / sub)).ravel()
     depths = np.arange(depth_step_mm, max_depth_mm + depth_step_mm, depth_step_mm)
     kernel = np.empty((len(depths), len(taps)), dtype=np.complex64)

@@ -122,7 +122,7 @@ class PhysicsImager:
         f = a.frequency_mhz
         self.pulse = axial_pulse(a)
         support = float(np.max(np.abs(self.pulse.offsets_mm[np.abs(self.pulse.pulse) > 0.01])))
-        n_ax = max(int(math.ceil(support / sample_mm)), 1)
+        n_ax = max(math.ceil(support / sample_mm), 1)
         self.axial_kernel = self.pulse.at(np.arange(-n_ax, n_ax + 1) * sample_mm).astype(np.float32)
         self.pulse_support_mm = support
 
@@ -132,9 +132,7 @@ class PhysicsImager:
         self.lateral_kernel = np.ascontiguousarray(beam.kernel[rows])  # (H, J)
         focus_row = int(np.argmin(np.abs(beam.depths_mm - a.focus_mm)))
         # Speckle: per-sample amplitudes scaled so the mean power after both convolutions is the backscatter at focus.
-        self.speckle_scale = float(
-            1.0 / math.sqrt(float(np.sum(self.axial_kernel**2)) * float(beam.power[focus_row]))
-        )
+        self.speckle_scale = float(1.0 / math.sqrt(float(np.sum(self.axial_kernel**2)) * float(beam.power[focus_row])))
 
         speeds = np.array([TISSUES[t].speed_m_s for t in TISSUE_ORDER])
         self.impedance = np.array([TISSUES[t].impedance_mrayl for t in TISSUE_ORDER])
@@ -160,7 +158,7 @@ class PhysicsImager:
         )
         self.ref_amp = muscle_amp * 10.0 ** (TISSUES["muscle"].backscatter_db / 20.0) * math.sqrt(math.pi) / 2.0
         self.clutter_amp = 10.0 ** (params.side_lobe_db / 20.0)
-        self.clutter_lines = max(int(round(6.0 / line_pitch_mm)), 3)
+        self.clutter_lines = max(round(6.0 / line_pitch_mm), 3)
         # The coarse tissue structure as an amplitude factor (None of it: homogeneous tissue).
         self.structure_amp = (10.0 ** (params.structure_db * field.structure / 20.0)).astype(np.float32)
         # Per depth row, the taps that matter (|k| > 1 % of the peak): the kernel narrows in the focal zone.
@@ -275,7 +273,7 @@ def _layer_at(z: float, skin: float, dermis_end: float, fascia_top: float, fasci
 def _pulse_at(pulse, z0, step, dz):  # type: ignore[no-untyped-def]
     """The tabulated axial pulse at a depth offset (linear interpolation, 0 outside)."""
     u = (dz - z0) / step
-    i = int(math.floor(u))
+    i = math.floor(u)
     if i < 0 or i >= pulse.shape[0] - 1:
         return 0.0
     t = u - i
@@ -291,12 +289,44 @@ def _tissue_at(z, starts, ends, m, skin, dermis_end, fascia_top, fascia_end):  #
 
 
 @numba.njit(cache=True)
-def _form_lines(  # noqa: PLR0913 (a numba kernel takes its arrays flat)
-    zs, face, ez, skin_mm, dermis_mm, fascia_mm, fascia_thk, bone_in, bone_out, bone_cos, coupled, layer_cos,
-    impedance, speed, att_step, backscatter, amp_field, shape_log2, coarse_log2, voxel, coarse_voxel,
-    shift, structure_amp, axial_kernel, speckle_scale, pulse, pulse_z0, pulse_step, span, theta_ap, roughness, r_face, comet_ratio,
-    comet_step, points, line_x,
-):  # type: ignore[no-untyped-def]
+def _form_lines(  # type: ignore[no-untyped-def]  # a numba kernel takes its arrays flat
+    zs,
+    face,
+    ez,
+    skin_mm,
+    dermis_mm,
+    fascia_mm,
+    fascia_thk,
+    bone_in,
+    bone_out,
+    bone_cos,
+    coupled,
+    layer_cos,
+    impedance,
+    speed,
+    att_step,
+    backscatter,
+    amp_field,
+    shape_log2,
+    coarse_log2,
+    voxel,
+    coarse_voxel,
+    shift,
+    structure_amp,
+    axial_kernel,
+    speckle_scale,
+    pulse,
+    pulse_z0,
+    pulse_step,
+    span,
+    theta_ap,
+    roughness,
+    r_face,
+    comet_ratio,
+    comet_step,
+    points,
+    line_x,
+):
     H = zs.shape[0]
     W = face.shape[0]
     K = bone_in.shape[0]
@@ -391,7 +421,7 @@ def _form_lines(  # noqa: PLR0913 (a numba kernel takes its arrays flat)
                     if nd < max_dep:
                         dep_z[nd] = zb
                         dep_a[nd] = a
-                        dep_strong[nd] = new == BONE or new == FASCIA
+                        dep_strong[nd] = new in (BONE, FASCIA)
                         nd += 1
                     if new == BONE and cur != BONE:
                         tail = a
@@ -402,7 +432,7 @@ def _form_lines(  # noqa: PLR0913 (a numba kernel takes its arrays flat)
                                 dep_a[nd] = tail
                                 dep_strong[nd] = True
                                 nd += 1
-                    if a > best_a and (new == BONE or new == FASCIA):
+                    if a > best_a and (new in (BONE, FASCIA)):
                         best_a = a
                         best_z = zb
                     trans *= 1.0 - r * r
@@ -413,15 +443,15 @@ def _form_lines(  # noqa: PLR0913 (a numba kernel takes its arrays flat)
             px = face[w, 0] + z * ez[0]
             py = face[w, 1] + z * ez[1]
             pz = face[w, 2] + z * ez[2]
-            ix = (int(math.floor(px / voxel[0])) + shift[0]) & ((1 << lx) - 1)
-            iy = (int(math.floor(py / voxel[1])) + shift[1]) & ((1 << ly) - 1)
-            iz = (int(math.floor(pz / voxel[2])) + shift[2]) & ((1 << lz) - 1)
+            ix = (math.floor(px / voxel[0]) + shift[0]) & ((1 << lx) - 1)
+            iy = (math.floor(py / voxel[1]) + shift[1]) & ((1 << ly) - 1)
+            iz = (math.floor(pz / voxel[2]) + shift[2]) & ((1 << lz) - 1)
             s = amp_field[(ix << (ly + lz)) | (iy << lz) | iz]
             bs = backscatter[cur] * trans * att * speckle_scale
             if cur != GEL:
-                jx = (int(math.floor(px / coarse_voxel[0])) + shift[0]) & ((1 << cx) - 1)
-                jy = (int(math.floor(py / coarse_voxel[1])) + shift[1]) & ((1 << cy) - 1)
-                jz = (int(math.floor(pz / coarse_voxel[2])) + shift[2]) & ((1 << cz) - 1)
+                jx = (math.floor(px / coarse_voxel[0]) + shift[0]) & ((1 << cx) - 1)
+                jy = (math.floor(py / coarse_voxel[1]) + shift[1]) & ((1 << cy) - 1)
+                jz = (math.floor(pz / coarse_voxel[2]) + shift[2]) & ((1 << cz) - 1)
                 bs *= structure_amp[(jx << (cy + cz)) | (jy << cz) | jz]
             line[i] = s * bs
         # reverberation between the strongest reflector and the face
@@ -446,8 +476,8 @@ def _form_lines(  # noqa: PLR0913 (a numba kernel takes its arrays flat)
         # factor above (a per-line carrier phase would cancel it a second time in the lateral sum).
         for d in range(nd):
             zd = dep_z[d]
-            lo = max(int(math.floor((zd - span - zs[0]) / dz)), 0)
-            hi = min(int(math.ceil((zd + span - zs[0]) / dz)) + 1, H)
+            lo = max(math.floor((zd - span - zs[0]) / dz), 0)
+            hi = min(math.ceil((zd + span - zs[0]) / dz) + 1, H)
             for i in range(lo, hi):
                 e = dep_a[d] * _pulse_at(pulse, pulse_z0, pulse_step, zs[i] - zd)
                 iq[i, w] += e
@@ -456,7 +486,7 @@ def _form_lines(  # noqa: PLR0913 (a numba kernel takes its arrays flat)
     # point reflectors (PSF tests): on their nearest line
     pitch = line_x[1] - line_x[0] if W > 1 else 1.0
     for q in range(points.shape[0]):
-        w = int(round((points[q, 0] - line_x[0]) / pitch))
+        w = round((points[q, 0] - line_x[0]) / pitch)
         if 0 <= w < W:
             zd = points[q, 1]
             for i in range(H):

@@ -90,7 +90,7 @@ class UltrasoundConfig:
         self.check_physics(ProbeGeometry().depth_mm)
 
     def check_physics(self, depth_mm: float) -> None:
-        """Raise ``AcousticParameterError`` if a parameter is outside its physical range for an image ``depth_mm`` deep."""
+        """Raise ``AcousticParameterError`` for a parameter outside its physical range (image ``depth_mm`` deep)."""
         check_physics_parameters(
             frequency_mhz=self.frequency_mhz,
             bandwidth_fraction=self.bandwidth_fraction,
@@ -258,8 +258,7 @@ class UltrasoundSimulator:
 
     def _render_physics(self, T: np.ndarray, force: float, force_factor: float) -> UltrasoundFrame:
         assert self._physics is not None
-        R, origin = T[:3, :3], T[:3, 3] * 1000.0
-        ex, ey, ez = R[:, 0], R[:, 1], R[:, 2]
+        ez = T[:3, 2]
         medium, face, cast = self._ray_medium(T, force)
         formed = self._physics.form(medium, face, ez, force_factor)
         xs = self._physics.line_x_mm
@@ -452,7 +451,12 @@ class UltrasoundSimulator:
 
 
 def _cast_all_bones(
-    bones: _Bones, geometry: ProbeGeometry, origin: np.ndarray, ex: np.ndarray, ey: np.ndarray, ez: np.ndarray,
+    bones: _Bones,
+    geometry: ProbeGeometry,
+    origin: np.ndarray,
+    ex: np.ndarray,
+    ey: np.ndarray,
+    ez: np.ndarray,
     xs: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
     """Entry, exit (K, W) [mm, inf = missed] and |cos incidence| at entry of every bone near the image plane.

@@ -106,7 +106,6 @@ def psf_widths(depth_mm: float, array: LinearArray | None = None) -> PsfWidths:
 
 
 def main() -> None:
-    import pymust  # noqa: F401  (fail early with the import error)
     from importlib.metadata import version
 
     rows = [psf_widths(d) for d in DEPTHS_MM]
@@ -117,7 +116,11 @@ def main() -> None:
         "transducer": {k: getattr(array, k) for k in array.__dataclass_fields__},
         "speed_of_sound_m_s": SPEED_OF_SOUND_M_S,
         "psf": [
-            {"depth_mm": r.depth_mm, "lateral_fwhm_mm": round(r.lateral_fwhm_mm, 4), "axial_fwhm_mm": round(r.axial_fwhm_mm, 4)}
+            {
+                "depth_mm": r.depth_mm,
+                "lateral_fwhm_mm": round(r.lateral_fwhm_mm, 4),
+                "axial_fwhm_mm": round(r.axial_fwhm_mm, 4),
+            }
             for r in rows
         ],
     }
