@@ -115,6 +115,7 @@ def render(
 def gallery(
     out: Path = typer.Option(Path("docs/models/gallery"), help="Folder for the frames and gallery.png."),
     detect: bool = typer.Option(True, "--detect/--no-detect", help="Overlay the shipped detector's output."),
+    model: str = typer.Option("legacy", help="Image formation: 'legacy' or 'physics' (files get a 'physics_' prefix)."),
 ) -> None:
     """Representative frames of the example phantom: on a spinous process, between vertebrae, off-centre, low
     force, tilted off the skin; with the true tip (green cross) and the detection (red dot)."""
@@ -122,10 +123,14 @@ def gallery(
 
     from cli.phantom import EXAMPLE_SPEC
     from models.phantom import build_phantom, parse_spec
-    from models.ultrasound import UltrasoundSimulator, probe_pose_on_skin
+    from models.ultrasound import UltrasoundConfig, UltrasoundSimulator, probe_pose_on_skin
 
     phantom = build_phantom(parse_spec(EXAMPLE_SPEC))
-    sim = UltrasoundSimulator(phantom)
+    try:
+        sim = UltrasoundSimulator(phantom, UltrasoundConfig(model=model))
+    except ModelsError as exc:
+        raise _fail(exc) from None
+    prefix = "" if model == "legacy" else f"{model}_"
     detector = None
     if detect:
         from models.detector import SpinousProcessDetector
@@ -149,7 +154,7 @@ def gallery(
     for name, caption, x, y, force, tilt in cases:
         T = probe_pose_on_skin(phantom, x, y, press_mm=force / k * 1000.0, tilt_lateral_deg=tilt)
         frame = sim.render(T, force)
-        Image.fromarray(frame.image).save(out / f"{name}.png")
+        Image.fromarray(frame.image).save(out / f"{prefix}{name}.png")
         tile = Image.fromarray(frame.image).convert("RGB")
         draw = ImageDraw.Draw(tile)
         draw.line([(319.5, 0), (319.5, 479)], fill=(0, 160, 0), width=1)
@@ -177,8 +182,8 @@ def gallery(
     sheet = Image.new("RGB", (640 * 3, 480 * 2))
     for i, tile in enumerate(tiles):
         sheet.paste(tile, ((i % 3) * 640, (i // 3) * 480))
-    sheet.resize((640 * 3 // 2, 480)).save(out / "gallery.png")
-    (out / "gallery.json").write_text(json.dumps(records, indent=2) + "\n")
+    sheet.resize((640 * 3 // 2, 480)).save(out / f"{prefix}gallery.png")
+    (out / f"{prefix}gallery.json").write_text(json.dumps(records, indent=2) + "\n")
     typer.echo(json.dumps({"out": str(out), "frames": [r["name"] for r in records]}, indent=2))
 
 

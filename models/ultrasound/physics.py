@@ -121,12 +121,12 @@ class PhysicsImager:
         a = params.array
         f = a.frequency_mhz
         self.pulse = axial_pulse(a)
-        support = float(np.max(np.abs(self.pulse.offsets_mm[np.abs(self.pulse.pulse) > 0.01])))
+        support = float(np.max(np.abs(self.pulse.offsets_mm[np.abs(self.pulse.pulse) > 0.02])))
         n_ax = max(math.ceil(support / sample_mm), 1)
         self.axial_kernel = self.pulse.at(np.arange(-n_ax, n_ax + 1) * sample_mm).astype(np.float32)
         self.pulse_support_mm = support
 
-        beam: LateralBeam = lateral_beam(a, line_pitch_mm, depth_mm + 1.0)
+        beam: LateralBeam = lateral_beam(a, line_pitch_mm, depth_mm + 1.0, half_width_mm=1.5)
         rows = np.clip(np.rint(self.sample_z_mm / (beam.depths_mm[1] - beam.depths_mm[0])).astype(int) - 1, 0, None)
         rows = np.minimum(rows, len(beam.depths_mm) - 1)
         self.lateral_kernel = np.ascontiguousarray(beam.kernel[rows])  # (H, J)
@@ -161,10 +161,10 @@ class PhysicsImager:
         self.clutter_lines = max(round(6.0 / line_pitch_mm), 3)
         # The coarse tissue structure as an amplitude factor (None of it: homogeneous tissue).
         self.structure_amp = (10.0 ** (params.structure_db * field.structure / 20.0)).astype(np.float32)
-        # Per depth row, the taps that matter (|k| > 1 % of the peak): the kernel narrows in the focal zone.
+        # Per depth row, the taps that matter (|k| > 2 % of the peak): the kernel narrows in the focal zone.
         mag = np.abs(self.lateral_kernel)
         centre = mag.shape[1] // 2
-        keep = mag > 0.01 * mag.max(axis=1, keepdims=True)
+        keep = mag > 0.02 * mag.max(axis=1, keepdims=True)
         offsets = np.abs(np.arange(mag.shape[1]) - centre)[None, :]
         self.lateral_half = np.max(np.where(keep, offsets, 0), axis=1).astype(np.int64)
         self.kernel_re = np.ascontiguousarray(self.lateral_kernel.real, dtype=np.float32)
@@ -231,7 +231,8 @@ class PhysicsImager:
         )
         ring_cols = np.where(medium.coupled, 1.0 - force_factor, 1.0).astype(np.float32)
         if np.any(ring_cols > 0.05):
-            ring = (self.rings[:, None] * ring_cols[None, :]) * np.float32(10.0 ** (p.white_db / 20.0))
+            # Ring-down of the face (lens reverberation) where the contact is poor: 14 dB below white and decaying.
+            ring = (self.rings[:, None] * ring_cols[None, :]) * np.float32(10.0 ** ((p.white_db - 14.0) / 20.0))
             np.maximum(env, ring, out=env)
         return PhysicsImage(env, self._display(env), self.line_x_mm, self.sample_z_mm)
 
@@ -330,6 +331,8 @@ def _form_lines(  # type: ignore[no-untyped-def]  # a numba kernel takes its arr
     H = zs.shape[0]
     W = face.shape[0]
     K = bone_in.shape[0]
+    inv_voxel = 1.0 / voxel
+    inv_coarse = 1.0 / coarse_voxel
     dz = zs[1] - zs[0] if H > 1 else 1.0
     iq = np.zeros((H, W), dtype=np.complex64)
     strong = np.zeros((H, W), dtype=np.float32)
@@ -443,15 +446,15 @@ def _form_lines(  # type: ignore[no-untyped-def]  # a numba kernel takes its arr
             px = face[w, 0] + z * ez[0]
             py = face[w, 1] + z * ez[1]
             pz = face[w, 2] + z * ez[2]
-            ix = (math.floor(px / voxel[0]) + shift[0]) & ((1 << lx) - 1)
-            iy = (math.floor(py / voxel[1]) + shift[1]) & ((1 << ly) - 1)
-            iz = (math.floor(pz / voxel[2]) + shift[2]) & ((1 << lz) - 1)
+            ix = (math.floor(px * inv_voxel[0]) + shift[0]) & ((1 << lx) - 1)
+            iy = (math.floor(py * inv_voxel[1]) + shift[1]) & ((1 << ly) - 1)
+            iz = (math.floor(pz * inv_voxel[2]) + shift[2]) & ((1 << lz) - 1)
             s = amp_field[(ix << (ly + lz)) | (iy << lz) | iz]
             bs = backscatter[cur] * trans * att * speckle_scale
             if cur != GEL:
-                jx = (math.floor(px / coarse_voxel[0]) + shift[0]) & ((1 << cx) - 1)
-                jy = (math.floor(py / coarse_voxel[1]) + shift[1]) & ((1 << cy) - 1)
-                jz = (math.floor(pz / coarse_voxel[2]) + shift[2]) & ((1 << cz) - 1)
+                jx = (math.floor(px * inv_coarse[0]) + shift[0]) & ((1 << cx) - 1)
+                jy = (math.floor(py * inv_coarse[1]) + shift[1]) & ((1 << cy) - 1)
+                jz = (math.floor(pz * inv_coarse[2]) + shift[2]) & ((1 << cz) - 1)
                 bs *= structure_amp[(jx << (cy + cz)) | (jy << cz) | jz]
             line[i] = s * bs
         # reverberation between the strongest reflector and the face
