@@ -36,7 +36,7 @@ import numpy as np
 from PIL import Image
 
 from models.ultrasound.acoustics import SPEED_OF_SOUND_M_S, TISSUES, LinearArray
-from models.ultrasound.beam import LateralBeam, axial_pulse, lateral_beam
+from models.ultrasound.beam import AxialPulse, LateralBeam, axial_pulse, lateral_beam
 from models.ultrasound.scatterers import ScattererField
 
 TISSUE_ORDER = ("gel", "skin", "fat", "fascia", "muscle", "bone")
@@ -120,7 +120,15 @@ class PhysicsImager:
         self.output_shape = output_shape
         a = params.array
         f = a.frequency_mhz
-        self.pulse = axial_pulse(a)
+        pulse = axial_pulse(a)
+        envelope = np.abs(pulse.pulse)
+        fwhm_mm = float(np.count_nonzero(envelope >= 0.5 * envelope.max()) * pulse.step_mm)
+        if sample_mm > 0.75 * fwhm_mm:
+            # Samples coarser than 3/4 of the pulse width (render_scale < 1): each sample is its cell's mean, so an
+            # echo between two samples does not flicker by up to -7 dB with its sub-sample position.
+            n = max(round(sample_mm / pulse.step_mm), 1)
+            pulse = AxialPulse(pulse.offsets_mm, np.convolve(pulse.pulse, np.ones(n) / n, mode="same"))
+        self.pulse = pulse
         support = float(np.max(np.abs(self.pulse.offsets_mm[np.abs(self.pulse.pulse) > 0.02])))
         n_ax = max(math.ceil(support / sample_mm), 1)
         self.axial_kernel = self.pulse.at(np.arange(-n_ax, n_ax + 1) * sample_mm).astype(np.float32)

@@ -65,3 +65,15 @@ def test_low_force_dims_the_image(phantom: Phantom, physics: UltrasoundSimulator
     full, low = _on_tip(phantom, physics, "L2", force=10.0), _on_tip(phantom, physics, "L2", force=1.5)
     assert low.force_factor < full.force_factor
     assert low.image[100:300].mean() < full.image[100:300].mean()
+
+
+def test_half_scale_grid_still_shows_the_bone(phantom: Phantom) -> None:
+    """render_scale 0.5 (the ≥ 30 frames/s setting): 160 lines × 240 samples, upsampled; the cap stays bright."""
+    half = UltrasoundSimulator(phantom, UltrasoundConfig(model="physics", render_scale=0.5))
+    frame = _on_tip(phantom, half, "L3")
+    assert frame.image.shape == (480, 640)
+    sp = frame.spinous
+    assert sp is not None
+    r, c = round(sp.row_px), round(sp.col_px)
+    img = frame.image.astype(float)
+    assert img[r - 4 : r + 5, c - 4 : c + 5].max() > img[r - 60 : r - 20, c - 40 : c + 40].mean() + 60
