@@ -100,9 +100,9 @@ def render(
     from models.ultrasound import UltrasoundConfig, UltrasoundSimulator
 
     try:
+        config = UltrasoundConfig(render_scale=render_scale, model=model)  # checked before any work
         phantom = load_phantom(phantom_dir)
         T = _parse_pose(phantom, pose, force_n)
-        config = UltrasoundConfig(render_scale=render_scale, model=model)
         frame = UltrasoundSimulator(phantom, config).render(T, force_n)
     except (ModelsError, ValueError, OSError, KeyError) as exc:
         raise _fail(exc) from None
