@@ -1,4 +1,4 @@
-"""``sonospine bench ultrasound`` reports both image-formation models from one run; ``us render`` refuses a bad model."""
+"""``sonospine bench ultrasound`` reports both image-formation models in one run; ``us render`` refuses a bad model."""
 
 from __future__ import annotations
 
