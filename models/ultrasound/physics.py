@@ -131,7 +131,10 @@ class PhysicsImager:
         self.pulse = pulse
         support = float(np.max(np.abs(self.pulse.offsets_mm[np.abs(self.pulse.pulse) > 0.02])))
         n_ax = max(math.ceil(support / sample_mm), 1)
-        self.axial_kernel = self.pulse.at(np.arange(-n_ax, n_ax + 1) * sample_mm).astype(np.float32)
+        kernel = self.pulse.at(np.arange(-n_ax, n_ax + 1) * sample_mm)
+        while len(kernel) > 3 and kernel[0] == 0.0 and kernel[-1] == 0.0:
+            kernel = kernel[1:-1]
+        self.axial_kernel = kernel.astype(np.float32)
         self.pulse_support_mm = support
 
         beam: LateralBeam = lateral_beam(a, line_pitch_mm, depth_mm + 1.0, half_width_mm=1.5)
@@ -175,6 +178,8 @@ class PhysicsImager:
         keep = mag > 0.02 * mag.max(axis=1, keepdims=True)
         offsets = np.abs(np.arange(mag.shape[1]) - centre)[None, :]
         self.lateral_half = np.max(np.where(keep, offsets, 0), axis=1).astype(np.int64)
+        if not np.allclose(self.lateral_kernel, self.lateral_kernel[:, ::-1], atol=1e-6):
+            raise AssertionError("the lateral kernel must be symmetric (the convolution folds it)")
         self.kernel_re = np.ascontiguousarray(self.lateral_kernel.real, dtype=np.float32)
         self.kernel_im = np.ascontiguousarray(self.lateral_kernel.imag, dtype=np.float32)
         rings = np.zeros(self.n_samples, dtype=np.float32)
@@ -476,12 +481,15 @@ def _form_lines(  # type: ignore[no-untyped-def]  # a numba kernel takes its arr
                     dep_strong[nd] = False
                     nd += 1
         # axial PSF: convolve the scatterers, place the echoes with the analytic pulse
-        for i in range(H):
-            acc = 0.0 + 0.0j
-            for j in range(-n_ax, n_ax + 1):
-                ii = i - j
-                if 0 <= ii < H:
-                    acc += axial_kernel[j + n_ax] * line[ii]
+        for i in range(H):  # the pulse is symmetric: k_j (x_{i-j} + x_{i+j})
+            acc = axial_kernel[n_ax] * line[i]
+            for j in range(1, n_ax + 1):
+                pair = 0.0j
+                if i - j >= 0:
+                    pair += line[i - j]
+                if i + j < H:
+                    pair += line[i + j]
+                acc += axial_kernel[n_ax + j] * pair
             iq[i, w] = acc
         # Echoes are placed in phase across lines: how much of a tilted surface's echo returns is the acceptance
         # factor above (a per-line carrier phase would cancel it a second time in the lateral sum).
@@ -533,15 +541,20 @@ def _lateral_envelope(  # type: ignore[no-untyped-def]
         g = row_gain[i] * gain
         half = kernel_half[i]
         for w in range(W):
-            ar = np.float32(0.0)
-            ai = np.float32(0.0)
-            lo = max(-half, -w)
-            hi = min(half, W - 1 - w)
-            for j in range(lo, hi + 1):
+            # The kernel is symmetric about the line (the aperture is): k_j (x_{w-j} + x_{w+j}).
+            ar = kernel_re[i, centre] * re[w] - kernel_im[i, centre] * im[w]
+            ai = kernel_re[i, centre] * im[w] + kernel_im[i, centre] * re[w]
+            for j in range(1, half + 1):
+                xr = np.float32(0.0)
+                xi = np.float32(0.0)
+                if w - j >= 0:
+                    xr += re[w - j]
+                    xi += im[w - j]
+                if w + j < W:
+                    xr += re[w + j]
+                    xi += im[w + j]
                 kr = kernel_re[i, centre + j]
                 ki = kernel_im[i, centre + j]
-                xr = re[w + j]
-                xi = im[w + j]
                 ar += kr * xr - ki * xi
                 ai += kr * xi + ki * xr
             if any_strong and clutter_amp > 0.0:
