@@ -1,5 +1,6 @@
 """``sonospine sim board``: the paper's Section IV-A simulation, with its Fig. 7-style figure and metrics.json;
-``sonospine sim us-server``: simulated ultrasound served over OpenIGTLink as PLUS Server does (``cli/us_server.py``)."""
+``sonospine sim us-server``: simulated ultrasound served over OpenIGTLink as PLUS Server does (``cli/us_server.py``);
+``sonospine sim xarm-double``: a stand-in for the xArm 6 controller box and its FT300 (``cli/xarm_double.py``)."""
 
 from __future__ import annotations
 
@@ -126,3 +127,32 @@ def us_server(
         typer.echo(f"error: {error}", err=True)
         raise typer.Exit(2) from error
     typer.echo(json.dumps(asdict(summary)))
+
+
+@app.command("xarm-double")
+def xarm_double(
+    port: int = typer.Option(18333, help="TCP port of the SDK's calls (0: any free one, printed)."),
+    host: str = typer.Option("127.0.0.1", help="Address to listen on (loopback unless you mean it)."),
+    ft_pty: bool = typer.Option(False, "--ft-pty", help="Stream the FT300's frames on a pseudo-terminal (printed)."),
+    phantom_dir: Path | None = typer.Option(
+        None, "--phantom-dir", help="A phantom folder: the arm parked above its back (default: an empty table)."
+    ),
+    report_hz: float = typer.Option(10.0, "--report-hz", help="The SDK's report stream (its properties) [Hz]."),
+    physics_dt_s: float = typer.Option(0.002, "--physics-dt-s", help="PyBullet step (two per 250 Hz servo cycle)."),
+    feedback_latency_s: float = typer.Option(0.004, "--feedback-latency-s", help="Age of the joint states answered."),
+    duration_s: float | None = typer.Option(None, "--duration-s", help="Stop after this long (default: SIGTERM)."),
+) -> None:
+    """Stand in for the xArm 6 controller box: the SDK's calls over TCP (``double://HOST:PORT``) move the PyBullet
+    arm in real time (servo mode, the box's codes and limits); the FT300's stream on a pty. Prints one JSON line
+    when listening and one with its statistics at the end."""
+    from dataclasses import asdict
+
+    from cli.xarm_double import announce_json, config_from_options, run
+
+    try:
+        config = config_from_options(host, port, ft_pty, report_hz, physics_dt_s, feedback_latency_s)
+        stats = run(phantom_dir, config, announce_json, duration_s)
+    except (ControllerError, OSError) as error:
+        typer.echo(f"error: {error}", err=True)
+        raise typer.Exit(2) from error
+    typer.echo(json.dumps({"stats": asdict(stats)}))

@@ -76,6 +76,10 @@ class XArmProtectionMismatch(XArmError):
     """The arm's own protections (collision sensitivity, reduced mode) did not read back as set."""
 
 
+class XArmDoubleError(XArmError):
+    """The xArm hardware double's wire (``controller.robots.xarm.double``) carried something it cannot take."""
+
+
 class FT300Error(RobotError):
     """The Robotiq FT300 sensor could not be started or its stream is unusable."""
 

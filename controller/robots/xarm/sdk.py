@@ -77,7 +77,13 @@ class XArmSdk(Protocol):
 
 
 def load_sdk(address: str) -> XArmSdk:
-    """Build the real SDK client (not yet connected); needs the optional extra ``pip install .[xarm]``."""
+    """Build the SDK client (not yet connected). ``double://HOST:PORT`` is the hardware double
+    (``sonospine sim xarm-double``, through ``DoubleSdk``); any other address is a real controller, through the
+    optional extra ``pip install .[xarm]``."""
+    if address.startswith("double://"):
+        from controller.robots.xarm.double.client import DoubleSdk
+
+        return DoubleSdk(address)
     try:
         from xarm.wrapper import XArmAPI
     except ImportError as exc:
