@@ -114,6 +114,10 @@ class XArmConfig:
     ft300_port: str = "/dev/ttyUSB0"
     readback_timeout_s: float = 1.0  # the SDK's properties follow its report stream, which lags the commands
     mode_settle_s: float = 0.1  # the controller needs a moment after set_mode/set_state
+    # Zero the F/T sensor at the end of connect (the arm parked, the probe in free air), as a scan needs: the job
+    # checks the wrench is ~0 before it moves. Off for teach mode and tests that zero themselves.
+    zero_wrench_at_connect: bool = False
+    zero_timeout_s: float = 1.0
 
     def __post_init__(self) -> None:
         if not 100.0 <= self.servo_rate_hz <= 250.0:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Protocol
 
 from controller.errors import ConfigError, FT300Error
@@ -181,6 +181,9 @@ class FT300Sensor:
             )
         n = len(self._recent_raw)
         self._bias = tuple(sum(s[i] for s in self._recent_raw) / n for i in range(6))  # type: ignore[assignment]
+        if self._latest is not None:  # the newest sample, until the next arrives, is read with the new bias too
+            raw = self._recent_raw[-1]
+            self._latest = replace(self._latest, wrench_sensor=tuple(raw[i] - self._bias[i] for i in range(6)))  # type: ignore[arg-type]
         return self._bias
 
     @property

@@ -17,6 +17,7 @@ from collections.abc import Callable
 import numpy as np
 
 from controller.errors import (
+    FT300Error,
     RobotNotConnected,
     XArmCommandFailed,
     XArmConnectFailed,
@@ -161,6 +162,8 @@ class XArmRobot(Robot):
             self.disconnect()
             raise
         self._enter_servo_mode()
+        if self.config.zero_wrench_at_connect:
+            self._zero_when_ready()
 
     def disconnect(self) -> None:
         if self._state is XArmState.DISCONNECTED or self._sdk is None:
@@ -220,6 +223,23 @@ class XArmRobot(Robot):
         assert self._wrench_source is not None
         self._wrench_source.zero()
         self._R_world_sensor_at_zero = self._R_world_probe @ self.mount.R_probe_sensor
+
+    def _zero_when_ready(self) -> None:
+        """Zero the F/T sensor at the connect pose (the arm parked, the probe in free air) as soon as it has the
+        samples zeroing needs; a sensor that cannot be zeroed in ``zero_timeout_s`` fails the connect."""
+        deadline = self._clock() + self.config.zero_timeout_s
+        while True:
+            self.get_observation()  # reads the wrench source, and the pose the bias belongs to
+            try:
+                self.zero_wrench()
+                return
+            except (FT300Error, XArmCommandFailed) as exc:
+                if self._clock() >= deadline:
+                    self.disconnect()
+                    raise XArmError(
+                        f"the F/T sensor could not be zeroed at connect within {self.config.zero_timeout_s} s: {exc}"
+                    ) from exc
+            self._sleep(0.02)
 
     # ----- teach mode -----
 

@@ -30,7 +30,7 @@ from controller.robots.base import Action
 from controller.robots.config import XARM6_JOINT_LIMITS_RAD
 from controller.robots.sim import SimRobot
 from controller.robots.xarm.robot import pose_to_matrix
-from controller.robots.xarm.wrench_source import ToolMount
+from controller.robots.xarm.wrench_source import GRAVITY_WORLD_M_S2, ToolMount
 from controller.types import FloatArray
 
 MODE_POSITION, MODE_SERVO, MODE_MANUAL = 0, 1, 2
@@ -129,6 +129,8 @@ class ControllerBox:
         self._push_world_n = np.zeros(3)
         self._ft_zero_sensor = np.zeros(6)
         self._ft_enabled = 0
+        self._ft_offset = np.asarray(self.config.ft_offset_sensor, dtype=float)
+        self._ft_noise = np.array([self.config.ft_noise_force_n] * 3 + [self.config.ft_noise_torque_nm] * 3)
         self._cycle_steps = max(1, round(1.0 / (self.config.servo_cycle_hz * self.config.physics_dt_s)))
         self._feedback: deque[_Feedback] = deque(maxlen=64)
         self._target_time_s = -math.inf
@@ -142,13 +144,14 @@ class ControllerBox:
         c = self.robot.client_id
         self._flange_link = self.robot.arm_joints[-1]  # link6: the xArm's flange, where its TCP offset starts
         self.mount = tool_mount_of(self.robot)
-        obs = self.robot.get_observation()
+        obs = self._obs = self.robot.get_observation()
         self._q_hold = obs.q_rad.copy()
         self._target_prev = self._q_hold.copy()
         self._target_next = self._q_hold.copy()
         self._target_latest = self._q_hold.copy()
         self._wrench_sensor = self._sensor_wrench(obs.wrench_world, obs.T_world_probe)
         self._T_world_flange = self._flange_pose(c)
+        self._T_world_tip, self._contact_n = obs.T_world_probe, 0.0
         omega = 2 * math.pi * self.config.position_bandwidth_hz
         self._kp, self._kd = omega**2, 2 * omega
         self._sample(obs.q_rad, obs.dq_rad_s, np.zeros(6))
@@ -159,7 +162,7 @@ class ControllerBox:
     def step(self) -> None:
         """One physics step: the joint position loop towards the interpolated target, then PyBullet's step."""
         robot, c = self.robot, self.robot.client_id
-        obs = robot.get_observation()
+        obs = self._obs  # the state after the last step: nothing else moves the world between steps
         q, dq = obs.q_rad, obs.dq_rad_s
         with self._lock:
             phase = self.steps % self._cycle_steps
@@ -181,10 +184,12 @@ class ControllerBox:
                 physicsClientId=c,
             )  # fmt: skip
         applied = robot.send_action(Action(tau_nm=tau, ddq_rad_s2=ddq))
-        after = robot.get_observation()
+        after = self._obs = robot.get_observation()
         T_flange = self._flange_pose(c)
         wrench_sensor = self._sensor_wrench(after.wrench_world, after.T_world_probe)
+        contact_n = sum(reading.normal_force_n for reading in robot.soft_readings.values())
         with self._lock:
+            self._T_world_tip, self._contact_n = after.T_world_probe, float(contact_n)
             self.steps += 1
             self.time_s += self.config.physics_dt_s
             self._T_world_flange = T_flange
@@ -225,21 +230,33 @@ class ControllerBox:
         return T
 
     def _sensor_wrench(self, wrench_world: FloatArray, T_world_probe: FloatArray) -> FloatArray:
-        """What the FT300 reads: the contact in its axes, plus the probe's weight, its offset and its noise."""
+        """What the FT300 reads, before its noise: the contact in its axes, plus the probe's weight and its offset."""
         m = self.mount
         R_wp = T_world_probe[:3, :3]
         f_probe = R_wp.T @ wrench_world[:3]
         tau_tip_probe = R_wp.T @ wrench_world[3:]
-        f_sensor = m.R_probe_sensor.T @ f_probe
-        tau_sensor = m.R_probe_sensor.T @ (tau_tip_probe - np.cross(m.p_probe_sensor_m, f_probe))
-        raw = np.concatenate([f_sensor, tau_sensor]) + m.gravity_wrench_sensor(R_wp @ m.R_probe_sensor)
-        noise = np.concatenate(
+        p = m.p_probe_sensor_m
+        p_cross_f = np.array(
             [
-                self._rng.normal(0.0, self.config.ft_noise_force_n, 3),
-                self._rng.normal(0.0, self.config.ft_noise_torque_nm, 3),
+                p[1] * f_probe[2] - p[2] * f_probe[1],
+                p[2] * f_probe[0] - p[0] * f_probe[2],
+                p[0] * f_probe[1] - p[1] * f_probe[0],
+            ]
+        )  # np.cross costs ~30 µs a call: a third of the step
+        R_world_sensor = R_wp @ m.R_probe_sensor
+        g_sensor = R_world_sensor.T @ (m.mass_kg * GRAVITY_WORLD_M_S2)
+        c = m.com_sensor_m
+        g_moment = np.array(
+            [
+                c[1] * g_sensor[2] - c[2] * g_sensor[1],
+                c[2] * g_sensor[0] - c[0] * g_sensor[2],
+                c[0] * g_sensor[1] - c[1] * g_sensor[0],
             ]
         )
-        return raw + np.asarray(self.config.ft_offset_sensor) + noise
+        raw = np.empty(6)
+        raw[:3] = m.R_probe_sensor.T @ f_probe + g_sensor
+        raw[3:] = m.R_probe_sensor.T @ (tau_tip_probe - p_cross_f) + g_moment
+        return raw + self._ft_offset
 
     def _raise(self, code: int) -> None:
         if not self.error_code:
@@ -268,17 +285,23 @@ class ControllerBox:
             }
 
     def ft300_wrench_sensor(self) -> FloatArray:
+        """One FT300 sample: the present reading with the sensor's white noise."""
         with self._lock:
-            return np.asarray(self._wrench_sensor).copy()
+            reading = np.asarray(self._wrench_sensor).copy()
+            noise = self._rng.normal(0.0, 1.0, 6) * self._ft_noise
+        return reading + noise
 
     def status(self) -> dict[str, object]:
-        """For tests and the operator of the double: time, steps, the true TCP."""
+        """The world's truth, for tests, the simulated scanner and the operator of the double: time, steps, the TCP
+        as the box computes it, the probe tip and the skin's push on it as the physics has them."""
         with self._lock:
             return {
                 "time_s": self.time_s,
                 "steps": self.steps,
                 "tcp_pose": matrix_to_xarm_pose(self._tcp_pose_locked(self._T_world_flange)),
                 "wrench_sensor": np.asarray(self._wrench_sensor).tolist(),
+                "T_world_tip": np.asarray(self._T_world_tip).tolist(),
+                "contact_force_n": self._contact_n,
                 "estop_pressed": self._estop_pressed,
             }
 

@@ -66,6 +66,10 @@ class FT300Pty:
         """A dead sensor: no more frames, no answer."""
         self.dead, self.streaming = True, False
 
+    def revive(self) -> None:
+        """A working sensor again (silent until asked to stream, as after a power cycle)."""
+        self.dead = False
+
     def close(self) -> None:
         self._stop.set()
         if self._thread.is_alive():

@@ -223,9 +223,9 @@ class XArmDouble:
         if call == "double_drop_clients":
             threading.Timer(0.01, self.drop_clients).start()  # after this reply has gone out
             return {"id": rid, "result": 0}
-        if call == "double_kill_ft300":
+        if call in ("double_kill_ft300", "double_revive_ft300"):
             if self.ft300 is not None:
-                self.ft300.kill()
+                self.ft300.kill() if call == "double_kill_ft300" else self.ft300.revive()
             return {"id": rid, "result": 0}
         if call == "double_status":
             return {"id": rid, "result": {**self.box.status(), "stats": self.stats().__dict__}}

@@ -9,9 +9,10 @@ stream, so they lag the commands. ``DoubleControl`` is the world's hand on the s
 from __future__ import annotations
 
 import contextlib
-import queue
+import select
 import socket
 import threading
+import time
 from typing import Any
 from urllib.parse import urlsplit
 
@@ -35,33 +36,34 @@ def parse_double_address(address: str) -> tuple[str, int]:
 
 
 class _Connection:
-    """One TCP connection: requests in order under a lock, replies and reports read by one thread."""
+    """One TCP connection, read only by its callers: a call sends its request and reads until its reply, taking the
+    reports that come in between; a property read takes whatever reports have arrived. No reader thread: a
+    hand-off between threads costs a scheduling delay per call on a busy machine, and a servo tick makes three."""
 
     def __init__(self, address: str, connect_timeout_s: float, reply_timeout_s: float) -> None:
         self.host, self.port = parse_double_address(address)
         self.connect_timeout_s, self.reply_timeout_s = connect_timeout_s, reply_timeout_s
         self._sock: socket.socket | None = None
         self._lock = threading.Lock()
-        self._replies: queue.Queue[dict[str, Any]] = queue.Queue()
         self._next_id = 0
         self.report: dict[str, Any] = {}
-        self._first_report = threading.Event()
         self.connected = False
 
     def open(self) -> None:
         sock = socket.create_connection((self.host, self.port), timeout=self.connect_timeout_s)
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-        sock.settimeout(None)
-        self._replies = queue.Queue()  # nothing from an earlier connection (its "closed") may answer this one
         self._sock, self.connected = sock, True
-        self._first_report.clear()
-        threading.Thread(target=self._read, args=(sock,), name="double-sdk-report", daemon=True).start()
-        if not self._first_report.wait(self.connect_timeout_s):
+        try:
+            first = self._read_one(self.connect_timeout_s)
+        except (OSError, XArmDoubleError):
+            first = None
+        if first is None or "report" not in first:
             self.close()
             raise XArmDoubleError(
                 f"{self.host}:{self.port} accepted the connection but sent no report within "
                 f"{self.connect_timeout_s} s: it is not an xArm double"
             )
+        self.report = dict(first["report"])
 
     def close(self) -> None:
         sock, self._sock, self.connected = self._sock, None, False
@@ -69,6 +71,34 @@ class _Connection:
             with contextlib.suppress(OSError):
                 sock.shutdown(socket.SHUT_RDWR)
             sock.close()
+
+    def _read_one(self, timeout_s: float) -> dict[str, Any] | None:
+        """The next message (None: the peer closed). Raises ``TimeoutError`` when none comes in ``timeout_s``."""
+        assert self._sock is not None
+        self._sock.settimeout(timeout_s)
+        message = wire.receive(self._sock)
+        if message is None:
+            self.connected = False
+        return message
+
+    def _lost(self) -> None:
+        self.connected = False
+
+    def refresh(self) -> None:
+        """Take the reports that have arrived (never waits for one)."""
+        with self._lock:
+            sock = self._sock
+            if sock is None or not self.connected:
+                return
+            try:
+                while select.select([sock], [], [], 0.0)[0]:
+                    message = self._read_one(self.reply_timeout_s)
+                    if message is None:
+                        return
+                    if "report" in message:
+                        self.report = dict(message["report"])
+            except (OSError, XArmDoubleError):
+                self._lost()
 
     def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[bool, Any]:
         """(True, result) or (False, the SDK's code for why there is none)."""
@@ -78,40 +108,25 @@ class _Connection:
                 return False, NOT_CONNECTED
             self._next_id += 1
             rid = self._next_id
+            deadline = time.monotonic() + self.reply_timeout_s
             try:
                 sock.sendall(wire.encode({"id": rid, "call": name, "args": list(args), "kwargs": kwargs}))
-            except OSError:
-                self.connected = False
+                while True:
+                    message = self._read_one(max(1e-3, deadline - time.monotonic()))
+                    if message is None:
+                        return False, NOT_CONNECTED
+                    if "report" in message:
+                        self.report = dict(message["report"])
+                    elif message.get("id") == rid:
+                        break  # older replies (to calls that timed out) are dropped
+            except TimeoutError:
+                return False, REPLY_TIMEOUT
+            except (OSError, XArmDoubleError):
+                self._lost()
                 return False, NOT_CONNECTED
-            while True:
-                try:
-                    reply = self._replies.get(timeout=self.reply_timeout_s)
-                except queue.Empty:
-                    return False, REPLY_TIMEOUT if self.connected else NOT_CONNECTED
-                if reply.get("closed"):
-                    return False, NOT_CONNECTED
-                if reply.get("id") == rid:
-                    break  # older replies (to calls that timed out) are dropped
-        if "error" in reply:
-            raise XArmDoubleError(f"the double refused {name}: {reply['error']}")
-        return True, reply.get("result")
-
-    def _read(self, sock: socket.socket) -> None:
-        try:
-            while True:
-                message = wire.receive(sock)
-                if message is None:
-                    break
-                if "report" in message:
-                    self.report = dict(message["report"])
-                    self._first_report.set()
-                else:
-                    self._replies.put(message)
-        except (OSError, XArmDoubleError):
-            pass
-        if self._sock is sock:
-            self.connected = False
-        self._replies.put({"closed": True})
+        if "error" in message:
+            raise XArmDoubleError(f"the double refused {name}: {message['error']}")
+        return True, message.get("result")
 
 
 class DoubleSdk:
@@ -169,6 +184,7 @@ class DoubleSdk:
         return self._code("clean_warn")
 
     def _prop(self, name: str, default: Any) -> Any:
+        self._conn.refresh()
         return self._conn.report.get(name, default)
 
     @property
@@ -272,9 +288,11 @@ class DoubleControl:
         self._conn.close()
 
     def _do(self, name: str, *args: Any) -> Any:
-        if not self._conn.connected:  # e.g. after drop_clients, which drops this connection too
-            self._conn.open()
         ok, result = self._conn.call(name, *args)
+        if not ok and result == NOT_CONNECTED:  # e.g. after drop_clients, which drops this connection too
+            self._conn.close()
+            self._conn.open()
+            ok, result = self._conn.call(name, *args)
         if not ok:
             raise XArmDoubleError(f"the double did not answer {name} (code {result})")
         return result
@@ -296,6 +314,9 @@ class DoubleControl:
 
     def kill_ft300(self) -> None:
         self._do("double_kill_ft300")
+
+    def revive_ft300(self) -> None:
+        self._do("double_revive_ft300")
 
     def status(self) -> dict[str, Any]:
         result: dict[str, Any] = self._do("double_status")

@@ -37,6 +37,7 @@ def control(double: DoubleProcess) -> Iterator[DoubleControl]:
     # Leave the box as a person would: e-stop released, no push, errors cleared.
     hand.push((0.0, 0.0, 0.0))
     hand.release_estop()
+    hand.revive_ft300()
     sdk = DoubleSdk(double.address)
     sdk.connect()
     sdk.clean_error()
@@ -44,9 +45,10 @@ def control(double: DoubleProcess) -> Iterator[DoubleControl]:
     hand.close()
 
 
-def config(double: DoubleProcess) -> XArmConfig:
+def config(double: DoubleProcess, zero_wrench_at_connect: bool = False) -> XArmConfig:
     return XArmConfig(
         address=double.address,
+        zero_wrench_at_connect=zero_wrench_at_connect,
         ft300_port=double.ft300_port,
         tcp_offset_mm_rad=double.tcp_offset_mm_rad,
         reduced_tcp_boundary_mm=BOUNDARY_MM,
@@ -127,6 +129,24 @@ def test_ft300_on_the_pty_reads_the_contact_force(robot: XArmRobot, control: Dou
     assert health.frames > 50 and health.crc_errors == 0 and not health.stale
 
 
+def test_zeroing_at_connect_leaves_no_offset(double: DoubleProcess, control: DoubleControl) -> None:
+    """A scan checks the wrench is ~0 before it moves; the FT300's offset (2.8 N here) and the probe's weight are
+    taken out at the end of connect when the record asks for it."""
+    arm = XArmRobot(config(double, zero_wrench_at_connect=True), mount=double.tool_mount())
+    arm.connect()
+    try:
+        forces = [obs.force_world_n for obs in observe(arm, 0.2)]
+        assert np.linalg.norm(np.mean(forces, axis=0)) < 0.1
+    finally:
+        arm.disconnect()
+    raw = XArmRobot(config(double), mount=double.tool_mount())
+    raw.connect()
+    try:  # without zeroing the offset shows: the test above could fail
+        assert np.linalg.norm(np.mean([o.force_world_n for o in observe(raw, 0.2)], axis=0)) > 1.0
+    finally:
+        raw.disconnect()
+
+
 def test_box_codes_for_bad_mode_and_joint_limit(double: DoubleProcess, control: DoubleControl) -> None:
     sdk = DoubleSdk(double.address)
     sdk.connect()
@@ -161,6 +181,37 @@ def test_estop_faults_the_driver_until_released_and_reset(robot: XArmRobot, cont
     robot.reset_fault(by="test technician")
     assert robot.state is XArmState.STREAMING
     stream(robot, np.zeros(6), 0.05)
+
+
+@pytest.mark.parametrize(
+    ("code", "state"),
+    [(31, XArmState.PROTECTIVE_STOP), (23, XArmState.PROTECTIVE_STOP), (11, XArmState.SERVO_FAULT)],
+)
+def test_controller_errors_fault_the_driver(
+    robot: XArmRobot, control: DoubleControl, code: int, state: XArmState
+) -> None:
+    """Collision (abnormal current), joint limit, a servo motor: the box stops the arm and the driver refuses."""
+    control.raise_error(code)
+    with pytest.raises(XArmFaulted, match=f"code {code}"):
+        stream(robot, np.zeros(6), 0.05)
+    assert robot.state is state
+    robot.reset_fault(by="test technician")  # cleared on the box, so the driver may stream again
+    stream(robot, np.zeros(6), 0.05)
+
+
+def test_dead_ft300_goes_stale(robot: XArmRobot, control: DoubleControl) -> None:
+    """The FT300 stops sending: the wrench's sample counter stops (what the safety layer's staleness rule
+    watches) and the driver's health check says stale."""
+    before = robot.get_observation().wrench_seq
+    observe(robot, 0.1)
+    assert robot.get_observation().wrench_seq > before
+    control.kill_ft300()
+    time.sleep(0.1)
+    robot.get_observation()  # takes what was still on the line
+    frozen = robot.get_observation().wrench_seq
+    observe(robot, 0.2)
+    assert robot.get_observation().wrench_seq == frozen
+    assert robot._wrench_source.sensor.health().stale  # type: ignore[union-attr]
 
 
 def test_lost_connection(robot: XArmRobot, control: DoubleControl) -> None:
