@@ -58,6 +58,9 @@ class FT300WrenchSource:
 
     def zero(self) -> None:
         self.sensor.zero()
+        sample = self.sensor.poll()  # the newest sample again, now with the new bias (same seq: no new frame)
+        if sample is not None:
+            self._last = WrenchReading(np.array(sample.wrench_sensor), sample.seq)
 
     def stop(self) -> None:
         self.sensor.stop()

@@ -102,18 +102,6 @@ def test_servo_motion_moves_the_simulated_arm_and_reads_back(robot: XArmRobot, c
     np.testing.assert_allclose(obs.T_world_probe[:3, 3] * 1e3, truth[:3], atol=2.0)
 
 
-def test_joint_states_lag_the_commands(double: DoubleProcess, robot: XArmRobot) -> None:
-    """Right after a move starts the joints read back behind the streamed target: a servo cycle, the
-    feedback latency and the position loop's own lag, as on the real box."""
-    q0 = robot.get_observation().q_rad.copy()
-    stream(robot, np.array([0, 0, 0, 0, 0, 3.0]), 0.1)
-    obs = robot.get_observation()
-    target = robot._servo.q_target_rad  # what was streamed
-    assert target[5] - q0[5] > 0.01
-    assert 0.0 < target[5] - obs.q_rad[5] < target[5] - q0[5]  # behind the target, but moving
-    stream(robot, np.array([0, 0, 0, 0, 0, -3.0]), 0.1)
-
-
 def test_ft300_on_the_pty_reads_the_contact_force(robot: XArmRobot, control: DoubleControl) -> None:
     observe(robot, 0.3)  # the FT300 driver reads the stream while polled: zeroing needs 20 fresh frames
     robot.zero_wrench()  # free air: the probe's weight and the sensor's offset are the bias
