@@ -236,7 +236,10 @@ class XArmDouble:
             inspect.signature(method).bind(*args, **kwargs)
         except TypeError as exc:
             return {"id": rid, "error": f"{call}: {exc}"}
-        result = method(*args, **kwargs)
+        try:
+            result = method(*args, **kwargs)
+        except (TypeError, ValueError, IndexError) as exc:  # arguments of the wrong kind: refused, the box unchanged
+            return {"id": rid, "error": f"{call}: {type(exc).__name__}: {exc}"}
         if isinstance(result, float) and not math.isfinite(result):
             return {"id": rid, "error": f"{call} gave a non-finite result"}
         return {"id": rid, "result": result}
