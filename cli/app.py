@@ -12,6 +12,7 @@ from cli import (
     bench_controller,
     bench_igtl,
     bench_reconstruction,
+    bench_soak,
     database,
     demo,
     demos,
@@ -62,6 +63,7 @@ for benchmarks in (
     scan.bench,
     bench_api.bench,
     bench_auth.bench,
+    bench_soak.bench,
 ):
     bench_app.add_typer(benchmarks)
 app.add_typer(bench_app, name="bench")

@@ -22,6 +22,7 @@ class Link:
         self._sock = sock
         self._registry = registry
         self._send_lock = threading.Lock()
+        self._close_lock = threading.Lock()
         self._closed = False
 
     @classmethod
@@ -70,10 +71,13 @@ class Link:
         return bool(readable)
 
     def close(self) -> None:
-        with self._send_lock:
+        """Close at once, even while another thread is blocked in ``send`` to a peer that stopped reading (a frozen
+        backend): the shutdown wakes that sender with an error, so the send lock is taken only after it."""
+        with self._close_lock:
             if self._closed:
                 return
             self._closed = True
         with contextlib.suppress(OSError):
             self._sock.shutdown(socket.SHUT_RDWR)
-        self._sock.close()
+        with self._send_lock:
+            self._sock.close()

@@ -13,7 +13,8 @@ backend's liveness apart from its punctuality:
 - A backend that **dies** closes the pipe (the kernel does, whatever killed it): the pulse exits at once and
   the worker sees its pulse socket close, which is a stop at the next tick (faster than 200 ms of silence).
 - A backend **frozen** longer than ``patience_s`` (SIGSTOP, a deadlock) counts as dead: the beats stop, and the
-  worker stops 200 ms later. The pulse also ends when the worker is gone (its socket refuses the beat).
+  worker stops 200 ms later. The pulse also ends as soon as the worker is gone (its socket reads end-of-file),
+  also while it holds its beats back for a frozen backend: it never outlives its worker.
 """
 
 from __future__ import annotations
@@ -47,8 +48,10 @@ def run(
     next_beat = last_alive
     seq = 0
     while True:
-        readable, _, _ = select.select([backend_fd], [], [], max(0.0, next_beat - clock()))
-        if readable:
+        readable, _, _ = select.select([backend_fd, worker], [], [], max(0.0, next_beat - clock()))
+        if worker in readable and not _still_there(worker):
+            return EXIT_WORKER_GONE  # noticed even while the beats are held back for a frozen backend
+        if backend_fd in readable:
             try:
                 data = os.read(backend_fd, 4096)
             except OSError:
@@ -67,6 +70,16 @@ def run(
             worker.sendall(encode(Heartbeat(seq)))
         except OSError:
             return EXIT_WORKER_GONE
+
+
+def _still_there(worker: socket.socket) -> bool:
+    """The worker sends nothing on this socket: readable means it has closed its end (or died)."""
+    try:
+        return bool(worker.recv(4096))
+    except BlockingIOError:
+        return True
+    except OSError:
+        return False
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -235,6 +235,9 @@ class WorkerShell:
                 )
             )
         if stop is not None:
+            # The worker's own log says when and why it stopped (wall clock): the record that survives a backend
+            # that died and never heard of it.
+            log.warning("controlled stop asked by the %s: %s", stop.source, stop.reason)
             job.request_stop(stop.reason)
 
     def _loop(self, job: ControlJob, writer: ArtifactWriter, start: Start) -> dict[str, Any]:

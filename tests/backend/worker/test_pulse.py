@@ -1,8 +1,9 @@
 """The worker's heartbeat from its pulse process: beats while the backend lives (also while it is merely slow),
-stops beating when the backend is frozen past its patience, and ends at once when the backend is gone."""
+stops beating when the backend is frozen past its patience, and ends at once when the backend or the worker is gone."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import socket
 import threading
@@ -26,6 +27,7 @@ class Pulse:
     alive_fd: int | None
     thread: threading.Thread
     exit_code: list[int]
+    worker_end: socket.socket
 
     def backend_writes(self, seconds: float) -> None:
         """The backend's liveness byte every period, for ``seconds``."""
@@ -39,6 +41,11 @@ class Pulse:
         assert self.alive_fd is not None
         os.close(self.alive_fd)
         self.alive_fd = None
+
+    def worker_exits(self) -> None:
+        with contextlib.suppress(OSError):
+            self.worker_end.shutdown(socket.SHUT_RDWR)  # as the worker process's exit closes its end
+        self.worker_end.close()
 
     def beats_between(self, start: float, end: float) -> int:
         return sum(start <= t < end for t in self.beats)
@@ -67,7 +74,7 @@ def pulse() -> Iterator[Pulse]:
 
     thread = threading.Thread(target=beat, daemon=True)
     thread.start()
-    fixture = Pulse(beats, alive_write, thread, exit_code)
+    fixture = Pulse(beats, alive_write, thread, exit_code, worker_end)
     yield fixture
     if fixture.alive_fd is not None:
         fixture.backend_dies()
@@ -100,3 +107,15 @@ def test_a_dead_backend_ends_the_pulse_at_once(pulse: Pulse) -> None:
     pulse.thread.join(2.0)
     assert not pulse.thread.is_alive() and pulse.exit_code == [0]
     assert time.monotonic() - died_at < 1.0
+
+
+def test_a_worker_gone_while_the_backend_is_frozen_ends_the_pulse(pulse: Pulse) -> None:
+    """Frozen backend: the pulse holds its beats back, so no failed send tells it the worker has ended; it must
+    notice the worker's socket closing by itself (it outlived its worker until the backend resumed or died)."""
+    pulse.backend_writes(0.2)
+    time.sleep(PATIENCE_S + 0.2)  # the backend frozen: no beats go out any more
+    exited_at = time.monotonic()
+    pulse.worker_exits()
+    pulse.thread.join(2.0)
+    assert not pulse.thread.is_alive() and pulse.exit_code == [0]
+    assert time.monotonic() - exited_at < 1.0

@@ -1,0 +1,68 @@
+"""The whole system when the backend dies or freezes mid-sweep: a real ``sonospine serve`` process, a scan started
+over its API, then ``SIGKILL`` or ``SIGSTOP`` of the server. The worker must stop the robot by itself within what
+docs/safety.md promises ("The backend's heartbeat"):
+
+- dead (the kernel closes its link and the pulse's pipe): the worker stops at its next tick — no later than its
+  heartbeat silence limit (``backend_silence_s``, 200 ms) after the death;
+- frozen: the pulse bridges ``backend_patience_s`` (2 s), then the worker stops 200 ms later: ≤ 2.2 s;
+
+and then ends its controlled stop within the stop grace (``stop_grace_s``) and exits, its own files (its log and
+``result.json``) naming the backend as the reason. The lower-level pieces are tested in
+tests/backend/worker/test_pulse.py; this is the same path through every process at once.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import time
+from pathlib import Path
+
+from backend.settings import WorkerSettings
+from tests.backend.live_server import LiveServer, live_server, logged_at, wait_gone
+
+SETTINGS = WorkerSettings()  # the server runs on the defaults, the figures docs/safety.md states
+# A slow, long slide (0.2 m on the board, well within its reach): still sweeping when the backend goes.
+SLIDE = {"duration_s": 40.0, "speed_m_s": 0.005}
+
+
+
+def _worker_stops_by_itself(server: LiveServer, tmp_path: Path, sig: signal.Signals) -> tuple[float, float, dict]:
+    scan_id = server.start_scan()
+    server.wait_for_job_state(scan_id, "slide")
+    worker = server.worker()
+    pulse = [p for p in server.tree() if "controller.worker.pulse" in p.command]
+    assert len(pulse) == 1
+    signalled_at, signalled_mono = time.time(), time.monotonic()
+    os.kill(server.process.pid, sig)
+    ended_mono = wait_gone(worker, timeout_s=SETTINGS.backend_patience_s + SETTINGS.stop_grace_s + 30)
+    wait_gone(pulse[0], timeout_s=5.0)
+    stopped_at, line = logged_at(server.scan_dir(scan_id) / "worker.log", r"controlled stop asked by the watchdog")
+    result = json.loads((server.scan_dir(scan_id) / "result.json").read_text())
+    return stopped_at - signalled_at, ended_mono - signalled_mono, {"line": line, **result}
+
+
+def test_a_killed_backend_stops_the_robot_at_the_next_tick(tmp_path: Path) -> None:
+    with live_server(tmp_path, "board", SLIDE) as server:
+        stop_s, end_s, result = _worker_stops_by_itself(server, tmp_path, signal.SIGKILL)
+        server.process.wait(10)
+    assert "the backend closed the link" in result["line"], result["line"]
+    assert result["completed"] is False and "the backend closed the link" in result["stop_reason"]
+    assert stop_s <= SETTINGS.backend_silence_s, f"stop {1e3 * stop_s:.0f} ms after the kill: {result['line']}"
+    assert end_s <= stop_s + SETTINGS.stop_grace_s, f"worker ended {end_s:.1f} s after the kill"
+
+
+def test_a_frozen_backend_stops_the_robot_after_its_patience(tmp_path: Path) -> None:
+    with live_server(tmp_path, "board", SLIDE) as server:
+        try:
+            stop_s, end_s, result = _worker_stops_by_itself(server, tmp_path, signal.SIGSTOP)
+        finally:
+            os.kill(server.process.pid, signal.SIGKILL)
+            os.kill(server.process.pid, signal.SIGCONT)
+            server.process.wait(10)
+    assert "backend silent for" in result["line"], result["line"]
+    assert result["completed"] is False and "backend silent for" in result["stop_reason"]
+    limit_s = SETTINGS.backend_patience_s + SETTINGS.backend_silence_s  # docs/safety.md: ≤ 2.2 s after the freeze
+    assert SETTINGS.backend_patience_s <= stop_s <= limit_s, f"stop {stop_s:.2f} s after the freeze: {result['line']}"
+    assert end_s <= stop_s + SETTINGS.stop_grace_s, f"worker ended {end_s:.1f} s after the freeze"
