@@ -150,7 +150,9 @@ def seed_users(url: str, secret: str) -> Tokens:
     try:
         with make_session_factory(engine)() as db:
             for role in (Role.admin, Role.clinician):
-                user = User(username=f"soak-{role.value}-{tag}", role=role, password_hash=hash_password(uuid.uuid4().hex))
+                user = User(
+                    username=f"soak-{role.value}-{tag}", role=role, password_hash=hash_password(uuid.uuid4().hex)
+                )
                 db.add(user)
                 db.flush()
                 issued = auth_sessions.start(db, user, "bench soak", AuthSettings())
@@ -252,7 +254,9 @@ class Console:
         self.clinician = httpx.Client(
             base_url=f"{base}/api/v1", headers={"Authorization": f"Bearer {tokens.clinician}"}, timeout=30
         )
-        self.admin = httpx.Client(base_url=f"{base}/api/v1", headers={"Authorization": f"Bearer {tokens.admin}"}, timeout=30)
+        self.admin = httpx.Client(
+            base_url=f"{base}/api/v1", headers={"Authorization": f"Bearer {tokens.admin}"}, timeout=30
+        )
 
     def close(self) -> None:
         self.clinician.close()
@@ -327,7 +331,9 @@ def _run_scan(
     scan_id = int(created.json()["id"])
     started = console.clinician.post(f"/scans/{scan_id}/start")
     if started.status_code != 200:
-        return ScanOutcome(scan_id, "refused", f"start: {started.status_code} {started.text}", "start refused", [], None, None, 0.0)
+        return ScanOutcome(
+            scan_id, "refused", f"start: {started.status_code} {started.text}", "start refused", [], None, None, 0.0
+        )
     new: dict[tuple[int, int], ProcessInfo] = {}
     deadline = t0 + config.scan_timeout_s
     while True:
@@ -471,6 +477,7 @@ def bench_soak(
     grace_s: float = typer.Option(5.0, min=0, max=60, help="Time a scan's processes get to end after it ended."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON instead of the table."),
     out: Path | None = typer.Option(None, help="Also write the JSON here."),
+    workdir: Path | None = typer.Option(None, help="Folder for the server's data (default: a new temporary one)."),
 ) -> None:
     """Soak: N scans through the API under stress-ng load; done/aborted, spurious stops, lost artifacts, leaked
     processes, tick deadline misses (target under --cpu 4: 10/10 done, 0, 0, 0)."""
@@ -478,7 +485,11 @@ def bench_soak(
     from cli.progress import progress_bar
 
     config = SoakConfig(scans, cpu, duration_s, database_url, scan_timeout_s, grace_s)
-    workdir = Path(tempfile.mkdtemp(prefix="sonospine-soak-"))
+    if workdir is None:
+        workdir = Path(tempfile.mkdtemp(prefix="sonospine-soak-"))  # kept: the scans' files, serve.log
+    elif workdir.exists() and any(workdir.iterdir()):
+        typer.echo(f"error: --workdir {workdir} is not empty; allowed: a new or empty folder", err=True)
+        raise typer.Exit(2)
     started = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
     try:
         with progress_bar() as bar:

@@ -5,6 +5,7 @@ kill of stress-ng's parent alone can leave its hogs running)."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import signal
@@ -37,8 +38,6 @@ def cpu_load(hogs: int) -> Iterator[int | None]:
     try:
         yield process.pid
     finally:
-        try:
+        with contextlib.suppress(ProcessLookupError):
             os.killpg(process.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
         process.wait(10)

@@ -8,11 +8,37 @@ state with the control process.
 from __future__ import annotations
 
 import multiprocessing as mp
+import multiprocessing.connection
+import os
 import queue
+import threading
 import time
 from typing import Any
 
 from controller.errors import ControllerError
+
+EXIT_PARENT_GONE = 70  # a child that ended because the process it served is gone
+
+
+def _end_with_parent() -> None:
+    """End this (spawned) process as soon as its parent has: a worker killed mid-scan must not leave its renderer
+    and detector (hundreds of MB each) running for good. ``parent_process().sentinel`` is the parent's end of the
+    spawn pipe, which the kernel closes however the parent ends (exit, crash, SIGKILL); a thread waits on it. Not
+    ``PR_SET_PDEATHSIG``: that follows the parent's *thread* that spawned the child, not the process."""
+    parent = mp.parent_process()
+    if parent is None or parent.sentinel is None:
+        return
+
+    def watch(sentinel: int) -> None:
+        mp.connection.wait([sentinel])
+        os._exit(EXIT_PARENT_GONE)  # no clean-up to run: whatever it was computing is for nobody now
+
+    threading.Thread(target=watch, args=(parent.sentinel,), name="parent-watch", daemon=True).start()
+
+
+def _child_main(target: Any, *args: Any) -> None:
+    _end_with_parent()
+    target(*args)
 
 
 class ChildProcess:
@@ -31,7 +57,7 @@ class ChildProcess:
         self.requests = self._context.Queue()
         self.results = self._context.Queue()
         self._process = self._context.Process(
-            target=self._target, args=(*self._args, self.requests, self.results), daemon=True
+            target=_child_main, args=(self._target, *self._args, self.requests, self.results), daemon=True
         )
         self._process.start()
         self._started_at = time.monotonic()

@@ -18,6 +18,7 @@ import os
 import signal
 import time
 from pathlib import Path
+from typing import Any
 
 from backend.settings import WorkerSettings
 from tests.backend.live_server import LiveServer, live_server, logged_at, wait_gone
@@ -27,8 +28,8 @@ SETTINGS = WorkerSettings()  # the server runs on the defaults, the figures docs
 SLIDE = {"duration_s": 40.0, "speed_m_s": 0.005}
 
 
-
-def _worker_stops_by_itself(server: LiveServer, tmp_path: Path, sig: signal.Signals) -> tuple[float, float, dict]:
+def _worker_stops_by_itself(server: LiveServer, sig: signal.Signals) -> tuple[float, float, dict[str, Any]]:
+    """Start a scan, send ``sig`` to the server mid-slide; seconds to the worker's stop and to its end, its result."""
     scan_id = server.start_scan()
     server.wait_for_job_state(scan_id, "slide")
     worker = server.worker()
@@ -45,8 +46,11 @@ def _worker_stops_by_itself(server: LiveServer, tmp_path: Path, sig: signal.Sign
 
 def test_a_killed_backend_stops_the_robot_at_the_next_tick(tmp_path: Path) -> None:
     with live_server(tmp_path, "board", SLIDE) as server:
-        stop_s, end_s, result = _worker_stops_by_itself(server, tmp_path, signal.SIGKILL)
+        tree = server.tree()  # the 3D scene too: nothing the dead backend started may outlive it
+        stop_s, end_s, result = _worker_stops_by_itself(server, signal.SIGKILL)
         server.process.wait(10)
+        for process in tree:
+            wait_gone(process, timeout_s=5.0)
     assert "the backend closed the link" in result["line"], result["line"]
     assert result["completed"] is False and "the backend closed the link" in result["stop_reason"]
     assert stop_s <= SETTINGS.backend_silence_s, f"stop {1e3 * stop_s:.0f} ms after the kill: {result['line']}"
@@ -56,7 +60,7 @@ def test_a_killed_backend_stops_the_robot_at_the_next_tick(tmp_path: Path) -> No
 def test_a_frozen_backend_stops_the_robot_after_its_patience(tmp_path: Path) -> None:
     with live_server(tmp_path, "board", SLIDE) as server:
         try:
-            stop_s, end_s, result = _worker_stops_by_itself(server, tmp_path, signal.SIGSTOP)
+            stop_s, end_s, result = _worker_stops_by_itself(server, signal.SIGSTOP)
         finally:
             os.kill(server.process.pid, signal.SIGKILL)
             os.kill(server.process.pid, signal.SIGCONT)
