@@ -287,7 +287,7 @@ class Console:
         response = self.clinician.get(f"/scans/{scan_id}")
         if response.status_code != 200:
             raise SoakError(f"GET /scans/{scan_id}: {response.status_code} {response.text}")
-        return response.json()  # type: ignore[no-any-return]
+        return dict(response.json())
 
 
 def _spurious_stop(scan: dict[str, Any]) -> str | None:

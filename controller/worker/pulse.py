@@ -48,8 +48,8 @@ def run(
     next_beat = last_alive
     seq = 0
     while True:
-        readable, _, _ = select.select([backend_fd, worker], [], [], max(0.0, next_beat - clock()))
-        if worker in readable and not _still_there(worker):
+        readable, _, _ = select.select([backend_fd, worker.fileno()], [], [], max(0.0, next_beat - clock()))
+        if worker.fileno() in readable and not _still_there(worker):
             return EXIT_WORKER_GONE  # noticed even while the beats are held back for a frozen backend
         if backend_fd in readable:
             try:
