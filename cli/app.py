@@ -13,6 +13,7 @@ from cli import (
     bench_igtl,
     bench_loop,
     bench_reconstruction,
+    bench_soak,
     bench_xarm_double,
     database,
     demo,
@@ -66,6 +67,7 @@ for benchmarks in (
     scan.bench,
     bench_api.bench,
     bench_auth.bench,
+    bench_soak.bench,
 ):
     bench_app.add_typer(benchmarks)
 app.add_typer(bench_app, name="bench")
