@@ -67,6 +67,16 @@ class WorkerSettings(BaseModel):
     stop_grace_s: float = Field(
         15.0, gt=0, le=120, description="time a stopping worker gets to retract, on its own clock, before it is killed"
     )
+    leftover_wait_s: float = Field(
+        25.0,
+        gt=0,
+        le=600,
+        description="after a restart, how long a worker left by the dead backend may keep its robot (it stops within "
+        "backend_patience_s of the silence, then retracts within stop_grace_s) before it is killed",
+    )
+    reconcile_period_s: float = Field(
+        2.0, gt=0, le=300, description="how often active scans are checked against the workers that really run"
+    )
     telemetry_hz: float = Field(100.0, ge=50, le=1000, description="telemetry publishing and recording rate")
     realtime: bool = Field(True, description="pace the control job at its own dt (off: as fast as it can run)")
     scan_job: str = Field(
@@ -188,6 +198,12 @@ class Settings(BaseSettings):
         ge=SCAN_FORCE_N.low,
         le=SCAN_FORCE_N.high,
         description=f"highest pressing force any scan may use; may lower, never raise, {SCAN_FORCE_N.describe()}",
+    )
+    wal_checkpoint_period_s: float = Field(
+        300.0,
+        gt=0,
+        le=86_400,
+        description="SQLite in WAL mode: how often the write-ahead log is checkpointed and emptied (and at shutdown)",
     )
     storage_reserve_mb: int = Field(
         1024,

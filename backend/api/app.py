@@ -41,14 +41,15 @@ from backend.db.engine import make_engine, make_session_factory, session_scope
 from backend.errors import ConfigError
 from backend.schemas.common import ErrorBody
 from backend.services import gain_models as gain_model_service
-from backend.services import scans as scan_service
 from backend.services import users as user_service
 from backend.services.audit_sink import SINK_KEY, AuditSink
 from backend.services.gain_models import GainFitter
+from backend.services.housekeeping import Housekeeper
 from backend.services.login_throttle import LoginThrottle
 from backend.services.password_hashing import HashingPool
 from backend.services.password_policy import PasswordPolicy
 from backend.services.principals import PrincipalCache
+from backend.services.reconcile import Reconciler
 from backend.services.supervisor import Supervisor
 from backend.services.telemetry import TelemetryHub
 from backend.services.ws_tickets import TicketBook
@@ -80,13 +81,15 @@ def build_state(settings: Settings) -> AppState:
     sessions.configure(info={SINK_KEY: audit_sink})
     store = ArtifactStore(settings.resolved_artifact_dir)
     hub = TelemetryHub()
+    supervisor = Supervisor(settings.worker, sessions, store, hub)
+    reconciler = Reconciler(settings.worker, sessions, store, supervisor, hub)
     state = AppState(
         settings=settings,
         engine=engine,
         sessions=sessions,
         store=store,
         hub=hub,
-        supervisor=Supervisor(settings.worker, sessions, store, hub),
+        supervisor=supervisor,
         fitter=GainFitter(sessions, store),
         audit_sink=audit_sink,
         principals=PrincipalCache(),
@@ -96,6 +99,10 @@ def build_state(settings: Settings) -> AppState:
         tickets=TicketBook(settings.auth.ws_ticket_ttl_s),
         password_policy=PasswordPolicy(settings.auth.password_min_length, settings.auth.password_min_score),
         export_sender=ExportSender(sessions, store, settings),
+        reconciler=reconciler,
+        housekeeper=Housekeeper(
+            reconciler, engine, settings.worker.reconcile_period_s, settings.wal_checkpoint_period_s
+        ),
     )
     if settings.setup_token is not None:
         state.setup_token = settings.setup_token.get_secret_value()
@@ -110,12 +117,16 @@ def _open(state: AppState) -> None:
         )
     state.store.ensure()
     state.store.sweep_temporaries()
+    # Scans left active by a backend that died: ended now if their workers are gone, else once they are (the
+    # housekeeping thread's passes); their files registered and their reports kept (backend.services.reconcile).
+    reconciled = state.reconciler.run_once()
     with session_scope(state.sessions) as db:
-        recovered = scan_service.recover_after_restart(db)
         gain_model_service.fail_interrupted(db)
         needs_admin = user_service.count(db, people_only=True) == 0
-    if recovered:
-        log.warning("scans %s were active when the backend stopped; marked aborted", recovered)
+    if reconciled.ended:
+        log.warning("scans %s were active when the backend stopped; ended", [e.scan_id for e in reconciled.ended])
+    if reconciled.waiting:
+        log.warning("scans %s wait for the workers still driving their robots (pids)", reconciled.waiting)
     if needs_admin:
         log.warning("no users yet: create the first admin with the setup token %s", state.setup_token)
 
@@ -129,6 +140,7 @@ def create_app(settings: Settings | None = None, state: AppState | None = None) 
         state.hub.bind(asyncio.get_running_loop())
         state.audit_sink.start()
         state.export_sender.start()
+        state.housekeeper.start()
         # Handlers are short and CPU-bound under the GIL: a few threads serve them faster than anyio's default 40,
         # which starve the event loop (it parses requests and sends responses) and thrash the GIL under load.
         anyio.to_thread.current_default_thread_limiter().total_tokens = state.settings.threadpool_size
@@ -144,6 +156,7 @@ def create_app(settings: Settings | None = None, state: AppState | None = None) 
             await asyncio.to_thread(state.supervisor.shutdown)
             await asyncio.to_thread(state.fitter.shutdown)
             await asyncio.to_thread(state.audit_sink.close)
+            await asyncio.to_thread(state.housekeeper.stop)  # last: its final WAL checkpoint follows every write
 
     app = FastAPI(
         title="SonoSpine",

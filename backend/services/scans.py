@@ -297,22 +297,6 @@ def finish(
     return scan.state
 
 
-def recover_after_restart(db: Session) -> list[int]:
-    """Scans left active by a backend that stopped: their workers stopped themselves when it went silent."""
-    left = db.execute(select(Scan.id, Scan.robot_id).where(Scan.state.in_(ACTIVE_SCAN_STATES))).all()
-    ids = [scan_id for scan_id, _ in left]
-    if ids:
-        reason = "the backend stopped while the scan was running; its worker stopped and retracted by itself"
-        db.execute(
-            update(Scan).where(Scan.id.in_(ids)).values(state=ScanState.aborted, abort_reason=reason, ended_at=utcnow())
-        )
-        for scan_id, robot_id in left:
-            _event(db, scan_id, ScanEventKind.state, ScanState.aborted, reason)
-            stop_latch.latch(db, robot_id, scan_id, reason)
-        db.commit()
-    return ids
-
-
 # Reading --------------------------------------------------------------------------------------------------------------
 
 

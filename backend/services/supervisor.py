@@ -10,33 +10,39 @@ anything else.
 
 from __future__ import annotations
 
-import json
 import logging
 import threading
 import time
-from dataclasses import asdict
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
 
-from sqlalchemy.exc import OperationalError
 from sqlalchemy.orm import Session, sessionmaker
 
 from backend.artifacts import ArtifactStore
-from backend.db.engine import session_scope
+from backend.db.engine import DATABASE_UNAVAILABLE, session_scope
 from backend.db.tables import ScanEventKind, ScanState
 from backend.errors import WorkerError
-from backend.services import scans
+from backend.services import scan_files, scans
 from backend.services.telemetry import TelemetryHub
 from backend.services.worker_process import WorkerExit, WorkerProcess
 from backend.settings import WorkerSettings
-from controller.worker.artifacts import MEDIA_TYPES, PARTIAL_SUFFIX, sha256_of
-from controller.worker.protocol import Done, Error, LiveFrame, Message, SafetyNotice, Start, StateChanged, Telemetry
+from controller.worker.protocol import Error, LiveFrame, Message, SafetyNotice, Start, StateChanged, Telemetry
 
 log = logging.getLogger(__name__)
 
-WORKER_LOG = "worker.log"
-FRAMES_DIR, FRAMES_HEADER = "frames", "frames.json"  # the scan job's frames (models.reconstruction.store)
+WORKER_LOG = scan_files.WORKER_LOG
 FINISH_ATTEMPTS = 5
+
+
+@dataclass(frozen=True)
+class UnrecordedExit:
+    """A worker's end that could not be written (the database was unavailable every attempt); kept to retry."""
+
+    scan_id: int
+    info: WorkerExit
+    reason: str | None
 
 
 class Supervisor:
@@ -55,6 +61,8 @@ class Supervisor:
         self._by_scan: dict[int, WorkerProcess] = {}
         self._by_robot: dict[int, WorkerProcess] = {}
         self._robot_of: dict[int, int] = {}
+        self._starting: set[int] = set()  # scans being started: running in the database, their worker not yet here
+        self._unrecorded: dict[int, UnrecordedExit] = {}
 
     # commands ------------------------------------------------------------------------------------------------------
 
@@ -124,6 +132,23 @@ class Supervisor:
         with self._lock:
             return list(self._by_scan)
 
+    def accounted_scan_ids(self) -> set[int]:
+        """Scans this backend answers for: a live worker, a start under way, or an end waiting to be recorded.
+        An active scan in the database that is none of these has no worker here (``backend.services.reconcile``)."""
+        with self._lock:
+            return set(self._by_scan) | self._starting | set(self._unrecorded)
+
+    @contextmanager
+    def starting(self, scan_id: int) -> Iterator[None]:
+        """Around a start: from before its record says running until its worker is here (or the start failed)."""
+        with self._lock:
+            self._starting.add(scan_id)
+        try:
+            yield
+        finally:
+            with self._lock:
+                self._starting.discard(scan_id)
+
     def shutdown(self, timeout_s: float | None = None) -> None:
         """Stop every running scan (controlled), wait for the workers, kill the ones that don't finish."""
         with self._lock:
@@ -185,9 +210,14 @@ class Supervisor:
                 try:
                     state = self._finish(scan_id, info, reason)
                     break
-                except OperationalError:
+                except DATABASE_UNAVAILABLE as e:
                     if attempt == FINISH_ATTEMPTS:
-                        raise
+                        # Kept, not lost: the reconciliation retries it until the database answers, so the scan
+                        # still ends in a final state (its robot stays blocked by its record until then).
+                        log.error("could not record the end of scan %s (%s); will retry", scan_id, e)
+                        with self._lock:
+                            self._unrecorded[scan_id] = UnrecordedExit(scan_id, info, reason)
+                        return
                     log.warning("recording the end of scan %s failed (attempt %d); retrying", scan_id, attempt)
                     time.sleep(0.5 * attempt)
             self._hub.end(scan_id, state.value, reason)
@@ -195,62 +225,30 @@ class Supervisor:
         finally:
             self._forget(scan_id)
 
+    def retry_unrecorded(self) -> list[int]:
+        """Record the ends that could not be written before; returns the scans now recorded."""
+        with self._lock:
+            pending = list(self._unrecorded.values())
+        recorded = []
+        for item in pending:
+            try:
+                state = self._finish(item.scan_id, item.info, item.reason)
+            except DATABASE_UNAVAILABLE as e:
+                log.warning("recording the end of scan %s still fails: %s", item.scan_id, e)
+                break  # the database is still unavailable: the others would fail alike
+            with self._lock:
+                self._unrecorded.pop(item.scan_id, None)
+            self._hub.end(item.scan_id, state.value, item.reason)
+            log.info("scan %s ended %s (recorded late: %s)", item.scan_id, state.value, item.info.reason)
+            recorded.append(item.scan_id)
+        return recorded
+
     def _finish(self, scan_id: int, info: WorkerExit, reason: str | None) -> ScanState:
         with session_scope(self._sessions) as db:
-            self._register_artifacts(db, scan_id, info.done)
+            scan_files.register(db, self._store, scan_id, info.done)
             report = info.done.result if info.done is not None else None
             if info.done is not None:
                 scans.record_worker_event(
                     db, scan_id, ScanEventKind.state, "worker finished", data={"loop": info.done.loop}
                 )
             return scans.finish(db, scan_id, report=report, reason=reason, may_have_moved=info.loop_ran)
-
-    def _register_artifacts(self, db: Session, scan_id: int, done: Done | None) -> None:
-        directory = self._store.scan_dir(scan_id)
-        reported: dict[str, Any] = {a.name: a for a in done.artifacts} if done else {}
-        for path in sorted(directory.iterdir()) if directory.exists() else []:
-            if not path.is_file() or path.name.startswith("."):
-                continue
-            name, complete = path.name, True
-            if name.endswith(PARTIAL_SUFFIX):  # recorded up to a crash: readable, marked incomplete
-                name, complete = name[: -len(PARTIAL_SUFFIX)], False
-            info = reported.get(name)
-            size = path.stat().st_size
-            sha = info.sha256 if info is not None and info.size_bytes == size else sha256_of(path)
-            scans.register_artifact(
-                db,
-                scan_id,
-                name=name,
-                relpath=self._store.relpath(path),
-                media_type=MEDIA_TYPES.get(name, _media_type(path)),
-                size_bytes=size,
-                sha256=sha,
-                complete=complete,
-            )
-        self._register_frames_dir(db, scan_id, directory / FRAMES_DIR / FRAMES_HEADER)
-
-    def _register_frames_dir(self, db: Session, scan_id: int, header: Path) -> None:
-        """The frames directory as one artifact, ``frames``: its header (which the reconstruction reads the chunks
-        beside); incomplete when the writer did not close it (a killed worker) or the header cannot be read."""
-        if not header.is_file():
-            return
-        try:
-            complete = json.loads(header.read_text()).get("complete") is True
-        except (OSError, ValueError, AttributeError):
-            complete = False
-        scans.register_artifact(
-            db,
-            scan_id,
-            name=FRAMES_DIR,
-            relpath=self._store.relpath(header),
-            media_type="application/json",
-            size_bytes=header.stat().st_size,
-            sha256=sha256_of(header),
-            complete=complete,
-        )
-
-
-def _media_type(path: Path) -> str:
-    return {".png": "image/png", ".json": "application/json", ".csv": "text/csv", ".log": "text/plain"}.get(
-        path.suffix, "application/octet-stream"
-    )

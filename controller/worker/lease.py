@@ -74,3 +74,26 @@ def _holder(fd: int) -> str:
     except OSError:
         return "unknown"
     return text or "unknown"
+
+
+def lease_holder(path: Path) -> int | None:
+    """The pid of the live process holding the lease at ``path``, or None if the lease is free (or never taken).
+
+    For a supervisor that finds a worker left over from a backend that died: it takes the lock for an instant and
+    lets go at once (a worker starting meanwhile waits its ``lease_wait_s`` for it). A holder that has not yet
+    written its pid reads as 0.
+    """
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_CLOEXEC)
+    except FileNotFoundError:
+        return None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            text = _holder(fd)
+            return int(text) if text.isdigit() else 0
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        return None
+    finally:
+        os.close(fd)

@@ -231,9 +231,9 @@ def test_restart_closes_scans_left_running(
         robot = restarted.get(f"/api/v1/robots/{seeded['robot']}", headers=actors[Role.clinician].headers).json()
     fresh.engine.dispose()
     assert scan["state"] == "aborted"
-    assert "backend stopped while the scan was running" in scan["abort_reason"]
+    assert scan["abort_reason"].startswith("backend restarted; worker ended: ")  # no result.json: says so
     assert robot["activity"] == "stopped" and robot["stop_latched"]["scan_id"] == orphan_id
-    assert "backend stopped" in robot["stop_latched"]["reason"]
+    assert "backend restarted" in robot["stop_latched"]["reason"]
 
 
 @pytest.mark.sqlite_only
