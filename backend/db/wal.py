@@ -21,7 +21,7 @@ log = logging.getLogger(__name__)
 @dataclass(frozen=True)
 class WalCheckpoint:
     """``PRAGMA wal_checkpoint``'s answer: ``busy`` (a reader or writer blocked the full checkpoint), the pages in
-    the log before and how many of them reached the database file."""
+    the log and how many of them reached the database file (both 0 after a TRUNCATE that emptied the log)."""
 
     busy: bool
     log_pages: int
