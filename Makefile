@@ -25,7 +25,15 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e ".[dev]"
 	touch $(STAMP)
 
-install: $(STAMP)
+# numba's cache of the control tick's kernels, built here rather than by the first scan's worker (~50 s on a busy
+# 2-core machine, past its start-up limit); again whenever a kernel's source changes (numba then rebuilds it).
+WARM_STAMP := $(VENV)/.numba-warm
+KERNEL_SOURCES := $(shell grep -rl --include=*.py 'numba.njit(cache=True)' controller)
+$(WARM_STAMP): $(STAMP) $(KERNEL_SOURCES) controller/warmup.py
+	$(BIN)/python -m controller.warmup
+	touch $(WARM_STAMP)
+
+install: $(STAMP) $(WARM_STAMP)
 
 # Browser tests use Debian's chromium (browser downloads do not work on these machines).
 browser:

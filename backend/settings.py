@@ -64,6 +64,13 @@ class WorkerSettings(BaseModel):
     startup_timeout_s: float = Field(
         30.0, gt=0, le=300, description="time a new worker gets to start (imports, job set-up) before it is killed"
     )
+    cold_start_allowance_s: float = Field(
+        120.0,
+        ge=0,
+        le=600,
+        description="extra start-up time a worker gets while numba's cache of the control kernels is not built (an "
+        "install that skipped `python -m controller.warmup`: the worker compiles them, ~50 s on a busy 2-core machine)",
+    )
     stop_grace_s: float = Field(
         15.0, gt=0, le=120, description="time a stopping worker gets to retract, on its own clock, before it is killed"
     )

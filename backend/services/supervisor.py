@@ -28,6 +28,7 @@ from backend.services import scan_files, scans
 from backend.services.telemetry import TelemetryHub
 from backend.services.worker_process import WorkerExit, WorkerProcess
 from backend.settings import WorkerSettings
+from controller import warmup
 from controller.worker.protocol import Error, LiveFrame, Message, SafetyNotice, Start, StateChanged, Telemetry
 
 log = logging.getLogger(__name__)
@@ -63,6 +64,7 @@ class Supervisor:
         self._robot_of: dict[int, int] = {}
         self._starting: set[int] = set()  # scans being started: running in the database, their worker not yet here
         self._unrecorded: dict[int, UnrecordedExit] = {}
+        self._kernels_cached = False  # numba's cache of the control kernels seen complete (it then stays so)
 
     # commands ------------------------------------------------------------------------------------------------------
 
@@ -83,7 +85,7 @@ class Supervisor:
         )
         worker = WorkerProcess(
             start,
-            self._settings,
+            self.launch_settings(),
             on_event=self._on_event,
             on_telemetry=self._on_telemetry,
             on_exit=self._on_exit,
@@ -102,6 +104,22 @@ class Supervisor:
             self._forget(plan.scan_id)
             raise
         return worker
+
+    def launch_settings(self) -> WorkerSettings:
+        """The settings a new worker is judged by: a longer start-up limit while numba's kernel cache is not built
+        (the worker then compiles the kernels in its set-up; a first scan must not be aborted for that)."""
+        if self._kernels_cached or self._settings.cold_start_allowance_s == 0:
+            return self._settings
+        self._kernels_cached = warmup.kernel_cache_ready()
+        if self._kernels_cached:
+            return self._settings
+        limit_s = self._settings.startup_timeout_s + self._settings.cold_start_allowance_s
+        log.warning(
+            "numba's cache of the control kernels is not built (run `python -m controller.warmup`); the worker "
+            "compiles them: its start-up limit is %g s",
+            limit_s,
+        )
+        return self._settings.model_copy(update={"startup_timeout_s": limit_s})
 
     def lease_path(self, robot_id: int) -> Path:
         """The robot's lease file (controller.worker.lease), beside the artifacts so that it is on this machine."""
