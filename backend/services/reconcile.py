@@ -142,7 +142,9 @@ class Reconciler:
                     result.waiting[scan_id] = holder
                     continue
                 restarted = started_at is None or started_at.timestamp() < self._started_at
-                result.ended.append(self._end(scan_id, restarted))
+                ended = self._end(scan_id, restarted)
+                if ended is not None:
+                    result.ended.append(ended)
             for scan_id in list(self._held_since):
                 if scan_id not in result.waiting:
                     del self._held_since[scan_id]
@@ -169,7 +171,9 @@ class Reconciler:
             self._stopped[scan_id] = pid
         return lease_holder(path)  # the kernel frees the lock as the process ends; the next pass sees it otherwise
 
-    def _end(self, scan_id: int, restarted: bool) -> Ended:
+    def _end(self, scan_id: int, restarted: bool) -> Ended | None:
+        """Register what the worker left and end the scan; None if it ended meanwhile (its worker's end was
+        recorded between this pass's read and now)."""
         left = scan_files.read_left_result(self._store, scan_id)
         how = left.stop_reason or (f"no stop reason recorded ({left.problem})" if left.problem else "it ran to its end")
         killed = self._stopped.pop(scan_id, None)
@@ -177,6 +181,8 @@ class Reconciler:
             how = f"killed by the backend (pid {killed}) after holding its robot {self._settings.leftover_wait_s:g} s"
         reason = f"{'backend restarted' if restarted else 'its worker is gone'}; worker ended: {how}"
         with session_scope(self._sessions) as db:
+            if scans.load(db, scan_id).state not in ACTIVE_SCAN_STATES:
+                return None
             count = scan_files.register(db, self._store, scan_id, None)
             state = scans.finish(db, scan_id, report=left.report, reason=reason)
         self._hub.end(scan_id, state.value, reason)

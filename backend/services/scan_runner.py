@@ -13,6 +13,7 @@ from backend.db.tables import ScanState, User
 from backend.errors import BackendError, InvalidTransition, WorkerError
 from backend.schemas.scans import ScanPublic
 from backend.services import scans
+from controller.worker.lease import lease_holder
 
 if TYPE_CHECKING:
     from backend.api.state import AppState
@@ -77,7 +78,9 @@ def _record_stop(
         if not late:
             raise
         return  # written late: the scan ended meanwhile, which is what the stop asked for
-    if new_state == ScanState.stopping and scan_id not in state.supervisor.accounted_scan_ids():
-        # No worker in this process and no end of one waiting to be recorded (it ended a moment ago, or the backend
-        # restarted): close the record now.
+    if new_state != ScanState.stopping or scan_id in state.supervisor.accounted_scan_ids():
+        return
+    if lease_holder(state.supervisor.lease_path(scans.load(db, scan_id).robot_id)) is None:
+        # No worker in this process, none waiting to be recorded, and none left from a dead backend on the robot
+        # (that one is waited for by the reconciliation, which then ends the scan with what it left): close it now.
         scans.finish(db, scan_id, report=None, reason=why if abort else None)

@@ -213,3 +213,20 @@ def test_a_pass_leaves_a_scan_whose_start_is_under_way(
     with state.supervisor.starting(scan_id):
         assert state.reconciler.run_once().ended == []
     assert [e.scan_id for e in state.reconciler.run_once().ended] == [scan_id]
+
+
+def test_an_abort_after_the_restart_does_not_release_the_robot_while_the_old_worker_drives_it(
+    database_url: str, tmp_path: Path, client: TestClient, state: AppState, seeded: dict[str, int], clinician: dict
+) -> None:
+    scan_id = _start_and_abandon(client, state, seeded, clinician)
+    lease = state.supervisor.lease_path(seeded["robot"])
+    with _restarted(database_url, tmp_path) as (_fresh, restarted):
+        assert lease_holder(lease) is not None, "the test needs the old worker still retracting here"
+        response = restarted.post(f"/api/v1/scans/{scan_id}/abort", headers=clinician, json={"reason": "operator"})
+        assert response.status_code == 200, response.text
+        assert response.json()["state"] == "stopping", "not ended while the old worker still holds the robot"
+        scan = wait_for_state(restarted, scan_id, clinician, ("aborted", "done"), timeout_s=60)
+        assert lease_holder(lease) is None
+        assert scan["state"] == "aborted" and scan["abort_reason"] == "operator"
+        assert scan["report"] is not None and "the backend closed the link" in scan["report"]["stop_reason"]
+        assert RESULT_JSON in {a["name"] for a in scan["artifacts"]}
