@@ -118,6 +118,8 @@ def test_a_leftover_worker_that_holds_on_is_stopped_before_the_robot_is_released
     assert client.post(f"/api/v1/scans/{scan_id}/start", headers=clinician).status_code == 200
     worker = wait_for(lambda: state.supervisor.worker(scan_id), what="the worker")
     wait_for(lambda: lease_holder(state.supervisor.lease_path(seeded["robot"])), what="the worker's lease")
+    telemetry = state.store.scan_dir(scan_id) / "telemetry.csv.partial"
+    wait_for(lambda: telemetry.exists() and telemetry.stat().st_size > 0, what="telemetry on disk")
     pid = worker.pid
     assert pid is not None
     # A worker stuck in its loop (it cannot retract) outlives its backend for good.

@@ -29,7 +29,8 @@ def clinician(actors: dict[Role, Actor]) -> dict[str, str]:
 
 @pytest.fixture
 def worker_options() -> dict[str, Any]:
-    return {"job_params": {"ticks": 100_000, "frame_every": 5}, "worker_timeout_s": 1.0}
+    # reconcile_period_s: the test backend's own passes stay out of the restart test (it plays the dead backend).
+    return {"job_params": {"ticks": 100_000, "frame_every": 5}, "worker_timeout_s": 1.0, "reconcile_period_s": 300.0}
 
 
 def _start(client: TestClient, seeded: dict[str, int], headers: dict[str, str]) -> int:
