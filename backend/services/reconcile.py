@@ -18,6 +18,7 @@ Each pass first retries what could not be written earlier: deferred records of r
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import signal
@@ -137,12 +138,16 @@ class Reconciler:
             for scan_id, robot_id, started_at in rows:
                 if scan_id in accounted:
                     continue
-                holder = self._leftover(scan_id, robot_id)
-                if holder is not None:
-                    result.waiting[scan_id] = holder
+                try:
+                    holder = self._leftover(scan_id, robot_id)
+                    if holder is not None:
+                        result.waiting[scan_id] = holder
+                        continue
+                    restarted = started_at is None or started_at.timestamp() < self._started_at
+                    ended = self._end(scan_id, restarted)
+                except Exception:  # one scan's trouble (a folder it cannot read) must not hold up the others
+                    log.exception("reconciling scan %s failed; the next pass tries again", scan_id)
                     continue
-                restarted = started_at is None or started_at.timestamp() < self._started_at
-                ended = self._end(scan_id, restarted)
                 if ended is not None:
                     result.ended.append(ended)
             for scan_id in list(self._held_since):
@@ -165,10 +170,21 @@ class Reconciler:
             log.warning("scan %s: a worker (pid %s) from before still drives robot %s; waiting", scan_id, pid, robot_id)
         if waited_s < self._settings.leftover_wait_s:
             return pid
-        if _is_worker(pid) and pid not in self._stopped.values():
+        if pid in self._stopped.values():
+            pass  # killed already: its lock goes with its process
+        elif _is_worker(pid):
             log.error("scan %s: worker %s kept robot %s %.0f s; killing it", scan_id, pid, robot_id, waited_s)
-            os.kill(pid, signal.SIGKILL)
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)
             self._stopped[scan_id] = pid
+        elif scan_id not in self._stopped:
+            self._stopped[scan_id] = -1  # said once
+            log.error(
+                "scan %s: robot %s's lease is held by pid %s, not a control worker; not signalled",
+                scan_id,
+                robot_id,
+                pid,
+            )
         return lease_holder(path)  # the kernel frees the lock as the process ends; the next pass sees it otherwise
 
     def _end(self, scan_id: int, restarted: bool) -> Ended | None:
@@ -177,7 +193,7 @@ class Reconciler:
         left = scan_files.read_left_result(self._store, scan_id)
         how = left.stop_reason or (f"no stop reason recorded ({left.problem})" if left.problem else "it ran to its end")
         killed = self._stopped.pop(scan_id, None)
-        if killed is not None:
+        if killed is not None and killed > 0:
             how = f"killed by the backend (pid {killed}) after holding its robot {self._settings.leftover_wait_s:g} s"
         reason = f"{'backend restarted' if restarted else 'its worker is gone'}; worker ended: {how}"
         with session_scope(self._sessions) as db:
