@@ -29,7 +29,8 @@ def clinician(actors: dict[Role, Actor]) -> dict[str, str]:
 
 @pytest.fixture
 def worker_options() -> dict[str, Any]:
-    return {"job_params": {"ticks": 100_000, "frame_every": 5}, "worker_timeout_s": 1.0}
+    # reconcile_period_s: the test backend's own passes stay out of the restart test (it plays the dead backend).
+    return {"job_params": {"ticks": 100_000, "frame_every": 5}, "worker_timeout_s": 1.0, "reconcile_period_s": 300.0}
 
 
 def _start(client: TestClient, seeded: dict[str, int], headers: dict[str, str]) -> int:
@@ -231,9 +232,9 @@ def test_restart_closes_scans_left_running(
         robot = restarted.get(f"/api/v1/robots/{seeded['robot']}", headers=actors[Role.clinician].headers).json()
     fresh.engine.dispose()
     assert scan["state"] == "aborted"
-    assert "backend stopped while the scan was running" in scan["abort_reason"]
+    assert scan["abort_reason"].startswith("backend restarted; worker ended: ")  # no result.json: says so
     assert robot["activity"] == "stopped" and robot["stop_latched"]["scan_id"] == orphan_id
-    assert "backend stopped" in robot["stop_latched"]["reason"]
+    assert "backend restarted" in robot["stop_latched"]["reason"]
 
 
 @pytest.mark.sqlite_only
