@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, Protocol
+
+import numpy as np
+import numpy.typing as npt
 
 from controller.errors import ConfigError
 
@@ -59,17 +62,36 @@ class MeshBodySpec:
     contact: ContactSettings = field(default_factory=ContactSettings)
 
 
+class SkinMotion(Protocol):
+    """How a soft body moves over the simulated clock: a rigid translation in its own frame (e.g. a breathing
+    patient, ``models.phantom.motion.PatientMotion``)."""
+
+    @property
+    def is_still(self) -> bool: ...
+
+    def displacement_m(self, t_s: float) -> npt.NDArray[np.float64]:
+        """(3,) [m] in the body's frame at ``t_s``."""
+        ...
+
+    def velocity_m_s(self, t_s: float) -> npt.NDArray[np.float64]:
+        """(3,) [m/s] in the body's frame at ``t_s``."""
+        ...
+
+
 @dataclass(frozen=True)
 class SoftSkinSpec:
     """A patient's back as soft tissue: a height field (``skin_heightfield.npz`` of a phantom, patient frame) placed
     at T_world_body, pushing on the probe face as a distributed spring–damper (see ``sim.soft_contact``).
-    ``visual_obj_path`` (optional) is drawn in the GUI and snapshots; it takes no part in the physics."""
+    ``visual_obj_path`` (optional) is drawn in the GUI and snapshots; it takes no part in the physics. ``motion``
+    (optional) moves the whole height field over the simulated clock (breathing): the probe feels the skin where it
+    is at that instant, and the damping and friction act on the velocity relative to the moving skin."""
 
     name: str
     heightfield_path: str
     T_world_body: tuple[tuple[float, ...], ...] = ((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1))
     contact: ContactSettings = field(default_factory=ContactSettings)
     visual_obj_path: str | None = None
+    motion: SkinMotion | None = None  # the body's own motion on the sim clock (None: it lies still)
 
 
 BodySpec = BoardSpec | MeshBodySpec | SoftSkinSpec

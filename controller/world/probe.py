@@ -2,6 +2,7 @@
 ``UltrasoundSource`` on the simulated clock.
 
 At each frame time the scanner takes the probe's true pose and contact force from the physics (``SimWorld``),
+expresses the pose in the patient's body where it is at that instant (breathing moves it, ``T_world_patient_at``),
 renders the image (``models.ultrasound``, in a child process or inline) and delivers it ``scanner_latency_s``
 later, stamped ``image_lag_s`` late (the lag the probe's temporal calibration must find). The image's truth (where
 the spinous process really is in it) rides along for scoring.
@@ -166,7 +167,9 @@ class SimUltrasoundSource:
     # --- internals -------------------------------------------------------------------------------------------
 
     def _capture(self, time_s: float, T_world_probe: FloatArray, force_n: float) -> None:
-        T_patient_probe = np.linalg.inv(self.world.T_world_patient) @ T_world_probe
+        # The renderer draws the phantom as built; a breathing patient has moved since, so the probe is placed in the
+        # moved body's frame at the image's instant (the world's clock).
+        T_patient_probe = np.linalg.inv(self.world.T_world_patient_at(time_s)) @ T_world_probe
         request = RenderRequest(self._seq, time_s, T_patient_probe, max(force_n, 0.0))
         self._seq += 1
         self._in_flight.append((request, time_s + self._latency_s))

@@ -55,6 +55,7 @@ class SimWorld:
                 self.phantom.contact_stiffness_n_m, self.phantom.contact_damping_n_s_m, config.skin_friction_mu
             ),
             visual_obj_path=str(Path(config.phantom_dir) / "skin.obj"),
+            motion=self.phantom.motion,  # breathing, sway, a sudden movement: felt by the probe
         )
         self.robot = SimRobot(SimConfig(bodies=(skin,), q_initial_rad=tuple(float(q) for q in self.q_park_rad)))
 
@@ -62,6 +63,10 @@ class SimWorld:
     def truth(self) -> Any:
         """The phantom's ground truth (``models.phantom.Truth``): for evaluation, never for a decision."""
         return self.phantom.truth
+
+    def T_world_patient_at(self, t_s: float) -> FloatArray:
+        """Where the (moving) patient's body is at world time ``t_s``: ``T_world_patient @ T_patient_moved(t)``."""
+        return np.asarray(self.T_world_patient @ self.phantom.motion.T_patient_moved(t_s))
 
     def patient_point_world_m(self, x_mm: float, y_mm: float, on_skin: bool = True) -> FloatArray:
         """A point of the patient frame P [mm] (on the skin above it when ``on_skin``) in the world [m]."""

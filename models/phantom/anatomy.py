@@ -78,3 +78,93 @@ def dimensions(level: str) -> VertebraDimensions:
     rows = np.array([row for _, row in known], dtype=float)
     values = [float(np.interp(index, xs, rows[:, j])) for j in range(rows.shape[1])]
     return VertebraDimensions(*values)
+
+
+# --- ribs ------------------------------------------------------------------------------------------------------
+#
+# Sources (adult means, rounded; levels between the tabulated ones are interpolated linearly):
+#
+# - Kindig MW, Kent RW. *Characterization of the centroidal geometry of human ribs.* J Biomech Eng
+#   2013;135(11):111007 — the rib's centroidal path: posterior angle 40–60 mm from the midline, rib 1 the
+#   smallest arc, ribs 6–9 the widest; ribs 11–12 short (floating).
+# - Mohr M, Abrams E, Engel C, Long WB, Bottlang M. *Geometry of human ribs pertinent to orthopedic chest-wall
+#   reconstruction.* J Biomech 2007;40(6):1310–1317 — cross-section of the posterior shaft ≈ 10–14 mm
+#   cranio-caudal × 5–7 mm thick.
+# - Holcombe SA, Wang SC, Grotberg JB. *Modeling female and male rib geometry with logarithmic spirals.*
+#   J Biomech 2016;49(13):2995–3003 — half chest breadth (the arc's lateral extent) ≈ 130–150 mm at ribs
+#   6–9, its depth; the rib's slope caudally away from the spine.
+#
+# Modelling choices (not measurements): each rib is a chain of ellipsoids (head → tubercle → angle → an
+# elliptic arc to its anterior end), in its own vertebra's frame so it follows the vertebra's position, tilt and
+# axial rotation (the convex side's ribs swing posteriorly: the rib hump); costal cartilage (not bone) is left
+# out; the arc's end angle is where the bony rib ends (0° = the posterior angle, 90° = the lateral-most point).
+
+
+@dataclass(frozen=True)
+class RibDimensions:
+    """One rib [mm, deg]; see the comment above for the sources."""
+
+    half_breadth_mm: float  # lateral extent of the arc from the midline
+    half_depth_mm: float  # antero-posterior radius of the arc
+    height_mm: float  # cranio-caudal size of the shaft
+    thickness_mm: float  # antero-posterior size of the shaft (posteriorly)
+    arc_end_deg: float  # where the bony rib ends along its arc
+    descent_deg: float  # caudal slope of the shaft away from the spine
+
+
+_RIB_TABLE: dict[str, tuple[float, ...]] = {
+    #       W      D     h     t     end    descent
+    "T1": (55.0, 30.0, 9.0, 5.0, 150.0, 5.0),
+    "T2": (85.0, 45.0, 10.0, 6.0, 140.0, 10.0),
+    "T4": (120.0, 65.0, 12.0, 6.0, 130.0, 15.0),
+    "T7": (140.0, 78.0, 13.0, 6.0, 125.0, 18.0),
+    "T10": (140.0, 78.0, 12.0, 6.0, 110.0, 20.0),
+    "T11": (125.0, 70.0, 11.0, 6.0, 80.0, 20.0),
+    "T12": (95.0, 55.0, 10.0, 5.0, 50.0, 20.0),
+}
+
+
+def rib_dimensions(level: str) -> RibDimensions:
+    """Dimensions of the rib pair on thoracic ``level``, interpolated between the tabulated levels."""
+    if level not in THORACIC:
+        raise ValueError(f"ribs attach to thoracic levels only ({THORACIC[0]}–{THORACIC[-1]}), not {level}")
+    index = LEVEL_NAMES.index(level)
+    known = sorted((LEVEL_NAMES.index(name), row) for name, row in _RIB_TABLE.items())
+    xs = np.array([k for k, _ in known], dtype=float)
+    rows = np.array([row for _, row in known], dtype=float)
+    return RibDimensions(*[float(np.interp(index, xs, rows[:, j])) for j in range(rows.shape[1])])
+
+
+# --- sacrum and pelvis ---------------------------------------------------------------------------------------
+#
+# Sources: Standring S (ed.). *Gray's Anatomy*, 41st ed., 2016, ch. "Pelvic girdle" — sacral length ≈ 100–110 mm,
+# S1 breadth across the alae ≈ 100–110 mm, tapering to the apex; Chakraverty R, Pynsent P, Isaacs K. *Which
+# spinal levels are identified by palpation of the iliac crests and the posterior superior iliac spines?*
+# J Anat 2007;210(2):232–236 — the intercristal line crosses L4–L5, the PSIS lie at S1–S2, ≈ 40–50 mm from the
+# midline; intercristal breadth ≈ 250–290 mm (adult).
+#
+# Modelling choices: five sacral segments as flat ellipsoids with a median crest of small tubercles; each ilium a
+# chain along its crest from the PSIS to the ASIS; the pelvis hangs from L5 (position and coronal tilt) with a
+# fixed lumbosacral angle.
+
+
+@dataclass(frozen=True)
+class SacralSegment:
+    height_mm: float  # along the sacrum's axis
+    breadth_mm: float  # lateral (alae at S1)
+    thickness_mm: float  # antero-posterior
+
+
+SACRUM: tuple[SacralSegment, ...] = (
+    SacralSegment(28.0, 100.0, 40.0),
+    SacralSegment(24.0, 85.0, 30.0),
+    SacralSegment(20.0, 65.0, 22.0),
+    SacralSegment(15.0, 45.0, 16.0),
+    SacralSegment(12.0, 30.0, 12.0),
+)
+# The sacrum's lean beyond L5's. Standing, the lumbosacral angle is ≈ 15–25°; this phantom's skin below L5 is
+# only the back's surface continued (no buttocks), so a smaller lean keeps the sacrum's apex under it.
+LUMBOSACRAL_ANGLE_DEG = 5.0
+PSIS_LATERAL_MM = 42.0
+INTERCRISTAL_HALF_BREADTH_MM = 135.0
+ILIAC_CREST_SEMI_MM = (7.0, 9.0)  # across × cranio-caudal

@@ -11,20 +11,25 @@ A phantom folder holds:
 - ``skin_heightfield.npz`` — the same grid as arrays ``x_m (nx,)``, ``y_m (ny,)``, ``z_m (ny, nx)`` for a
   ``GEOM_HEIGHTFIELD`` or for plotting,
 - ``bones.obj`` — every bone ellipsoid as a low-poly mesh (metres, frame P) for the 3-D scene,
-- ``bones.json`` — the ellipsoids themselves (level, part, centre_mm, axes, semi_mm) for the simulator.
+- ``bones.json`` — the ellipsoids themselves (level, part, centre_mm, axes, semi_mm) for the simulator: the
+  vertebrae's parts, the ribs (part ``rib``) and the sacrum and ilia (``sacrum``, ``sacral_crest``,
+  ``iliac_crest``).
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from models.errors import PhantomFilesError
-from models.phantom.anatomy import LEVEL_NAMES, THORACIC, VertebraDimensions
+from models.phantom.anatomy import LEVEL_NAMES, THORACIC, VertebraDimensions, rib_dimensions
+from models.phantom.motion import PatientMotion
+from models.phantom.pelvis import build_pelvis
+from models.phantom.ribs import RibLocal, build_ribs
 from models.phantom.shapes import Ellipsoid
 from models.phantom.skin import SkinSurface, grid_triangles, write_obj
 from models.phantom.spec import PhantomSpec, load_spec
@@ -56,6 +61,18 @@ class Vertebra:
 
 
 @dataclass(frozen=True)
+class Rib:
+    """One rib of the phantom, placed in frame P [mm] (see :mod:`models.phantom.ribs`)."""
+
+    level: str
+    side: str  # "left" | "right"
+    parts: tuple[Ellipsoid, ...]
+    head_mm: np.ndarray  # (3,) costovertebral joint
+    tubercle_mm: np.ndarray  # (3,) costotransverse joint
+    angle_mm: np.ndarray  # (3,) the rib's most posterior point
+
+
+@dataclass(frozen=True)
 class Phantom:
     """A patient: spine, soft tissue and skin, with its ground truth.
 
@@ -71,6 +88,9 @@ class Phantom:
     layers: TissueLayers
     contact: ContactModel
     truth: Truth
+    ribs: tuple[Rib, ...] = ()  # cranial to caudal, left then right
+    pelvis: tuple[Ellipsoid, ...] = ()  # sacrum and iliac crests (when the levels reach L5)
+    motion: PatientMotion = field(default_factory=lambda: PatientMotion(None, None, None))  # the sim world's
 
     # --- for the robot and guidance (SI) ---
     def skin_height_m(self, x_m: np.ndarray | float, y_m: np.ndarray | float) -> np.ndarray:
@@ -94,7 +114,12 @@ class Phantom:
     # --- geometry ---
     @property
     def bones(self) -> tuple[Ellipsoid, ...]:
-        return tuple(p for v in self.vertebrae for p in v.parts)
+        """Every bone ellipsoid: the vertebrae's parts, then the ribs', then the pelvis (what the simulator images)."""
+        return (
+            tuple(p for v in self.vertebrae for p in v.parts)
+            + tuple(p for r in self.ribs for p in r.parts)
+            + self.pelvis
+        )
 
     def vertebra(self, level: str) -> Vertebra:
         for v in self.vertebrae:
@@ -191,13 +216,88 @@ def build_phantom(spec: PhantomSpec) -> Phantom:
         all_vertebrae[name] = Vertebra(name, placed, dims[name], parts, pose.R @ local[name].sp_tip_mm + t)
 
     vertebrae = tuple(all_vertebrae[name] for name in spec.levels.names)
+    ribs = tuple(
+        _place_rib(local_rib, all_vertebrae[name].pose)
+        for name in spec.rib_levels
+        for local_rib in build_ribs(name, dims[name], rib_dimensions(name))
+    )
+    pelvis: tuple[Ellipsoid, ...] = ()
+    if spec.pelvis and spec.levels.to == LEVEL_NAMES[-1]:
+        l5 = all_vertebrae[LEVEL_NAMES[-1]].pose
+        pelvis = tuple(p.transformed(l5.R, l5.centre_mm) for p in build_pelvis(dims[LEVEL_NAMES[-1]]))
     tips = np.array([v.sp_tip_mm for v in vertebrae])
     rotations = np.array([v.pose.axial_rotation_deg for v in vertebrae])
     thoracic = np.array([1.0 if v.level in THORACIC else 0.0 for v in vertebrae])
     skin = SkinSurface.over_tips(tips, rotations, thoracic, spec.tissue_depth_mm, spec.bmi)
     layers = TissueLayers.from_spec(spec.tissue_depth_mm, spec.bmi)
     contact = ContactModel.from_layers(layers)
-    return Phantom(spec, vertebrae, skin, layers, contact, _measure_truth(spec, vertebrae, layers, contact))
+    margin_mm = max(2.0, 0.5 * spec.tissue_depth_mm)
+    ribs = tuple(
+        Rib(b.level, b.side, _under_skin(b.parts, skin, margin_mm), b.head_mm, b.tubercle_mm, b.angle_mm) for b in ribs
+    )
+    pelvis = _under_skin(pelvis, skin, margin_mm)
+    motion = PatientMotion.from_spec(spec)
+    truth = _measure_truth(spec, vertebrae, layers, contact)
+    truth = Truth(truth.name, truth.levels, truth.curves, {**truth.extras, **_skeleton_truth(ribs, pelvis, motion)})
+    return Phantom(spec, vertebrae, skin, layers, contact, truth, ribs, pelvis, motion)
+
+
+def _posterior_point_mm(e: Ellipsoid) -> np.ndarray:
+    """The ellipsoid's most posterior point (its support point along +z)."""
+    M = e.axes * e.semi_mm
+    v = M.T @ np.array([0.0, 0.0, 1.0])
+    return e.centre_mm + M @ v / np.linalg.norm(v)
+
+
+def _under_skin(parts: tuple[Ellipsoid, ...], skin: SkinSurface, margin_mm: float) -> tuple[Ellipsoid, ...]:
+    """The parts, each moved anteriorly (−z) as far as needed to stay ``margin_mm`` under the skin.
+
+    The skin is built over the spinous processes only; over a thin, lean back (5 mm, BMI 12: a tight transverse
+    curvature) or a steep lordosis the ribs' arcs and the sacrum's apex would otherwise come out through it. The
+    default phantoms (20 mm) are untouched (tests/models/phantom/test_skeleton.py)."""
+    out = []
+    for e in parts:
+        p = _posterior_point_mm(e)
+        excess = p[2] - (float(skin.height_mm(p[0], p[1])) - margin_mm)
+        out.append(
+            e if excess <= 0 else Ellipsoid(e.level, e.part, e.centre_mm - [0.0, 0.0, excess], e.axes, e.semi_mm)
+        )
+    return tuple(out)
+
+
+def _place_rib(rib: RibLocal, pose: VertebraPose) -> Rib:
+    def to_p(v: np.ndarray) -> np.ndarray:
+        return pose.R @ v + pose.centre_mm
+
+    parts = tuple(p.transformed(pose.R, pose.centre_mm) for p in rib.parts)
+    side = "right" if rib.side > 0 else "left"
+    return Rib(pose.level, side, parts, to_p(rib.head_mm), to_p(rib.tubercle_mm), to_p(rib.angle_mm))
+
+
+def _skeleton_truth(ribs: tuple[Rib, ...], pelvis: tuple[Ellipsoid, ...], motion: PatientMotion) -> dict[str, Any]:
+    def r(v: np.ndarray) -> list[float]:
+        return [round(float(x), 4) for x in v]
+
+    crests = [e for e in pelvis if e.part == "iliac_crest"]
+    return {
+        "ribs": [
+            {
+                "level": b.level,
+                "side": b.side,
+                "head_mm": r(b.head_mm),
+                "tubercle_mm": r(b.tubercle_mm),
+                "angle_mm": r(b.angle_mm),
+            }
+            for b in ribs
+        ],
+        "pelvis": None
+        if not pelvis
+        else {
+            "sacrum_segments": sum(1 for e in pelvis if e.part == "sacrum"),
+            "iliac_crest_top_y_mm": round(max(float(e.centre_mm[1] + e.semi_mm[1]) for e in crests), 4),
+        },
+        "motion": motion.to_json(),
+    }
 
 
 def _measure_truth(

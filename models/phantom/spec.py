@@ -16,6 +16,16 @@ Optional, with defaults:
 - per curve ``apex_rotation_deg`` = 0.2·|cobb_deg| (axial rotation of the apical vertebra; bodies turn to the
   convex side, the spinous processes to the concave side, as in Nash–Moe grades I–II).
 
+- ``ribs`` = ``{}`` (a pair on every thoracic level of the phantom; ``{"from": "T3", "to": "T10"}`` narrows
+  them, ``null`` removes them; lumbar levels are refused), ``pelvis`` = true (sacrum and iliac crests when the
+  levels reach L5),
+- ``breathing`` = ``{}`` (on: ``amplitude_mm`` 0–20 peak to peak, ``rate_per_min`` 1–60, ``phase_deg`` 0–360;
+  each value left out is drawn from ``seed`` in 2–6 mm, 12–20 /min; ``null`` = a patient who does not breathe),
+- ``sway`` = null (``{"amplitude_mm": 0–30, "period_s": 2–600}``),
+- ``sudden_movement`` = null (``{"at_s": >= 0, "amplitude_mm": -30–30 (+ towards the probe), "duration_s":
+  0–10}``).
+
+Specs written before these fields existed load unchanged (and get the defaults).
 ``cobb_deg`` is signed: positive = convex to the patient's right. Curves may share an end vertebra (double
 curves) but may not overlap otherwise. Every error raised by :func:`parse_spec` is a
 :class:`models.errors.SpecError` that names the field, the value and what is allowed.
@@ -25,15 +35,17 @@ from __future__ import annotations
 
 import itertools
 import json
+import typing
 from pathlib import Path
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from models.errors import SpecError
-from models.phantom.anatomy import LEVEL_NAMES
+from models.phantom.anatomy import LEVEL_NAMES, THORACIC
 
 SPEC_SCHEMA = "sonospine.phantom/1"
+_BOUND_ERRORS = {"greater_than", "greater_than_equal", "less_than", "less_than_equal"}
 _ALLOWED_LEVELS = f"{LEVEL_NAMES[0]}..{LEVEL_NAMES[11]}, {LEVEL_NAMES[12]}..{LEVEL_NAMES[-1]}"
 
 
@@ -90,6 +102,50 @@ class CurveSpec(BaseModel):
         return 0.2 * abs(self.cobb_deg) if self.apex_rotation_deg is None else self.apex_rotation_deg
 
 
+class RibsSpec(BaseModel):
+    """Which thoracic levels carry a rib pair; a missing end means the phantom's first/last thoracic level."""
+
+    model_config = ConfigDict(extra="forbid", populate_by_name=True, frozen=True)
+    from_: str | None = Field(default=None, alias="from")
+    to: str | None = None
+
+    @field_validator("from_", "to")
+    @classmethod
+    def _thoracic(cls, value: str | None) -> str | None:
+        if value is None:
+            return value
+        _check_level(value)
+        if value not in THORACIC:
+            raise ValueError(f"ribs attach to thoracic levels only; allowed: {THORACIC[0]}..{THORACIC[-1]}")
+        return value
+
+
+class BreathingSpec(BaseModel):
+    """Respiration; a missing value is drawn from the phantom's seed (amplitude 2–6 mm, 12–20 breaths/min)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    amplitude_mm: float | None = Field(default=None, ge=0.0, le=20.0)  # peak-to-peak rise of the back
+    rate_per_min: float | None = Field(default=None, ge=1.0, le=60.0)
+    phase_deg: float | None = Field(default=None, ge=0.0, lt=360.0)
+
+
+class SwaySpec(BaseModel):
+    """A slow lateral sway of the trunk."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    amplitude_mm: float = Field(ge=0.0, le=30.0)
+    period_s: float = Field(ge=2.0, le=600.0)
+
+
+class SuddenMovementSpec(BaseModel):
+    """One sudden posterior shift (+ towards the probe), e.g. 8 mm in 0.4 s."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    at_s: float = Field(ge=0.0)
+    amplitude_mm: float = Field(ge=-30.0, le=30.0)
+    duration_s: float = Field(gt=0.0, le=10.0)
+
+
 class PhantomSpec(BaseModel):
     """A validated ``sonospine.phantom/1`` document; see the module docstring for fields and defaults."""
 
@@ -104,6 +160,11 @@ class PhantomSpec(BaseModel):
     kyphosis_deg: float = Field(default=30.0, ge=-20.0, le=90.0)
     lordosis_deg: float = Field(default=35.0, ge=-20.0, le=90.0)
     vertebra_scale: float = Field(default=1.0, ge=0.7, le=1.3)
+    ribs: RibsSpec | None = Field(default_factory=RibsSpec)
+    pelvis: bool = True
+    breathing: BreathingSpec | None = Field(default_factory=BreathingSpec)
+    sway: SwaySpec | None = None
+    sudden_movement: SuddenMovementSpec | None = None
 
     @model_validator(mode="after")
     def _curves_inside_and_apart(self) -> PhantomSpec:
@@ -126,6 +187,33 @@ class PhantomSpec(BaseModel):
                 )
         return self
 
+    @model_validator(mode="after")
+    def _ribs_inside(self) -> PhantomSpec:
+        if self.ribs is None:
+            return self
+        first, last = LEVEL_NAMES.index(self.levels.from_), LEVEL_NAMES.index(self.levels.to)
+        for name, value in (("from", self.ribs.from_), ("to", self.ribs.to)):
+            if value is not None and not first <= LEVEL_NAMES.index(value) <= last:
+                raise ValueError(
+                    f"ribs.{name} ({value}) lies outside levels {self.levels.from_}–{self.levels.to}; "
+                    "ribs must be on the phantom's thoracic levels"
+                )
+        if self.ribs.from_ and self.ribs.to and LEVEL_NAMES.index(self.ribs.from_) > LEVEL_NAMES.index(self.ribs.to):
+            raise ValueError(f"ribs.from ({self.ribs.from_}) must be cranial to ribs.to ({self.ribs.to})")
+        return self
+
+    @property
+    def rib_levels(self) -> tuple[str, ...]:
+        """The levels that carry ribs (the phantom's thoracic levels unless ``ribs`` narrows or removes them)."""
+        if self.ribs is None:
+            return ()
+        thoracic = [n for n in self.levels.names if n in THORACIC]
+        if not thoracic:
+            return ()
+        lo = LEVEL_NAMES.index(self.ribs.from_ or thoracic[0])
+        hi = LEVEL_NAMES.index(self.ribs.to or thoracic[-1])
+        return tuple(n for n in thoracic if lo <= LEVEL_NAMES.index(n) <= hi)
+
     def to_json_dict(self) -> dict[str, Any]:
         """The spec as a JSON-ready dict with the public field names (``schema``, ``from``)."""
         return self.model_dump(by_alias=True, mode="json")
@@ -142,6 +230,41 @@ def _field_path(loc: tuple[int | str, ...]) -> str:
     return path or "(document)"
 
 
+def _model_in(annotation: Any) -> type[BaseModel] | None:
+    """The pydantic model inside an annotation such as ``X``, ``X | None`` or ``list[X]``."""
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    for arg in typing.get_args(annotation):
+        found = _model_in(arg)
+        if found is not None:
+            return found
+    return None
+
+
+def _allowed_range(loc: tuple[int | str, ...]) -> str | None:
+    """'allowed: lo <= x <= hi' for the numeric field at ``loc``, from its declared bounds."""
+    model: type[BaseModel] | None = PhantomSpec
+    info = None
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        if model is None or part not in model.model_fields:
+            return None
+        info = model.model_fields[part]
+        model = _model_in(info.annotation)
+    if info is None:
+        return None
+    lo = hi = ""
+    for bound in info.metadata:
+        for attr, op in (("ge", "<="), ("gt", "<")):
+            if getattr(bound, attr, None) is not None:
+                lo = f"{getattr(bound, attr):g} {op} "
+        for attr, op in (("le", "<="), ("lt", "<")):
+            if getattr(bound, attr, None) is not None:
+                hi = f" {op} {getattr(bound, attr):g}"
+    return f"allowed: {lo}{loc[-1]}{hi}" if lo or hi else None
+
+
 def parse_spec(document: dict[str, Any]) -> PhantomSpec:
     """Validate a phantom spec given as a dict; raise :class:`SpecError` naming every bad field."""
     if not isinstance(document, dict):
@@ -155,12 +278,17 @@ def parse_spec(document: dict[str, Any]) -> PhantomSpec:
             message = err["msg"].removeprefix("Value error, ")
             if field == "(document)" and message.startswith("curves["):
                 field = "curves"
+            elif field == "(document)" and message.startswith("ribs."):
+                field = "ribs"
             if err["type"] == "missing":
                 message = "required field is missing"
             elif err["type"] == "literal_error":
                 message = f"got {err.get('input')!r}; allowed: '{SPEC_SCHEMA}'"
             elif isinstance(err.get("input"), str | int | float):
                 message = f"{message} (got {err['input']!r})"
+                allowed = _allowed_range(tuple(err["loc"])) if err["type"] in _BOUND_ERRORS else None
+                if allowed:
+                    message = f"{message}; {allowed}"
             problems.append(f"'{field}': {message}")
         raise SpecError("phantom spec is invalid: " + "; ".join(problems)) from None
 

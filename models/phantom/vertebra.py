@@ -27,7 +27,7 @@ class VertebraLocal:
     sp_tip_mm: np.ndarray  # (3,) in V
 
 
-def _segment(level: str, part: str, a: np.ndarray, b: np.ndarray, thick_mm: float, height_mm: float) -> Ellipsoid:
+def segment(level: str, part: str, a: np.ndarray, b: np.ndarray, thick_mm: float, height_mm: float) -> Ellipsoid:
     """An ellipsoid spanning segment a->b (overlapping its ends by 2 mm), ``thick`` across, ``height`` along y."""
     axis = b - a
     length = float(np.linalg.norm(axis))
@@ -37,7 +37,6 @@ def _segment(level: str, part: str, a: np.ndarray, b: np.ndarray, thick_mm: floa
 
 def build_vertebra(level: str, d: VertebraDimensions) -> VertebraLocal:
     """The parts of ``level`` with dimensions ``d``, in frame V."""
-    lum = d.lumbar_weight
     z_post = d.endplate_depth_mm / 2.0
     z_canal_back = z_post + d.canal_depth_mm
     parts = [
@@ -72,15 +71,33 @@ def build_vertebra(level: str, d: VertebraDimensions) -> VertebraLocal:
     )
 
     pillar_half_height = d.body_height_mm / 2.0 + d.disc_below_mm / 2.0 + 1.5
-    z_tp = (1.0 - lum) * (z_canal_back - 2.0) + lum * (z_post + 6.0)
-    tp_back = (1.0 - lum) * 10.0
-    tp_thick = (1.0 - lum) * 5.0 + lum * 3.5
     for side in (-1.0, 1.0):
         facet = np.array([side * (d.canal_width_mm / 2.0 + 4.0), 0.0, z_canal_back - 2.0])
         parts.append(Ellipsoid(level, "facet", facet, np.eye(3), np.array([5.0, pillar_half_height, 5.5])))
         lamina_from = base + np.array([0.0, 0.0, 1.0])
-        parts.append(_segment(level, "lamina", lamina_from, facet, 2.5, d.lamina_height_mm / 2.0))
-        root = np.array([side * (d.canal_width_mm / 2.0 + 4.0), 0.0, z_tp])
-        tp_tip = np.array([side * d.tp_span_mm / 2.0, 2.0, z_tp + tp_back])
-        parts.append(_segment(level, "transverse", root, tp_tip, tp_thick, 5.0))
+        parts.append(segment(level, "lamina", lamina_from, facet, 2.5, d.lamina_height_mm / 2.0))
+        tp = transverse_process(d, side)
+        parts.append(segment(level, "transverse", tp.root_mm, tp.tip_mm, tp.thickness_mm, 5.0))
     return VertebraLocal(tuple(parts), tip)
+
+
+@dataclass(frozen=True)
+class TransverseProcess:
+    """One transverse process in frame V [mm] (the ribs' costotransverse joints sit at its tip)."""
+
+    root_mm: np.ndarray  # (3,)
+    tip_mm: np.ndarray  # (3,)
+    thickness_mm: float  # semi-axis across the process
+
+
+def transverse_process(d: VertebraDimensions, side: float) -> TransverseProcess:
+    """The transverse process on ``side`` (+1 right, -1 left): posterior-pointing in the thorax, anterior and
+    longer in the lumbar spine (blended by ``lumbar_weight``)."""
+    lum = d.lumbar_weight
+    z_post = d.endplate_depth_mm / 2.0
+    z_canal_back = z_post + d.canal_depth_mm
+    z_tp = (1.0 - lum) * (z_canal_back - 2.0) + lum * (z_post + 6.0)
+    tp_back = (1.0 - lum) * 10.0
+    root = np.array([side * (d.canal_width_mm / 2.0 + 4.0), 0.0, z_tp])
+    tip = np.array([side * d.tp_span_mm / 2.0, 2.0, z_tp + tp_back])
+    return TransverseProcess(root, tip, (1.0 - lum) * 5.0 + lum * 3.5)

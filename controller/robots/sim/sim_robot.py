@@ -257,7 +257,13 @@ class SimRobot(Robot):
         extents = pb.getCollisionShapeData(self.robot_id, self.probe_link, physicsClientId=c)[0][3]  # box: full size
         samples = face_samples(float(extents[0]), float(extents[1]))
         self._soft_skins[spec.name] = SoftSkinContact(
-            field, T, spec.contact.stiffness_n_m, spec.contact.damping_n_s_m, spec.contact.friction, samples
+            field,
+            T,
+            spec.contact.stiffness_n_m,
+            spec.contact.damping_n_s_m,
+            spec.contact.friction,
+            samples,
+            spec.motion,
         )
         body = -1
         if spec.visual_obj_path is not None:
@@ -288,7 +294,7 @@ class SimRobot(Robot):
         # The tip link is rigid with its COM frame (massless), so its reported velocity is the tip's.
         v, w = np.asarray(tip[6]), np.asarray(tip[7])
         for name, skin in self._soft_skins.items():
-            wrench = skin.wrench(R, p, v, w)
+            wrench = skin.wrench(R, p, v, w, self._time_s)  # the skin where it is at this step (sim clock)
             self.soft_readings[name] = wrench
             if wrench.points_in_contact:
                 # Lists: PyBullet reads them faster than arrays (a few µs a call at 1 kHz).

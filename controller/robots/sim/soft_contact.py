@@ -23,6 +23,7 @@ import numba
 import numpy as np
 
 from controller.errors import ConfigError
+from controller.robots.config import SkinMotion
 from controller.types import FloatArray
 
 FRICTION_SLIP_SPEED_M_S = 5e-4  # below this sliding speed friction ramps up (regularised Coulomb)
@@ -77,6 +78,7 @@ class SoftSkinContact:
         damping_n_s_m: float,
         friction: float,
         samples_tip_m: FloatArray,
+        motion: SkinMotion | None = None,
     ) -> None:
         if stiffness_n_m <= 0 or damping_n_s_m < 0 or friction < 0:
             raise ConfigError(
@@ -86,16 +88,28 @@ class SoftSkinContact:
         self.field = field
         T = np.asarray(T_world_patient, float)
         self.R_wp = np.ascontiguousarray(T[:3, :3])
+        self.p_wp_rest = T[:3, 3].copy()
         self.p_wp = np.ascontiguousarray(T[:3, 3])
+        self.motion = None if motion is None or motion.is_still else motion
         n = samples_tip_m.shape[0]
         self.k_i, self.c_i, self.mu = stiffness_n_m / n, damping_n_s_m / n, friction
         self.samples = np.ascontiguousarray(samples_tip_m)
         self._out = np.zeros(8)
 
     def wrench(
-        self, R_world_tip: FloatArray, p_world_tip: FloatArray, v_world: FloatArray, w_world: FloatArray
+        self,
+        R_world_tip: FloatArray,
+        p_world_tip: FloatArray,
+        v_world: FloatArray,
+        w_world: FloatArray,
+        time_s: float = 0.0,
     ) -> SoftContactWrench:
+        """The skin's push on the probe at ``time_s`` (the sim clock; it matters only for a moving skin)."""
         f = self.field
+        if self.motion is not None:
+            # The skin translates rigidly: its frame moves, and the contact sees the probe's velocity relative to it.
+            self.p_wp[:] = self.p_wp_rest + self.R_wp @ self.motion.displacement_m(time_s)
+            v_world = v_world - self.R_wp @ self.motion.velocity_m_s(time_s)
         _soft_contact(
             self.samples,
             R_world_tip,
