@@ -170,3 +170,24 @@ def test_the_beam_passes_between_ribs(phantom: Phantom) -> None:
         on_rib = [h for h in hits if h[1] is not None and h[1].part == "rib"]
         past = [h for h in hits if h[1] is None or h[1].part != "rib"]
         assert on_rib and past, level
+
+
+def test_ribs_shadow_thoracic_frames_and_leave_lumbar_ones_alone(phantom: Phantom) -> None:
+    """Rendered through the simulator's public API: with ribs the deep half of thoracic frames is darker (the ribs'
+    shadows); lumbar frames are the same image with or without them."""
+    from models.ultrasound import UltrasoundSimulator, probe_pose_on_skin
+
+    without = build_phantom(parse_spec(_spec(ribs=None)))
+    with_ribs, no_ribs = UltrasoundSimulator(phantom), UltrasoundSimulator(without)
+    darker = []
+    for level in ("T4", "T6", "T8", "T10"):
+        tip = phantom.vertebra(level).sp_tip_mm
+        for dy in (-8.0, 0.0, 8.0):
+            T = probe_pose_on_skin(phantom, tip[0], tip[1] + dy)
+            a = with_ribs.render(T, 10.0).image[300:].astype(float)
+            b = no_ribs.render(T, 10.0).image[300:].astype(float)
+            darker.append(b.mean() - a.mean())
+    assert np.mean(darker) > 2.0 and sum(d > 2.0 for d in darker) >= 3, np.round(darker, 2)
+    tip = phantom.vertebra("L3").sp_tip_mm
+    T = probe_pose_on_skin(phantom, tip[0], tip[1] + 5.0)
+    assert np.array_equal(with_ribs.render(T, 10.0).image, no_ribs.render(T, 10.0).image)
