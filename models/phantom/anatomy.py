@@ -82,7 +82,8 @@ def dimensions(level: str) -> VertebraDimensions:
 
 # --- ribs ------------------------------------------------------------------------------------------------------
 #
-# Sources (adult means, rounded; levels between the tabulated ones are interpolated linearly):
+# Sources (approximate adult values, rounded to what an ellipsoid chain can show — read as "of the order the papers
+# report", not as their tabulated means; levels between the tabulated ones are interpolated linearly):
 #
 # - Kindig MW, Kent RW. *Characterization of the centroidal geometry of human ribs.* J Biomech Eng
 #   2013;135(11):111007 — the rib's centroidal path: posterior angle 40–60 mm from the midline, rib 1 the

@@ -4,9 +4,8 @@ The motion is a rigid translation of the whole patient (skin, spine, ribs; the p
 respiration and the spine goes with it) in frame P, as a function of the simulated world's clock ``t_s``:
 
 - **breathing** — posterior (+z) ``(amplitude/2) · sin(2π f t + phase)``: ``amplitude_mm`` is the peak-to-peak
-  rise of the back (2–6 mm in quiet breathing, Kaneko H, Horie J. *Breathing movements of the chest and abdominal
-  wall in healthy subjects.* Respir Care 2012;57(9):1442–1451), ``f = rate_per_min / 60`` (12–20 breaths/min
-  at rest);
+  rise of the back (issue 13's range for quiet breathing at the skin, 2–6 mm, is the seeded default),
+  ``f = rate_per_min / 60`` (12–20 breaths/min at rest);
 - **sway** — lateral (+x) ``amplitude · sin(2π t / period)``, a slow drift of the trunk on the table;
 - **sudden movement** — a posterior step of ``amplitude_mm`` (+ towards the probe) with a half-cosine profile over
   ``duration_s`` starting at ``at_s``, held afterwards (the patient shifts and stays).

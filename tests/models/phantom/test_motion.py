@@ -63,9 +63,9 @@ def test_sudden_movement_and_sway() -> None:
 
 
 def test_old_specs_load_and_the_motion_is_in_truth_and_spec(tmp_path: Any) -> None:
-    old = build_phantom(parse_spec(BASE_SPEC))  # no new fields: ribs, pelvis, breathing all default on
-    assert old.ribs and old.pelvis and old.motion.breathing is not None
-    still = build_phantom(parse_spec(_spec(breathing=None)))
+    old = build_phantom(parse_spec(BASE_SPEC))  # no new fields: it breathes (ribs and pelvis are off by default)
+    assert old.motion.breathing is not None and not old.ribs and not old.pelvis
+    still = build_phantom(parse_spec(_spec(breathing=None, ribs={}, pelvis=True)))
     still.save(tmp_path / "still")
     assert json.loads((tmp_path / "still" / "spec.json").read_text())["breathing"] is None
     assert load_phantom(tmp_path / "still").motion.is_still  # "off" survives the round trip

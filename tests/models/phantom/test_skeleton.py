@@ -16,15 +16,22 @@ from models.phantom.shapes import Ellipsoid
 from tests.models.phantom.conftest import BASE_SPEC
 
 
+def _spec(**changes: Any) -> dict[str, Any]:
+    """The base spec with ribs and pelvis on (they are off by default for now)."""
+    spec = copy.deepcopy(BASE_SPEC)
+    spec.update({"ribs": {}, "pelvis": True, **changes})
+    return spec
+
+
 @pytest.fixture(scope="module")
 def phantom() -> Phantom:
-    return build_phantom(parse_spec(BASE_SPEC))
+    return build_phantom(parse_spec(_spec()))
 
 
-def _spec(**changes: Any) -> dict[str, Any]:
-    spec = copy.deepcopy(BASE_SPEC)
-    spec.update(changes)
-    return spec
+def test_ribs_and_pelvis_are_off_by_default() -> None:
+    p = build_phantom(parse_spec(BASE_SPEC))
+    assert p.ribs == () and p.pelvis == ()
+    assert len(p.bones) == sum(len(v.parts) for v in p.vertebrae)
 
 
 def _first_bone_depth_mm(phantom: Phantom, x_mm: float, y_mm: float) -> tuple[float, Ellipsoid | None]:
