@@ -34,3 +34,18 @@ def phantom_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     folder = tmp_path_factory.mktemp("phantom") / "right-thoracic-30"
     build_phantom(load_spec(DEFAULT_PHANTOM_SPEC)).save(folder)
     return folder
+
+
+@pytest.fixture(scope="session")
+def still_phantom_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The default phantom, not breathing (``"breathing": null``): for tests of mechanics that a moving patient
+    would blur, e.g. a probe holding its position after a sensor fault (a 2.8 mm breath on a 5.1 kN/m back is
+    ±7 N at a held probe)."""
+    import json
+
+    from models.phantom import build_phantom, parse_spec
+
+    folder = tmp_path_factory.mktemp("phantom") / "right-thoracic-30-still"
+    spec = {**json.loads(Path(DEFAULT_PHANTOM_SPEC).read_text()), "breathing": None}
+    build_phantom(parse_spec(spec)).save(folder)
+    return folder

@@ -69,8 +69,10 @@ _TABLE_KEYS = {"fault", "description", "rule", "latency_ticks", "latency_ms", "f
 
 
 @pytest.fixture(scope="module")
-def checkpoint(plan: ScanPlan, phantom_dir: Path) -> Iterator[ScanCheckpoint]:
-    sweeping = ScanCheckpoint(plan, lambda: sim_parts(phantom_dir), settle_s=0.5)
+def checkpoint(plan: ScanPlan, still_phantom_dir: Path) -> Iterator[ScanCheckpoint]:
+    # A still patient: the stops' mechanics (a held force, no drop) are measured against a back that does not
+    # breathe; the breathing patient's scan is tests/controller/scan/test_breathing_scan.py.
+    sweeping = ScanCheckpoint(plan, lambda: sim_parts(still_phantom_dir), settle_s=0.5)
     sweeping.start()
     yield sweeping
     sweeping.close()
@@ -277,8 +279,8 @@ _DISABLED = {
 
 
 @pytest.fixture(scope="module")
-def prepared(plan: ScanPlan, phantom_dir: Path) -> Iterator[ScanJob]:
-    job = ScanJob.prepared(plan, sim_parts(phantom_dir))
+def prepared(plan: ScanPlan, still_phantom_dir: Path) -> Iterator[ScanJob]:
+    job = ScanJob.prepared(plan, sim_parts(still_phantom_dir))
     yield job
     job.robot.disconnect()
 
