@@ -12,6 +12,7 @@ from cli import (
     bench_controller,
     bench_igtl,
     bench_reconstruction,
+    calibrate,
     database,
     demo,
     demos,
@@ -34,6 +35,7 @@ app = typer.Typer(
     no_args_is_help=True,
     pretty_exceptions_enable=False,
 )
+evaluate.app.add_typer(calibrate.evaluate)  # `sonospine eval calibration` lives with the calibration commands
 for commands in (serve.app, demo.app, scan.app, reconstruct.app):  # top-level commands
     app.add_typer(commands)
 for name, group in {
@@ -44,6 +46,7 @@ for name, group in {
     "demos": demos.app,
     "gains": gains.app,
     "eval": evaluate.app,
+    "calibrate": calibrate.app,
     "db": database.app,
     "users": accounts.app,
 }.items():
