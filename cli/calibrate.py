@@ -190,6 +190,7 @@ def eval_calibration(
         return [float(c["spa_deg"]) if c.get("spa_deg") is not None else math.nan for c in report.get("curves", [])]
 
     true_spa = spa(reports["true"])
+
     def shown(values: list[float]) -> list[float | None]:
         return [round(v, 3) if math.isfinite(v) else None for v in values]
 
