@@ -28,7 +28,10 @@ def world(phantom_dir: Path) -> Any:
     from controller.world.config import WorldConfig
     from controller.world.sim_world import SimWorld
 
-    return SimWorld(WorldConfig(phantom_dir=phantom_dir, rendering="inline", image_lag_s=TRUE_LAG_S))
+    world = SimWorld(WorldConfig(phantom_dir=phantom_dir, rendering="inline", image_lag_s=TRUE_LAG_S))
+    world.robot.connect()
+    yield world
+    world.robot.disconnect()
 
 
 @pytest.fixture(scope="module")
@@ -71,11 +74,10 @@ def test_a_calibration_of_another_robot_is_refused_before_the_arm_moves(world: A
     from controller.calibration.simulated import calibrate_probe_in_sim
 
     other = dataclasses.replace(wrong_calibration, robot="xarm-7")
-    q_before = world.robot.get_observation().q_rad.copy() if world.robot.is_connected else None
+    q_before = world.robot.get_observation().q_rad.copy()
     with pytest.raises(CalibrationError, match="belongs to robot 'xarm-7', not 'sim'"):
         calibrate_probe_in_sim(world, other)
-    if q_before is not None:
-        np.testing.assert_array_equal(world.robot.get_observation().q_rad, q_before)
+    np.testing.assert_array_equal(world.robot.get_observation().q_rad, q_before)
 
 
 def test_a_wiggle_too_small_to_measure_is_refused_before_it_starts() -> None:
