@@ -15,6 +15,7 @@ from cli import (
     bench_reconstruction,
     bench_soak,
     bench_xarm_double,
+    calibrate,
     database,
     demo,
     demos,
@@ -37,6 +38,7 @@ app = typer.Typer(
     no_args_is_help=True,
     pretty_exceptions_enable=False,
 )
+evaluate.app.add_typer(calibrate.evaluate)  # `sonospine eval calibration` lives with the calibration commands
 for commands in (serve.app, demo.app, scan.app, reconstruct.app):  # top-level commands
     app.add_typer(commands)
 for name, group in {
@@ -47,6 +49,7 @@ for name, group in {
     "demos": demos.app,
     "gains": gains.app,
     "eval": evaluate.app,
+    "calibrate": calibrate.app,
     "db": database.app,
     "users": accounts.app,
 }.items():
