@@ -101,6 +101,10 @@ class XArmConfig:
 
     address: str = "192.168.1.185"
     servo_rate_hz: float = 200.0  # SDK servo streaming allows 100–250 Hz; the worker ticks at this rate
+    # Between ticks a thread sends the last target moved on along its velocity at this rate (the box's servo cycle
+    # is 250 Hz and it executes each target at once, so sparse targets move the arm in bursts; streamer.py).
+    # 0: only the ticks' own targets are sent.
+    stream_rate_hz: float = 250.0
     teach_rate_hz: float = 20.0  # kinesthetic demonstrations in manual mode
     max_joint_speed_rad_s: float = 1.0  # clamps of the integrated servo targets
     max_joint_acc_rad_s2: float = 5.0
@@ -122,6 +126,8 @@ class XArmConfig:
     def __post_init__(self) -> None:
         if not 100.0 <= self.servo_rate_hz <= 250.0:
             raise ConfigError(f"xarm.servo_rate_hz={self.servo_rate_hz} is outside what the SDK allows: 100–250 Hz")
+        if self.stream_rate_hz != 0 and not 100.0 <= self.stream_rate_hz <= 250.0:
+            raise ConfigError(f"xarm.stream_rate_hz={self.stream_rate_hz}; allowed 0 (off) or 100–250 Hz (the SDK's)")
         if not 0 < self.teach_rate_hz <= self.servo_rate_hz:
             raise ConfigError(f"xarm.teach_rate_hz={self.teach_rate_hz} must be in (0, servo_rate_hz]")
         if not 1 <= self.collision_sensitivity <= 5:

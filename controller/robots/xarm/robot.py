@@ -40,6 +40,7 @@ from controller.robots.xarm.codes import (
 )
 from controller.robots.xarm.sdk import XArmSdk, load_sdk
 from controller.robots.xarm.servo import ServoIntegrator
+from controller.robots.xarm.streamer import ServoStreamer
 from controller.robots.xarm.wrench_source import FT300WrenchSource, ToolMount, WrenchSource, XArmFtWrenchSource
 from controller.types import FloatArray
 
@@ -97,6 +98,9 @@ class XArmRobot(Robot):
         self._fault: CodeInfo | None = None
         self._warning: CodeInfo | None = None
         self._q = np.zeros(self.dof)
+        self._last_send_s: float | None = None
+        self._dq_measured = np.zeros(self.dof)
+        self._streamer: ServoStreamer | None = None
         self._R_world_sensor_at_zero = np.eye(3)
         self._R_world_probe = np.eye(3)
 
@@ -114,6 +118,11 @@ class XArmRobot(Robot):
     @property
     def warning(self) -> CodeInfo | None:
         return self._warning
+
+    @property
+    def measured_dq_rad_s(self) -> FloatArray:
+        """The joint velocities the controller last reported (``get_joint_states``), one feedback latency old."""
+        return self._dq_measured.copy()
 
     @property
     def is_connected(self) -> bool:
@@ -170,6 +179,7 @@ class XArmRobot(Robot):
             self._state = XArmState.DISCONNECTED
             return
         sdk = self._sdk
+        self._stop_stream()
         try:
             if sdk.connected:
                 sdk.set_state(STATE_STOP)  # stop executing servo targets before letting go
@@ -188,7 +198,13 @@ class XArmRobot(Robot):
         code, states = sdk.get_joint_states(is_radian=True, num=2)
         self._call(code, "get_joint_states")
         q = np.asarray(states[0][: self.dof], dtype=float)
-        dq = np.asarray(states[1][: self.dof], dtype=float)
+        self._dq_measured = np.asarray(states[1][: self.dof], dtype=float)
+        # While streaming, the controller gets the velocity the arm is being driven at (the integrated target's),
+        # not the box's sampled one: the box tracks each target within its own servo cycle, so between targets
+        # the sampled velocity jumps between ~0 and a multiple of the commanded one (aliased at the tick rate), and
+        # a controller damping on it oscillated at half the tick rate until the probe-speed stop (docs/xarm.md).
+        # It is also the velocity the safety filter's q̇⁺ = q̇ + q̈ dt must start from to bound the next target.
+        dq = self._servo.dq_target_rad_s if self._state is XArmState.STREAMING else self._dq_measured
         code, pose = sdk.get_position(is_radian=True)
         self._call(code, "get_position")
         T = pose_to_matrix(pose)
@@ -212,8 +228,22 @@ class XArmRobot(Robot):
             raise XArmFaulted(self._fault_message("command refused"))
         if self._state is not XArmState.STREAMING:
             raise XArmError(f"xArm is {self._state.value}; commands are accepted only while streaming (servo mode)")
-        step = self._servo.step(action.ddq_rad_s2, self._q)
-        self._call(sdk.set_servo_angle_j(step.q_target_rad.tolist(), is_radian=True), "set_servo_angle_j")
+        streamer = self._streamer
+        if streamer is not None and streamer.failure is not None:
+            code = streamer.failure
+            self._stop_stream()
+            self._call(code, "set_servo_angle_j (between ticks)")
+        now = self._clock()
+        elapsed = None if self._last_send_s is None else now - self._last_send_s
+        step = self._servo.step(action.ddq_rad_s2, self._q, elapsed)
+        self._last_send_s = now
+        if streamer is not None:
+            code = streamer.send(step.q_target_rad, step.dq_target_rad_s)
+        else:
+            code = sdk.set_servo_angle_j(step.q_target_rad.tolist(), is_radian=True)
+        if code not in API_OK:
+            self._stop_stream()
+        self._call(code, "set_servo_angle_j")
         return Action(tau_nm=np.zeros(self.dof), ddq_rad_s2=step.ddq_applied_rad_s2)
 
     # ----- force sensor -----
@@ -248,6 +278,7 @@ class XArmRobot(Robot):
         sdk = self._require_sdk()
         if self._state is not XArmState.STREAMING:
             raise XArmError(f"teach mode starts from streaming; the xArm is {self._state.value}")
+        self._stop_stream()
         self._call(sdk.set_mode(MODE_MANUAL), "set_mode(2)")
         self._call(sdk.set_state(STATE_READY), "set_state(0)")
         self._sleep(self.config.mode_settle_s)
@@ -355,6 +386,12 @@ class XArmRobot(Robot):
         self._call(code, "get_servo_angle")
         self._q = np.asarray(angles[: self.dof], dtype=float)
         self._servo.reset(self._q)
+        self._last_send_s = None  # the first target after (re)entering servo mode: one period
+        self._stop_stream()
+        if self.config.stream_rate_hz:
+            # The stream carries a target on for at most the integrator's longest step, then holds.
+            self._streamer = ServoStreamer(sdk, self.config.stream_rate_hz, self._servo.max_step_s)
+            self._streamer.start()
         self._state = XArmState.STREAMING
 
     def _call(self, code: int, call: str) -> None:
@@ -394,13 +431,22 @@ class XArmRobot(Robot):
         if err:
             self._set_fault(controller_error(err))
 
+    def _stop_stream(self) -> None:
+        streamer, self._streamer = self._streamer, None
+        if streamer is not None:
+            streamer.stop()
+
     def _set_fault(self, info: CodeInfo) -> None:
+        if self._streamer is not None:
+            self._streamer.hold()  # nothing more is sent until a person resets the fault
         if self._state.is_fault:
             return  # the first fault is the one a person must see
         self._fault = info
         self._state = info.state if info.state is not None else XArmState.CONTROLLER_FAULT
 
     def _lose_connection(self, why: str) -> None:
+        if self._streamer is not None:
+            self._streamer.hold()
         self._fault = CodeInfo(-1, why, XArmState.CONNECTION_LOST)
         self._state = XArmState.CONNECTION_LOST
         raise XArmConnectionLost(f"lost the xArm at {self.config.address}: {why}")

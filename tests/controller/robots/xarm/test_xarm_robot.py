@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import importlib.util
 import math
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -72,7 +73,8 @@ def source() -> FakeWrenchSource:
 
 def make(sdk: FakeXArmSdk, source: FakeWrenchSource, clock: FakeClock, **config: object) -> XArmRobot:
     return XArmRobot(
-        XArmConfig(**config),  # type: ignore[arg-type]
+        # The fake SDK is driven by the test's clock: no stream thread (the ticks' own targets only).
+        XArmConfig(**{"stream_rate_hz": 0.0, **config}),  # type: ignore[arg-type]
         sdk=sdk,
         wrench_source=source,
         mount=ToolMount(mass_kg=0.0),
@@ -180,11 +182,21 @@ def test_config_refuses_values_the_arm_or_safety_does_not_allow(bad: dict[str, o
 # ----- streaming -----
 
 
-def test_accelerations_are_integrated_into_streamed_joint_targets(robot: XArmRobot, sdk: FakeXArmSdk) -> None:
+def paced(clock: FakeClock, period_s: float, ticks: int) -> Iterator[int]:
+    """A worker ticking on time: tick k starts at t0 + k period (the targets advance by the time that passed)."""
+    t0 = clock.t
+    for k in range(ticks):
+        clock.t = max(clock.t, t0 + k * period_s)
+        yield k
+
+
+def test_accelerations_are_integrated_into_streamed_joint_targets(
+    robot: XArmRobot, sdk: FakeXArmSdk, clock: FakeClock
+) -> None:
     dt = 1.0 / robot.config.servo_rate_hz
     q0 = np.array(sdk.q[:N])
     ddq = np.array([1.0, -2.0, 0.5, 0.0, 3.0, -1.0])
-    for _ in range(10):
+    for _ in paced(clock, dt, 10):
         robot.get_observation()
         sent = robot.send_action(Action(tau_nm=np.ones(N), ddq_rad_s2=ddq))
     # Semi-implicit Euler: after k steps, q = q0 + ddq dt² k(k+1)/2.
@@ -193,13 +205,13 @@ def test_accelerations_are_integrated_into_streamed_joint_targets(robot: XArmRob
     np.testing.assert_array_equal(sent.tau_nm, np.zeros(N))  # the xArm takes no torques
 
 
-def test_streaming_clamps_acceleration_and_speed(robot: XArmRobot, sdk: FakeXArmSdk) -> None:
+def test_streaming_clamps_acceleration_and_speed(robot: XArmRobot, sdk: FakeXArmSdk, clock: FakeClock) -> None:
     c = robot.config
     dt = 1.0 / c.servo_rate_hz
     huge = np.full(N, 1e3)
     previous = np.array(sdk.q[:N])
     speeds = []
-    for _ in range(100):  # 0.5 s: full speed is reached, no joint reaches its limit
+    for _ in paced(clock, dt, 100):  # 0.5 s: full speed is reached, no joint reaches its limit
         robot.get_observation()
         sent = robot.send_action(Action(tau_nm=np.zeros(N), ddq_rad_s2=huge))
         assert np.all(np.abs(sent.ddq_rad_s2) <= c.max_joint_acc_rad_s2 + 1e-9)
@@ -209,12 +221,12 @@ def test_streaming_clamps_acceleration_and_speed(robot: XArmRobot, sdk: FakeXArm
     assert max(speeds) == pytest.approx(c.max_joint_speed_rad_s)
 
 
-def test_targets_slow_down_ahead_of_a_joint_limit(robot: XArmRobot, sdk: FakeXArmSdk) -> None:
+def test_targets_slow_down_ahead_of_a_joint_limit(robot: XArmRobot, sdk: FakeXArmSdk, clock: FakeClock) -> None:
     c = robot.config
     dt = 1.0 / c.servo_rate_hz
     push = np.array([0.0, 0.0, 10.0, 0.0, 0.0, 0.0])  # joint 3 towards its upper limit, 0.192 rad
     targets = []
-    for _ in range(400):
+    for _ in paced(clock, dt, 400):
         robot.get_observation()
         robot.send_action(Action(tau_nm=np.zeros(N), ddq_rad_s2=push))
         targets.append(sdk.sent[-1][2])
@@ -224,8 +236,8 @@ def test_targets_slow_down_ahead_of_a_joint_limit(robot: XArmRobot, sdk: FakeXAr
     assert decel.max() <= 2.0 * c.max_joint_acc_rad_s2  # a braking ramp, not a wall
 
 
-def test_a_nan_acceleration_brakes_instead_of_jumping(robot: XArmRobot, sdk: FakeXArmSdk) -> None:
-    for _ in range(20):
+def test_a_nan_acceleration_brakes_instead_of_jumping(robot: XArmRobot, sdk: FakeXArmSdk, clock: FakeClock) -> None:
+    for _ in paced(clock, robot.control_period_s, 20):
         robot.get_observation()
         robot.send_action(Action(tau_nm=np.zeros(N), ddq_rad_s2=np.full(N, 2.0)))
     before = np.array(sdk.sent[-1][:N])
@@ -235,10 +247,12 @@ def test_a_nan_acceleration_brakes_instead_of_jumping(robot: XArmRobot, sdk: Fak
     assert np.all(np.abs(np.array(sdk.sent[-1][:N]) - before) < 0.01)
 
 
-def test_targets_stay_near_the_measured_joints_when_the_arm_is_held(robot: XArmRobot, sdk: FakeXArmSdk) -> None:
+def test_targets_stay_near_the_measured_joints_when_the_arm_is_held(
+    robot: XArmRobot, sdk: FakeXArmSdk, clock: FakeClock
+) -> None:
     robot.get_observation()
     held_at = np.array(sdk.q[:N])
-    for _ in range(100):
+    for _ in paced(clock, robot.control_period_s, 100):
         robot.send_action(Action(tau_nm=np.zeros(N), ddq_rad_s2=np.full(N, 5.0)))
         sdk.q = [*held_at, 0.0]  # the arm does not follow
         robot.get_observation()
