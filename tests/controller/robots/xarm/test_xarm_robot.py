@@ -492,3 +492,44 @@ def test_pose_to_matrix_is_a_rotation_in_xarm_rpy_order() -> None:
         return m
 
     np.testing.assert_allclose(R, rot(2, 1.1) @ rot(1, -0.2) @ rot(0, 0.3), atol=1e-12)
+
+
+def test_a_late_tick_advances_the_target_by_the_time_that_passed(
+    robot: XArmRobot, sdk: FakeXArmSdk, clock: FakeClock
+) -> None:
+    """The box runs on its own clock: a target that advanced one nominal period after a tick that took two would
+    move the arm at half the commanded speed (and the controller, seeing it slow, would wind the command up)."""
+    dt = robot.control_period_s
+    ddq = np.array([2.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    for _ in paced(clock, dt, 20):
+        robot.get_observation()
+        robot.send_action(Action(tau_nm=np.zeros(N), ddq_rad_s2=ddq))
+    v = robot.get_observation().dq_rad_s[0]  # the commanded velocity, 20 steps of 2 rad/s² · dt
+    assert v == pytest.approx(20 * 2.0 * dt)
+    before = sdk.sent[-1][0]
+    assert robot._last_send_s is not None
+    clock.t = robot._last_send_s + 2 * dt  # the next target comes one period late
+    robot.send_action(Action(tau_nm=np.zeros(N), ddq_rad_s2=np.zeros(N)))
+    assert sdk.sent[-1][0] - before == pytest.approx(v * 2 * dt, rel=1e-6)
+    before = sdk.sent[-1][0]
+    clock.t = robot._last_send_s + 10 * dt  # a stall: the arm loses the time rather than jumping to catch up
+    robot.send_action(Action(tau_nm=np.zeros(N), ddq_rad_s2=np.zeros(N)))
+    assert sdk.sent[-1][0] - before == pytest.approx(v * 3 * dt, rel=1e-6)
+    assert robot.get_observation().dq_rad_s[0] == pytest.approx(v)  # the velocity is not scaled by the stall
+
+
+def test_while_streaming_the_controller_gets_the_commanded_velocity_and_the_measured_one_is_kept(
+    robot: XArmRobot, sdk: FakeXArmSdk, clock: FakeClock
+) -> None:
+    """The box's sampled velocity jumps between ~0 and a multiple of the commanded one between sparse targets;
+    damping on it oscillated at half the tick rate through the double."""
+    dt = robot.control_period_s
+    for _ in paced(clock, dt, 10):
+        robot.get_observation()
+        robot.send_action(Action(tau_nm=np.zeros(N), ddq_rad_s2=np.full(N, 1.0)))
+    sdk.dq = [0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # what the box sampled at that moment
+    obs = robot.get_observation()
+    np.testing.assert_allclose(obs.dq_rad_s, np.full(N, 10 * dt))
+    np.testing.assert_allclose(robot.measured_dq_rad_s, sdk.dq[:N])
+    robot.start_teach()  # no targets streamed: the measured velocity is the arm's
+    np.testing.assert_allclose(robot.get_observation().dq_rad_s, sdk.dq[:N])
