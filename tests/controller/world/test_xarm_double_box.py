@@ -83,3 +83,39 @@ def test_the_tcp_leaving_the_reduced_boundary_stops_the_arm(box: ControllerBox) 
                                          round(z) + 100, round(z) - 100]) == 0  # fmt: skip
     steps(box, 4)  # the next servo cycle's check finds the TCP outside
     assert box.report()["error_code"] == 35 and box.report()["state"] == 4
+
+
+def _free_air_force_swing_n(box: ControllerBox, target_every_steps: int) -> tuple[float, float]:
+    """Joint 2 driven at 0.06 rad/s for 0.5 s by targets every ``target_every_steps`` physics steps: the largest
+    change of the F/T reading (no contact: the probe's inertia only) and the spread of the joint's velocity."""
+    dt = box.config.physics_dt_s
+    steps(box, 10)
+    f0 = np.asarray(box._wrench_sensor[:3]).copy()
+    q0 = box._obs.q_rad.copy()
+    swing, dq = 0.0, []
+    for k in range(250):
+        if k % target_every_steps == 0:
+            assert box.set_servo_angle_j((q0 + np.array([0, 0.06 * k * dt, 0, 0, 0, 0])).tolist()) == 0
+        box.step()
+        if k >= 50:  # past the start-up transient
+            swing = max(swing, float(np.linalg.norm(np.asarray(box._wrench_sensor[:3]) - f0)))
+            dq.append(box._obs.dq_rad_s[1])
+    return swing, float(np.std(dq))
+
+
+def test_targets_sparser_than_the_servo_cycle_move_the_arm_in_bursts_the_ft_sensor_feels(box: ControllerBox) -> None:
+    """The box executes each target within one 4 ms cycle and holds: at 100 Hz the arm moves in bursts whose
+    inertia the F/T sensor reads as newtons in free air (what the safety monitor counts as contact), at one
+    target per cycle (what ``ServoStreamer`` sends between ticks) it moves smoothly."""
+    sparse_n, sparse_dq = _free_air_force_swing_n(box, 5)  # 100 Hz
+    every_cycle = ControllerBox(SimRobot(SimConfig(dt_s=box.config.physics_dt_s)), box.config)
+    every_cycle.start()
+    every_cycle.motion_enable(True)
+    every_cycle.set_mode(1)
+    every_cycle.set_state(0)
+    try:
+        smooth_n, smooth_dq = _free_air_force_swing_n(every_cycle, 2)  # 250 Hz
+    finally:
+        every_cycle.robot.disconnect()
+    assert sparse_n > 2.0 and sparse_dq > 0.02  # measured 6.2 N, 0.043 rad/s
+    assert smooth_n < 0.3 and smooth_dq < 1e-3  # measured 0.09 N, 1e-6 rad/s
