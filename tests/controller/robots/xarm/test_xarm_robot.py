@@ -169,6 +169,8 @@ def test_the_sdk_is_optional_and_the_factory_builds_without_it() -> None:
     [
         {"servo_rate_hz": 300.0},
         {"servo_rate_hz": 50.0},
+        {"stream_rate_hz": 300.0},
+        {"stream_rate_hz": 50.0},
         {"collision_sensitivity": 0},
         {"reduced_max_tcp_speed_mm_s": 0.0},
         {"reduced_tcp_boundary_mm": (200, 600, 300, -300, 1000, 200)},
