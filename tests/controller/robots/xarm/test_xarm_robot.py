@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import importlib.util
 import math
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -72,7 +73,8 @@ def source() -> FakeWrenchSource:
 
 def make(sdk: FakeXArmSdk, source: FakeWrenchSource, clock: FakeClock, **config: object) -> XArmRobot:
     return XArmRobot(
-        XArmConfig(**config),  # type: ignore[arg-type]
+        # The fake SDK is driven by the test's clock: no stream thread (the ticks' own targets only).
+        XArmConfig(**{"stream_rate_hz": 0.0, **config}),  # type: ignore[arg-type]
         sdk=sdk,
         wrench_source=source,
         mount=ToolMount(mass_kg=0.0),
@@ -167,6 +169,8 @@ def test_the_sdk_is_optional_and_the_factory_builds_without_it() -> None:
     [
         {"servo_rate_hz": 300.0},
         {"servo_rate_hz": 50.0},
+        {"stream_rate_hz": 300.0},
+        {"stream_rate_hz": 50.0},
         {"collision_sensitivity": 0},
         {"reduced_max_tcp_speed_mm_s": 0.0},
         {"reduced_tcp_boundary_mm": (200, 600, 300, -300, 1000, 200)},
@@ -180,11 +184,21 @@ def test_config_refuses_values_the_arm_or_safety_does_not_allow(bad: dict[str, o
 # ----- streaming -----
 
 
-def test_accelerations_are_integrated_into_streamed_joint_targets(robot: XArmRobot, sdk: FakeXArmSdk) -> None:
+def paced(clock: FakeClock, period_s: float, ticks: int) -> Iterator[int]:
+    """A worker ticking on time: tick k starts at t0 + k period (the targets advance by the time that passed)."""
+    t0 = clock.t
+    for k in range(ticks):
+        clock.t = max(clock.t, t0 + k * period_s)
+        yield k
+
+
+def test_accelerations_are_integrated_into_streamed_joint_targets(
+    robot: XArmRobot, sdk: FakeXArmSdk, clock: FakeClock
+) -> None:
     dt = 1.0 / robot.config.servo_rate_hz
     q0 = np.array(sdk.q[:N])
     ddq = np.array([1.0, -2.0, 0.5, 0.0, 3.0, -1.0])
-    for _ in range(10):
+    for _ in paced(clock, dt, 10):
         robot.get_observation()
         sent = robot.send_action(Action(tau_nm=np.ones(N), ddq_rad_s2=ddq))
     # Semi-implicit Euler: after k steps, q = q0 + ddq dt² k(k+1)/2.
@@ -193,13 +207,13 @@ def test_accelerations_are_integrated_into_streamed_joint_targets(robot: XArmRob
     np.testing.assert_array_equal(sent.tau_nm, np.zeros(N))  # the xArm takes no torques
 
 
-def test_streaming_clamps_acceleration_and_speed(robot: XArmRobot, sdk: FakeXArmSdk) -> None:
+def test_streaming_clamps_acceleration_and_speed(robot: XArmRobot, sdk: FakeXArmSdk, clock: FakeClock) -> None:
     c = robot.config
     dt = 1.0 / c.servo_rate_hz
     huge = np.full(N, 1e3)
     previous = np.array(sdk.q[:N])
     speeds = []
-    for _ in range(100):  # 0.5 s: full speed is reached, no joint reaches its limit
+    for _ in paced(clock, dt, 100):  # 0.5 s: full speed is reached, no joint reaches its limit
         robot.get_observation()
         sent = robot.send_action(Action(tau_nm=np.zeros(N), ddq_rad_s2=huge))
         assert np.all(np.abs(sent.ddq_rad_s2) <= c.max_joint_acc_rad_s2 + 1e-9)
@@ -209,12 +223,12 @@ def test_streaming_clamps_acceleration_and_speed(robot: XArmRobot, sdk: FakeXArm
     assert max(speeds) == pytest.approx(c.max_joint_speed_rad_s)
 
 
-def test_targets_slow_down_ahead_of_a_joint_limit(robot: XArmRobot, sdk: FakeXArmSdk) -> None:
+def test_targets_slow_down_ahead_of_a_joint_limit(robot: XArmRobot, sdk: FakeXArmSdk, clock: FakeClock) -> None:
     c = robot.config
     dt = 1.0 / c.servo_rate_hz
     push = np.array([0.0, 0.0, 10.0, 0.0, 0.0, 0.0])  # joint 3 towards its upper limit, 0.192 rad
     targets = []
-    for _ in range(400):
+    for _ in paced(clock, dt, 400):
         robot.get_observation()
         robot.send_action(Action(tau_nm=np.zeros(N), ddq_rad_s2=push))
         targets.append(sdk.sent[-1][2])
@@ -224,8 +238,8 @@ def test_targets_slow_down_ahead_of_a_joint_limit(robot: XArmRobot, sdk: FakeXAr
     assert decel.max() <= 2.0 * c.max_joint_acc_rad_s2  # a braking ramp, not a wall
 
 
-def test_a_nan_acceleration_brakes_instead_of_jumping(robot: XArmRobot, sdk: FakeXArmSdk) -> None:
-    for _ in range(20):
+def test_a_nan_acceleration_brakes_instead_of_jumping(robot: XArmRobot, sdk: FakeXArmSdk, clock: FakeClock) -> None:
+    for _ in paced(clock, robot.control_period_s, 20):
         robot.get_observation()
         robot.send_action(Action(tau_nm=np.zeros(N), ddq_rad_s2=np.full(N, 2.0)))
     before = np.array(sdk.sent[-1][:N])
@@ -235,10 +249,12 @@ def test_a_nan_acceleration_brakes_instead_of_jumping(robot: XArmRobot, sdk: Fak
     assert np.all(np.abs(np.array(sdk.sent[-1][:N]) - before) < 0.01)
 
 
-def test_targets_stay_near_the_measured_joints_when_the_arm_is_held(robot: XArmRobot, sdk: FakeXArmSdk) -> None:
+def test_targets_stay_near_the_measured_joints_when_the_arm_is_held(
+    robot: XArmRobot, sdk: FakeXArmSdk, clock: FakeClock
+) -> None:
     robot.get_observation()
     held_at = np.array(sdk.q[:N])
-    for _ in range(100):
+    for _ in paced(clock, robot.control_period_s, 100):
         robot.send_action(Action(tau_nm=np.zeros(N), ddq_rad_s2=np.full(N, 5.0)))
         sdk.q = [*held_at, 0.0]  # the arm does not follow
         robot.get_observation()
@@ -478,3 +494,44 @@ def test_pose_to_matrix_is_a_rotation_in_xarm_rpy_order() -> None:
         return m
 
     np.testing.assert_allclose(R, rot(2, 1.1) @ rot(1, -0.2) @ rot(0, 0.3), atol=1e-12)
+
+
+def test_a_late_tick_advances_the_target_by_the_time_that_passed(
+    robot: XArmRobot, sdk: FakeXArmSdk, clock: FakeClock
+) -> None:
+    """The box runs on its own clock: a target that advanced one nominal period after a tick that took two would
+    move the arm at half the commanded speed (and the controller, seeing it slow, would wind the command up)."""
+    dt = robot.control_period_s
+    ddq = np.array([2.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    for _ in paced(clock, dt, 20):
+        robot.get_observation()
+        robot.send_action(Action(tau_nm=np.zeros(N), ddq_rad_s2=ddq))
+    v = robot.get_observation().dq_rad_s[0]  # the commanded velocity, 20 steps of 2 rad/s² · dt
+    assert v == pytest.approx(20 * 2.0 * dt)
+    before = sdk.sent[-1][0]
+    assert robot._last_send_s is not None
+    clock.t = robot._last_send_s + 2 * dt  # the next target comes one period late
+    robot.send_action(Action(tau_nm=np.zeros(N), ddq_rad_s2=np.zeros(N)))
+    assert sdk.sent[-1][0] - before == pytest.approx(v * 2 * dt, rel=1e-6)
+    before = sdk.sent[-1][0]
+    clock.t = robot._last_send_s + 10 * dt  # a stall: the arm loses the time rather than jumping to catch up
+    robot.send_action(Action(tau_nm=np.zeros(N), ddq_rad_s2=np.zeros(N)))
+    assert sdk.sent[-1][0] - before == pytest.approx(v * 3 * dt, rel=1e-6)
+    assert robot.get_observation().dq_rad_s[0] == pytest.approx(v)  # the velocity is not scaled by the stall
+
+
+def test_while_streaming_the_controller_gets_the_commanded_velocity_and_the_measured_one_is_kept(
+    robot: XArmRobot, sdk: FakeXArmSdk, clock: FakeClock
+) -> None:
+    """The box's sampled velocity jumps between ~0 and a multiple of the commanded one between sparse targets;
+    damping on it oscillated at half the tick rate through the double."""
+    dt = robot.control_period_s
+    for _ in paced(clock, dt, 10):
+        robot.get_observation()
+        robot.send_action(Action(tau_nm=np.zeros(N), ddq_rad_s2=np.full(N, 1.0)))
+    sdk.dq = [0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # what the box sampled at that moment
+    obs = robot.get_observation()
+    np.testing.assert_allclose(obs.dq_rad_s, np.full(N, 10 * dt))
+    np.testing.assert_allclose(robot.measured_dq_rad_s, sdk.dq[:N])
+    robot.start_teach()  # no targets streamed: the measured velocity is the arm's
+    np.testing.assert_allclose(robot.get_observation().dq_rad_s, sdk.dq[:N])
