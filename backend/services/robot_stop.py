@@ -8,7 +8,6 @@ database is unavailable is answered 503: nothing is known to have stopped.
 
 from __future__ import annotations
 
-import contextlib
 import logging
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -86,5 +85,9 @@ def write(db: Session, robot_id: int, claims: TokenClaims, reached_scan: int | N
 
 
 def _mark_scan(db: Session, scan_id: int, by: User | None, reason: str) -> None:
-    with contextlib.suppress(InvalidTransition):  # it ended on its own meanwhile
+    try:
         scans.request_stop(db, scan_id, by, abort=True, reason=reason)
+    except InvalidTransition:
+        # It ended meanwhile: on its own, or by this very stop when the worker's end was written before this record
+        # (a record deferred while the database failed). Either way the scan's history says who pressed stop.
+        scans.note_command(db, scan_id, f"abort: {reason} (recorded after the scan had ended)")

@@ -226,6 +226,11 @@ def _rowcount(result: Any) -> int:
 # Called from the supervisor with the worker's events ----------------------------------------------------------------
 
 
+def note_command(db: Session, scan_id: int, message: str) -> None:
+    """A command that came too late to change the scan's state, kept in its history (the caller commits)."""
+    _event(db, scan_id, ScanEventKind.command, None, message)
+
+
 def record_worker_event(
     db: Session,
     scan_id: int,

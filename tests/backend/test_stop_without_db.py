@@ -110,7 +110,9 @@ def test_robot_stop_is_accepted_while_the_database_fails_and_recorded_after(
         setattr(fault, failure, False)
     scan = wait_for_state(client, scan_id, clinician, ("aborted", "done"), timeout_s=60)
     assert scan["state"] == "aborted", "a robot stop is an abort"
-    assert "robot stop by" in scan["abort_reason"]
+    # Which is written first once the database answers — the deferred stop record or the worker's end — is a race;
+    # the reason names the robot stop either way, and the scan's history says who pressed it.
+    assert scan["abort_reason"].startswith("robot stop"), scan["abort_reason"]
     assert any(e["message"].startswith("abort: robot stop by") for e in scan["events"]), "the late stop record"
     with state.sessions() as db:
         audited = db.scalars(select(AuditEvent).where(AuditEvent.action == "stop", AuditEvent.resource == "robot"))
@@ -152,3 +154,27 @@ def test_scan_abort_with_writes_refused_answers_stopping_and_ends_aborted(
     assert scan["state"] == "aborted" and scan["abort_reason"] == "patient moved"
     assert {"telemetry.csv", "result.json"} <= {a["name"] for a in scan["artifacts"]}
     assert scan["report"] is not None and scan["report"]["stop_reason"] == "patient moved"
+
+
+def test_a_stop_recorded_after_its_scan_ended_stays_in_the_scans_history(
+    client: TestClient, state: AppState, seeded: dict[str, int], actors: dict[Role, Actor]
+) -> None:
+    """The deferred record of a stop can come after the worker's end was written (which one the database takes
+    first is a race): the scan keeps its final state and its history says who pressed stop."""
+    import datetime as dt
+
+    from backend.db.engine import session_scope
+    from backend.security import TokenClaims
+    from backend.services import robot_stop
+    from tests.backend.exports_fixtures import finish_scan
+
+    clinician = actors[Role.clinician]
+    scan_id = create_scan(client, seeded, clinician.headers)
+    finish_scan(state, scan_id, reason="robot stop requested (user 1)")  # the worker's end, written first
+    claims = TokenClaims(clinician.user_id, Role.clinician, dt.datetime.now(dt.UTC) + dt.timedelta(minutes=5))
+    with session_scope(state.sessions) as db:
+        robot_stop.write(db, seeded["robot"], claims, scan_id)
+    scan = client.get(f"/api/v1/scans/{scan_id}", headers=clinician.headers).json()
+    assert scan["state"] == "aborted" and scan["abort_reason"] == "robot stop requested (user 1)"
+    late = [e["message"] for e in scan["events"] if "recorded after the scan had ended" in e["message"]]
+    assert late and late[0].startswith("abort: robot stop by "), scan["events"]
