@@ -20,12 +20,40 @@ bench = typer.Typer()
 app = typer.Typer(help="Spinous-process detector: train on simulated frames, evaluate.", no_args_is_help=True)
 
 
-def _frames(split: str, seed: int, phantoms: int, per: int, scan_like: bool, label: str) -> Any:
+def _frames(
+    split: str,
+    seed: int,
+    phantoms: int,
+    per: int,
+    scan_like: bool,
+    label: str,
+    recipe: Any = None,
+    condition: str = "normal",
+) -> Any:
     from models.detector.data import make_frames
 
     with progress_bar() as bar:
         task = bar.add_task(label, total=phantoms * per)
-        return make_frames(split, seed, phantoms, per, scan_like=scan_like, progress=lambda k: bar.advance(task, k))
+        return make_frames(
+            split,
+            seed,
+            phantoms,
+            per,
+            scan_like=scan_like,
+            recipe=recipe,
+            condition=condition,
+            progress=lambda k: bar.advance(task, k),
+        )
+
+
+def _recipe(world: str, randomise: bool, physics_share: float) -> Any:
+    from models.detector.randomise import WorldRecipe
+
+    try:
+        return WorldRecipe(world=world, randomise=randomise, physics_share=physics_share)
+    except ModelsError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from None
 
 
 @app.command("train")
@@ -39,24 +67,40 @@ def train(
     batch_size: int = typer.Option(32, help="Batch size."),
     lr: float = typer.Option(3e-3, help="Peak learning rate (one-cycle)."),
     threads: int = typer.Option(2, help="Torch threads while training (this machine has 2 cores)."),
+    world: str = typer.Option("legacy", help="Image-formation model of the frames: legacy or physics."),
+    randomise: bool = typer.Option(
+        False, help="Domain randomisation: model, scanner settings per phantom, noise and blur per frame."
+    ),
+    physics_share: float = typer.Option(0.8, help="With --randomise: share of phantoms imaged by physics."),
+    init: Path = typer.Option(None, help="Start from these weights (fine-tune) instead of a fresh network."),
 ) -> None:
-    """Train the detector from scratch on simulated phantoms; prints a JSON summary."""
+    """Train the detector on simulated phantoms (from scratch, or from --init); prints a JSON summary."""
     import torch
 
     from models.detector.train import TrainConfig
     from models.detector.train import train as run_training
-    from models.detector.weights import save_weights
+    from models.detector.weights import load_weights, save_weights
 
+    recipe = _recipe(world, randomise, physics_share)
+    try:
+        init_net = load_weights(init).net if init else None
+    except ModelsError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from None
     torch.set_num_threads(threads)
     started = time.perf_counter()
-    train_frames = _frames("train", seed, phantoms, frames_per_phantom, False, "rendering training frames")
-    val_frames = _frames("val", seed, val_phantoms, 40, True, "rendering validation frames")
+    train_frames = _frames("train", seed, phantoms, frames_per_phantom, False, "rendering training frames", recipe)
+    val_frames = _frames("val", seed, val_phantoms, 40, True, "rendering validation frames", recipe)
     render_s = time.perf_counter() - started
     config = TrainConfig(seed=seed, epochs=epochs, batch_size=batch_size, lr=lr, threads=threads)
     steps = epochs * (len(train_frames) // batch_size) * batch_size
     with progress_bar() as bar:
         task = bar.add_task("training", total=steps)
-        result = run_training(config, train_frames, val_frames, progress=lambda k, _loss: bar.advance(task, k))
+        result = run_training(
+            config, train_frames, val_frames, progress=lambda k, _loss: bar.advance(task, k), init=init_net
+        )
+    recipe_flags = f" --world {world}" + (f" --randomise --physics-share {physics_share}" if randomise else "")
+    init_flag = f" --init {init}" if init else ""
     summary: dict[str, Any] = {
         "weights": str(out),
         "seed": seed,
@@ -73,9 +117,14 @@ def train(
         "train_s": round(result.seconds, 1),
         "threads": threads,
         "val": result.val.to_json() if result.val else None,
+        "world": world,
+        "randomise": randomise,
+        "physics_share": physics_share if randomise else None,
+        "init": str(init) if init else None,
         "command": (
             f"sonospine detector train --seed {seed} --phantoms {phantoms} --frames-per-phantom {frames_per_phantom} "
             f"--val-phantoms {val_phantoms} --epochs {epochs} --batch-size {batch_size} --lr {lr} --threads {threads}"
+            f"{recipe_flags}{init_flag}"
         ),
     }
     save_weights(out, result.net, result.threshold, summary)
@@ -84,8 +133,10 @@ def train(
 
 @app.command("eval")
 def evaluate(
-    weights: Path = typer.Option(
-        None, help="Weights file (default: the shipped models/detector/weights/spinous_v1.pt)."
+    weights: list[Path] = typer.Option(
+        None,
+        help="Weights file (default: the shipped models/detector/weights/spinous_v1.pt); repeat to compare "
+        "several on the same frames.",
     ),
     phantoms: int = typer.Option(20, help="Held-out phantoms (the 'eval' seed stream, never used in training)."),
     frames_per_phantom: int = typer.Option(40, help="Frames per phantom."),
@@ -94,25 +145,44 @@ def evaluate(
         "scan", help="'scan': closed-loop scanning conditions; 'wide': the training pose spread."
     ),
     threads: int = typer.Option(2, help="Torch threads."),
+    world: str = typer.Option("legacy", help="Image-formation model of the held-out frames: legacy or physics."),
+    condition: str = typer.Option(
+        "normal", help="'normal', or 'degraded': tissue 35-45 mm, force 0.5-3 N, low gain, strong attenuation."
+    ),
 ) -> None:
-    """Evaluate on held-out phantoms; prints the metrics as JSON."""
+    """Evaluate on held-out phantoms; prints the metrics as JSON (one object per weights file if several)."""
     from models.detector import SpinousProcessDetector
+    from models.detector.data import CONDITIONS
     from models.detector.evaluate import evaluate as run_eval
 
     if poses not in ("scan", "wide"):
         typer.echo(f"error: --poses={poses!r}; allowed: scan, wide", err=True)
         raise typer.Exit(2)
+    if condition not in CONDITIONS:
+        typer.echo(f"error: --condition={condition!r}; allowed: {', '.join(CONDITIONS)}", err=True)
+        raise typer.Exit(2)
+    recipe = _recipe(world, False, 0.8)
     try:
-        detector = (
-            SpinousProcessDetector.load(weights, threads) if weights else SpinousProcessDetector.load_default(threads)
+        detectors = (
+            [SpinousProcessDetector.load(w, threads) for w in weights]
+            if weights
+            else [SpinousProcessDetector.load_default(threads)]
         )
     except ModelsError as exc:
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(2) from None
-    frames = _frames("eval", seed, phantoms, frames_per_phantom, poses == "scan", "rendering held-out frames")
-    result: dict[str, object] = dict(run_eval(detector, frames).to_json())
-    result.update({"poses": poses, "phantoms": phantoms, "seed": seed, "threshold": detector.threshold})
-    typer.echo(json.dumps(result, indent=2))
+    frames = _frames(
+        "eval", seed, phantoms, frames_per_phantom, poses == "scan", "rendering held-out frames", recipe, condition
+    )
+    setting = {"poses": poses, "world": world, "condition": condition, "phantoms": phantoms, "seed": seed}
+    results: list[dict[str, object]] = []
+    for i, detector in enumerate(detectors):
+        result: dict[str, object] = dict(run_eval(detector, frames).to_json())
+        result.update({**setting, "threshold": detector.threshold})
+        if weights:
+            result["weights"] = str(weights[i])
+        results.append(result)
+    typer.echo(json.dumps(results[0] if len(results) == 1 else results, indent=2))
 
 
 @bench.command("detector")

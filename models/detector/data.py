@@ -11,6 +11,13 @@ Label: a spinous process is *visible* when the simulator reports one in the plan
 image), its scanline is coupled and the force gives at least a quarter of the signal. Each sample stores the
 4 × 4 block-averaged image (120 × 160, the network's input) and the label in 640 × 480 pixel coordinates.
 Training and evaluation phantoms come from different seed streams (``split``), so they never coincide.
+
+World (``recipe``, :mod:`models.detector.randomise`): the default is the v1 recipe (legacy image formation,
+fixed scanner). ``WorldRecipe(world="physics")`` images the same phantoms and poses with the physics model;
+``randomise=True`` draws the image-formation model and scanner settings per phantom and perturbs every frame.
+Those draws come from their own seed stream, so phantoms and poses are the same whatever the recipe.
+``condition="degraded"``: thick tissue (35–45 mm), low force (0.5–3 N), low gain (−12…−6 dB) and strong
+attenuation (0.7–0.9 dB/cm/MHz, so bone shadows and the deep field go dark) — the hard end of a real scan.
 """
 
 from __future__ import annotations
@@ -20,10 +27,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from models.detector.randomise import WorldRecipe, perturb_frame, random_perturbation, random_scanner
+from models.errors import SpecError
 from models.phantom import PhantomSpec, build_phantom, parse_spec
 from models.ultrasound import UltrasoundFrame, UltrasoundSimulator, probe_pose_on_skin
+from models.ultrasound.simulator import UltrasoundConfig
 
 _SPLITS = {"train": 0, "val": 1, "eval": 2, "ci": 3}
+_RANDOMISE_STREAM = 0xD0  # the recipe's draws: apart from the phantoms' and poses' stream
+CONDITIONS = ("normal", "degraded")
+_DEGRADED_DEPTH_MM = (35.0, 45.0)
+_DEGRADED_FORCE_N = (0.5, 3.0)
 
 
 @dataclass(frozen=True)
@@ -64,8 +78,10 @@ def _curves(rng: np.random.Generator) -> list[dict[str, object]]:
     ]
 
 
-def random_spec(rng: np.random.Generator, name: str) -> PhantomSpec:
-    """A random, valid phantom spec."""
+def random_spec(
+    rng: np.random.Generator, name: str, tissue_depth_mm: tuple[float, float] = (10.0, 45.0)
+) -> PhantomSpec:
+    """A random, valid phantom spec (tissue depth uniform in ``tissue_depth_mm``)."""
     curves = _curves(rng)
     for c in curves:
         c["apex_rotation_deg"] = float(rng.uniform(0.0, 0.35)) * abs(float(c["cobb_deg"]))  # type: ignore[arg-type]
@@ -75,7 +91,7 @@ def random_spec(rng: np.random.Generator, name: str) -> PhantomSpec:
             "name": name,
             "levels": {"from": "T1", "to": "L5"},
             "curves": curves,
-            "tissue_depth_mm": float(rng.uniform(10.0, 45.0)),
+            "tissue_depth_mm": float(rng.uniform(*tissue_depth_mm)),
             "bmi": float(rng.uniform(17.0, 35.0)),
             "seed": int(rng.integers(0, 2**31)),
             "kyphosis_deg": float(rng.uniform(10.0, 50.0)),
@@ -91,9 +107,12 @@ class PoseSample:
     force_n: float
 
 
-def random_pose(rng: np.random.Generator, sim: UltrasoundSimulator, *, scan_like: bool = False) -> PoseSample:
+def random_pose(
+    rng: np.random.Generator, sim: UltrasoundSimulator, *, scan_like: bool = False, force_n: float | None = None
+) -> PoseSample:
     """A probe pose somewhere along the phantom's spine. ``scan_like`` narrows it to closed-loop scanning
-    conditions (offset ≤ 25 mm, tilts ≤ 8°, force 4–15 N)."""
+    conditions (offset ≤ 25 mm, tilts ≤ 8°, force 4–15 N). ``force_n`` replaces the drawn force (the draw is
+    still made, so the generator's stream does not depend on it)."""
     phantom = sim.phantom
     y_lo, y_hi = phantom.y_range_mm
     y = float(rng.uniform(y_lo - 5.0, y_hi + 5.0))
@@ -112,6 +131,8 @@ def random_pose(rng: np.random.Generator, sim: UltrasoundSimulator, *, scan_like
         )
         tilts = np.clip(rng.normal(0.0, [4.0, 5.0, 4.0]), [-12.0, -15.0, -12.0], [12.0, 15.0, 12.0])
         force = float(rng.uniform(0.5, 4.0)) if rng.random() < 0.2 else float(rng.uniform(4.0, 20.0))
+    if force_n is not None:
+        force = float(force_n)
     press_mm = force / phantom.contact_stiffness_n_m * 1000.0
     T = probe_pose_on_skin(
         phantom,
@@ -147,19 +168,33 @@ def make_frames(
     frames_per_phantom: int,
     *,
     scan_like: bool = False,
+    recipe: WorldRecipe | None = None,
+    condition: str = "normal",
     progress: Callable[[int], None] | None = None,
 ) -> FrameSet:
-    """Render ``n_phantoms × frames_per_phantom`` labelled samples from the ``split``'s own phantoms."""
+    """Render ``n_phantoms × frames_per_phantom`` labelled samples from the ``split``'s own phantoms, formed as
+    ``recipe`` says (default: the v1 recipe) under ``condition`` (``normal`` or ``degraded``)."""
+    if split not in _SPLITS:
+        raise SpecError(f"split={split!r} is not a data split; allowed: {', '.join(_SPLITS)}")
+    if condition not in CONDITIONS:
+        raise SpecError(f"condition={condition!r} is not a data condition; allowed: {', '.join(CONDITIONS)}")
+    recipe = recipe or WorldRecipe()
+    degraded = condition == "degraded"
     rng = np.random.default_rng(np.random.SeedSequence([seed, _SPLITS[split]]))
+    aux = np.random.default_rng(np.random.SeedSequence([seed, _SPLITS[split], _RANDOMISE_STREAM]))
+    depth_mm = _DEGRADED_DEPTH_MM if degraded else (10.0, 45.0)
     images, visible, cols, rows, widths, forces, index = [], [], [], [], [], [], []
     for p in range(n_phantoms):
-        spec = random_spec(rng, f"{split}-{seed}-{p}")
-        sim = UltrasoundSimulator(build_phantom(spec))
+        spec = random_spec(rng, f"{split}-{seed}-{p}", tissue_depth_mm=depth_mm)
+        config = _degraded_scanner(aux, recipe) if degraded else random_scanner(aux, recipe)
+        sim = UltrasoundSimulator(build_phantom(spec), config)
         for _ in range(frames_per_phantom):
-            pose = random_pose(rng, sim, scan_like=scan_like)
+            force = float(aux.uniform(*_DEGRADED_FORCE_N)) if degraded else None
+            pose = random_pose(rng, sim, scan_like=scan_like, force_n=force)
             frame = sim.render(pose.T_patient_probe, pose.force_n)
             sp = frame.spinous
-            images.append(block_mean(frame.image))
+            image = perturb_frame(frame.image, random_perturbation(aux, recipe), aux)
+            images.append(block_mean(image))
             visible.append(is_visible(frame))
             cols.append(sp.col_px if sp else np.nan)
             rows.append(sp.row_px if sp else np.nan)
@@ -176,4 +211,13 @@ def make_frames(
         half_width_mm=np.array(widths),
         force_n=np.array(forces),
         phantom_index=np.array(index),
+    )
+
+
+def _degraded_scanner(rng: np.random.Generator, recipe: WorldRecipe) -> UltrasoundConfig:
+    """The degraded condition's scanner: the recipe's model with low gain and strong attenuation."""
+    return UltrasoundConfig(
+        model=recipe.world,
+        gain_db=float(rng.uniform(-12.0, -6.0)),
+        attenuation_db_per_cm_mhz=float(rng.uniform(0.7, 0.9)),
     )

@@ -4,7 +4,8 @@ Loss: the penalty-reduced focal loss of CenterNet on the heatmap (Gaussian targe
 an L1 loss on the sub-cell offset at the true cell. Augmentation per batch: left–right flip (labels mirrored),
 gain/offset/gamma jitter and a little additive noise. AdamW with a one-cycle learning-rate schedule. The
 decision threshold is chosen on validation phantoms (their own seed stream) as the lowest confidence whose
-false-detection rate between vertebrae is ≤ 2 %, kept within [0.2, 0.9].
+false-detection rate between vertebrae is ≤ 2 %, kept within [0.2, 0.9]. ``init`` starts from trained
+weights (fine-tuning, e.g. v2 from v1) instead of a fresh initialisation; the architecture must match.
 """
 
 from __future__ import annotations
@@ -101,12 +102,16 @@ def train(
     train_frames: FrameSet,
     val_frames: FrameSet | None = None,
     progress: Callable[[int, float], None] | None = None,
+    init: SpinousNet | None = None,
 ) -> TrainResult:
-    """Train a fresh network on ``train_frames``; ``progress(samples_done, loss)`` is called per batch."""
+    """Train a network on ``train_frames`` (fresh, or a copy of ``init``); ``progress(samples_done, loss)`` is
+    called per batch."""
     torch.manual_seed(config.seed)
     torch.set_num_threads(config.threads)
     rng = np.random.default_rng(config.seed)
     net = SpinousNet(config.net)
+    if init is not None:
+        net.load_state_dict(init.state_dict())  # raises on an architecture mismatch, naming the tensors
     opt = torch.optim.AdamW(net.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     n = len(train_frames)
     steps_per_epoch = max(n // config.batch_size, 1)
