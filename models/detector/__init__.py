@@ -11,11 +11,12 @@ Use::
 
 from models.detector.detector import Detection, SpinousProcessDetector
 from models.detector.network import INPUT_HW, NetConfig, SpinousNet
-from models.detector.weights import DEFAULT_WEIGHTS, load_weights, save_weights
+from models.detector.weights import DEFAULT_WEIGHTS, PHYSICS_V2_WEIGHTS, load_weights, save_weights
 
 __all__ = [
     "DEFAULT_WEIGHTS",
     "INPUT_HW",
+    "PHYSICS_V2_WEIGHTS",
     "Detection",
     "NetConfig",
     "SpinousNet",

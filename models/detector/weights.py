@@ -17,6 +17,9 @@ from models.errors import WeightsMismatch, WeightsNotFound
 
 WEIGHTS_FORMAT = "sonospine.detector/1"
 DEFAULT_WEIGHTS = Path(__file__).resolve().parent / "weights" / "spinous_v1.pt"
+# Trained on domain-randomised physics-world frames (MODEL_CARD.md, v2); not the default until the simulator's
+# default model is switched to physics, which the closed-loop figures depend on.
+PHYSICS_V2_WEIGHTS = DEFAULT_WEIGHTS.parent / "spinous_v2_physics.pt"
 
 
 @dataclass(frozen=True)
