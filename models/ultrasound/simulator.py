@@ -291,45 +291,15 @@ class UltrasoundSimulator:
         self, origin: np.ndarray, ex: np.ndarray, ey: np.ndarray, ez: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """First bone hit per scanline: depth t (W,) [mm, inf = none], |cos incidence| (W,), and the ray terms."""
-        bones, xs = self._bones, self._xs_mm
-        d = bones.centre - origin
-        half = self.geometry.aperture_mm / 2.0
-        near = (
-            (np.abs(d @ ey) <= bones.radius)
-            & (np.abs(d @ ex) <= half + bones.radius)
-            & (d @ ez >= -bones.radius)
-            & (d @ ez <= self.geometry.depth_mm + bones.radius)
-        )
-        sel = np.flatnonzero(near)
-        if sel.size == 0:
+        xs = self._xs_mm
+        cast = _cast_all_bones(self._bones, self.geometry, origin, ex, ey, ez, xs)
+        if cast is None:
             empty = np.empty((0, 3))
-            return np.full(len(xs), np.inf), np.zeros(len(xs)), sel, empty, empty, empty
-        Ak = bones.A[sel]
-        a = np.einsum("kij,kj->ki", Ak, -d[sel])  # A (o - c)
-        b = Ak @ ex
-        v = Ak @ ez
-        qa = np.einsum("ki,ki->k", v, v)[:, None]
-        qb = np.einsum("ki,ki->k", a, v)[:, None] + np.einsum("ki,ki->k", b, v)[:, None] * xs
-        qc = (
-            np.einsum("ki,ki->k", a, a)[:, None]
-            + 2.0 * np.einsum("ki,ki->k", a, b)[:, None] * xs
-            + np.einsum("ki,ki->k", b, b)[:, None] * xs**2
-            - 1.0
-        )
-        disc = qb * qb - qa * qc
-        root = np.sqrt(np.maximum(disc, 0.0))
-        t_in = (-qb - root) / qa
-        t_out = (-qb + root) / qa
-        t = np.where((disc > 0.0) & (t_out > 0.0), np.maximum(t_in, 0.0), np.inf)
-        k = np.argmin(t, axis=0)
+            return np.full(len(xs), np.inf), np.zeros(len(xs)), np.empty(0, dtype=np.intp), empty, empty, empty
+        t_in, _, cos, sel, a, b, v = cast
+        k = np.argmin(t_in, axis=0)  # the nearest bone of each scanline hides the others
         cols = np.arange(len(xs))
-        t_hit = t[k, cols]
-        hit = np.isfinite(t_hit)
-        th = np.where(hit, t_hit, 0.0)
-        u = a[k] + xs[:, None] * b[k] + th[:, None] * v[k]
-        n = np.einsum("wji,wj->wi", Ak[k], u)  # gradient direction A^T u
-        cos = np.abs(n @ ez) / np.maximum(np.linalg.norm(n, axis=1), 1e-12)
-        return t_hit, np.where(hit, cos, 0.0), sel, a, b, v
+        return t_in[k, cols], cos[k, cols], sel, a, b, v
 
     def _spinous(
         self,
