@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from playwright.sync_api import Page, expect
+from playwright.sync_api import FrameLocator, Locator, Page, expect
 
 from tests.e2e.conftest import (
     ADMIN,
@@ -88,12 +88,37 @@ def _start_scan(page: Page, server: Server, patient_id: int) -> int:
     return int(re.search(r"/scans/(\d+)/live", page.url).group(1))  # type: ignore[union-attr]
 
 
+SCENE_ACTION_MS = 60_000
+
+
 def _live(page: Page) -> dict[str, Any]:
     return page.evaluate("() => ({...window.sonospineLive, renders: undefined})")  # type: ignore[no-any-return]
 
 
 def _wait_live(page: Page, condition: str, timeout_s: float = 60.0) -> None:
     page.wait_for_function(f"() => window.sonospineLive && ({condition})", timeout=timeout_s * 1000)
+
+
+def _scene_of(page: Page, scan_id: int) -> FrameLocator:
+    """The 3D scene's frame once it has drawn and names ``scan_id``; viser's headless-only note closed."""
+    scene = page.frame_locator("#scene")
+    expect(scene.locator("canvas").first).to_be_visible(timeout=30_000)
+    expect(scene.get_by_text(f"Scan {scan_id}")).to_be_visible(timeout=30_000)
+    _close_webgl_notice(scene)
+    return scene
+
+
+def _click_in_scene(button: Locator) -> None:
+    """A click on a control in the scene's frame, as the DOM event its handler receives. A pointer click waits for
+    the frame's renderer to acknowledge the input, and a frame drawing WebGL in software on a busy machine can
+    delay that past any timeout; the button under test is the same."""
+    button.dispatch_event("click", timeout=SCENE_ACTION_MS)
+
+
+def _close_webgl_notice(scene: FrameLocator) -> None:
+    notice = scene.locator(".mantine-Notification-closeButton")  # viser's "software WebGL" note, headless only
+    if notice.count():
+        _click_in_scene(notice.first)
 
 
 # -- first start ---------------------------------------------------------------------------------------------------
@@ -186,7 +211,7 @@ def test_new_scan_proposes_the_force_from_the_bmi_and_the_checklist_gates_start(
     shoot("scan-new")
 
 
-def test_live_view_shows_the_force_moving_and_stop_ends_the_scan(page: Page, server: Server, shoot: Shoot) -> None:
+def test_live_view_shows_the_force_moving_and_stop_ends_the_scan(page: Page, server: Server) -> None:
     patient_id = _ensure_patient(page, server)
     sign_in(page, server, path=f"/patients/{patient_id}")
     scan_id = _start_scan(page, server, patient_id)
@@ -209,21 +234,9 @@ def test_live_view_shows_the_force_moving_and_stop_ends_the_scan(page: Page, ser
     box = stop.bounding_box()
     viewport_height = page.viewport_size["height"] if page.viewport_size else 0
     assert box is not None and box["y"] >= 0 and box["y"] + box["height"] <= viewport_height
-    # The 3D scene (viser, its own process behind the same-origin relay) shows this scan.
-    page.locator("#scene").scroll_into_view_if_needed()
-    scene = page.frame_locator("#scene")
-    expect(scene.locator("canvas").first).to_be_visible(timeout=30_000)
-    expect(scene.get_by_text(f"Scan {scan_id}")).to_be_visible(timeout=30_000)
-    expect(scene.get_by_text("board", exact=True)).to_be_visible()
-    notice = scene.locator(".mantine-Notification-closeButton")  # viser's "software WebGL" note, headless only
-    if notice.count():
-        notice.first.click()
-    page.set_viewport_size({"width": 1280, "height": 1300})
-    page.evaluate("() => window.scrollTo(0, 0)")
-    page.wait_for_timeout(500)
-    shoot("scan-live", full_page=False)
-    page.set_viewport_size({"width": 1280, "height": 900})
 
+    # Stopped within seconds of the first samples: the board run lasts BOARD_DURATION_S, and the 3D scene (which
+    # can take tens of seconds to load in software WebGL on a busy machine) is checked after the stop.
     stop.focus()
     page.keyboard.press("Enter")  # the keyboard reaches it as well as the mouse
     expect(page.locator("#scan-ended")).to_contain_text("The scan ended: done", timeout=30_000)
@@ -234,16 +247,20 @@ def test_live_view_shows_the_force_moving_and_stop_ends_the_scan(page: Page, ser
     messages = [e["message"] for e in scan["events"]]
     assert "stop: stopped from the live view by admin" in messages, messages
     assert scan["report"]["completed"] is False  # stopped before the board run's end
+    # The 3D scene (viser, its own process behind the same-origin relay) still shows this scan.
+    page.locator("#scene").scroll_into_view_if_needed()
+    scene = _scene_of(page, scan_id)
+    expect(scene.get_by_text("board", exact=True)).to_be_visible()
 
 
-def test_live_updates_keep_up_at_20_hz_or_more(page: Page, server: Server) -> None:
+def test_live_updates_keep_up_at_20_hz_or_more(page: Page, server: Server, shoot: Shoot) -> None:
     """Telemetry arrives at the worker's 100 Hz; the page draws every animation frame that has new samples
     (drop-oldest queue, so it never falls behind). Measured with the 3D scene hidden: in this headless browser
     WebGL runs in software on a shared 2-core machine, and the scene would measure that, not the page."""
     patient_id = _ensure_patient(page, server)
     sign_in(page, server, path=f"/patients/{patient_id}")
     page.evaluate("() => localStorage.setItem('sonospine.scene', 'hidden')")
-    _start_scan(page, server, patient_id)
+    scan_id = _start_scan(page, server, patient_id)
     expect(page.locator("#scene")).to_be_hidden()
     _wait_live(page, "window.sonospineLive.received > 30")
     start = _live(page)
@@ -259,6 +276,12 @@ def test_live_updates_keep_up_at_20_hz_or_more(page: Page, server: Server) -> No
     page.get_by_role("button", name="Show 3D scene").click()
     expect(page.locator("#scene")).to_be_visible()
     page.evaluate("() => localStorage.removeItem('sonospine.scene')")
+    _scene_of(page, scan_id)
+    page.set_viewport_size({"width": 1280, "height": 1300})
+    page.evaluate("() => window.scrollTo(0, 0)")
+    page.wait_for_timeout(500)
+    shoot("scan-live", full_page=False)  # for the docs: the run may have ended by now on a busy machine
+    page.set_viewport_size({"width": 1280, "height": 900})
     page.get_by_role("button", name="Stop scan").click()
     expect(page.locator("#scan-ended")).to_be_visible(timeout=30_000)
 
@@ -411,14 +434,16 @@ def test_a_demonstration_guided_in_the_3d_view_lands_in_its_session(page: Page, 
     page.wait_for_url(re.compile(r"/demonstrations/\d+$"))
     scene = page.frame_locator("#teach-scene")
     expect(scene.get_by_text(re.compile(r"Teach session \d+ · drag the handle"))).to_be_visible(timeout=60_000)
-    scene.get_by_role("button", name="Start recording").click()
-    page.wait_for_timeout(2500)
-    scene.get_by_role("button", name="Stop and save").click()
+    # The scene draws WebGL in software here, and on a busy machine its frame answers slowly: each action in it
+    # waits for the state the one before caused.
+    save = scene.get_by_role("button", name="Stop and save")
+    _click_in_scene(scene.get_by_role("button", name="Start recording"))
+    expect(save).to_be_enabled(timeout=SCENE_ACTION_MS)
+    page.wait_for_timeout(2500)  # what is recorded: 2.5 s of the arm held in teach mode
+    _click_in_scene(save)
     expect(scene.get_by_text(re.compile(r"Saved demonstration 1 \("))).to_be_visible(timeout=30_000)
     expect(page.locator("#demo-list input[type=checkbox]")).to_have_count(1, timeout=15_000)
-    notice = scene.locator(".mantine-Notification-closeButton")
-    if notice.count():
-        notice.first.click()
+    _close_webgl_notice(scene)
     page.locator("#teach-scene").scroll_into_view_if_needed()
     shoot("session-teach", full_page=False)
     page.get_by_role("button", name="Stop session").click()
