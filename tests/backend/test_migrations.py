@@ -17,6 +17,7 @@ from backend.db.engine import make_engine
 from tests.backend.conftest import create_pg_database, drop_pg_database, require_postgres
 
 TABLES = {
+    "robot_calibrations",
     "users",
     "patients",
     "force_presets",

@@ -3,9 +3,11 @@
 from backend.db.tables.archive import DicomInstance, ExportItem, ExportJob
 from backend.db.tables.audit import AuditEvent
 from backend.db.tables.auth import AuthSession, OAuthClient
+from backend.db.tables.calibrations import RobotCalibration
 from backend.db.tables.demonstrations import Demonstration, DemonstrationSession
 from backend.db.tables.enums import (
     ACTIVE_SCAN_STATES,
+    CalibrationKind,
     FINAL_SCAN_STATES,
     ForceSource,
     GainModelState,
@@ -31,6 +33,7 @@ __all__ = [
     "SIGNED_STATUSES",
     "AuditEvent",
     "AuthSession",
+    "CalibrationKind",
     "Demonstration",
     "DemonstrationSession",
     "DicomInstance",
@@ -45,6 +48,7 @@ __all__ = [
     "ReportVersion",
     "ReviewStatus",
     "Robot",
+    "RobotCalibration",
     "RobotKind",
     "Role",
     "Scan",

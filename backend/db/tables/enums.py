@@ -26,6 +26,13 @@ class RobotKind(enum.StrEnum):
     xarm = "xarm"
 
 
+class CalibrationKind(enum.StrEnum):
+    """What a ``sonospine.calibration/1`` document calibrates (its ``kind``)."""
+
+    probe = "probe"  # image pixel <-> probe frame, image lag (per robot and probe)
+    camera = "camera"  # depth camera -> robot extrinsic (per robot and camera)
+
+
 class ScanState(enum.StrEnum):
     queued = "queued"  # validated, nothing moving yet
     running = "running"  # a worker is driving the robot
