@@ -110,6 +110,17 @@ class WeakPassword(InvalidInput):
         self.field, self.value, self.allowed = "password", "(not shown)", allowed
 
 
+class CalibrationRefused(InvalidInput):
+    """A calibration document that is not this robot's, not a ``sonospine.calibration/1`` document, or holds values
+    outside what is physically possible; the controller's own check says which."""
+
+    code = "calibration_refused"
+
+    def __init__(self, reason: str) -> None:
+        BackendError.__init__(self, f"calibration refused, nothing was stored: {reason}")
+        self.field, self.value, self.allowed = "document", "(see message)", reason
+
+
 class AddressNotAllowed(InvalidInput):
     code = "address_not_allowed"
 

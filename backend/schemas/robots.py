@@ -3,13 +3,14 @@ from __future__ import annotations
 import datetime as dt
 import ipaddress
 from collections.abc import Sequence
-from typing import Annotated, Literal, Self
+from typing import Annotated, Any, Literal, Self
 
 import numpy as np
 from pydantic import Field, StringConstraints, model_validator
 
 from backend.db.tables import RobotKind
 from backend.errors import AddressNotAllowed
+from backend.schemas.calibrations import CurrentCalibrations
 from backend.schemas.common import Finite, Name64, PublicSchema, Schema, Text500
 from controller import limits
 
@@ -17,8 +18,17 @@ Address = Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9]([A-Za-z0-9.-]{
 Row4 = Annotated[list[Finite], Field(min_length=4, max_length=4)]
 
 
+CALIBRATION_DOCUMENT_KEYS = ("probe", "camera")
+CalibrationDocument = dict[str, Any]
+
+
 class Calibration(Schema):
-    """What was measured on this arm; absent fields fall back to the robot model's nominal values."""
+    """What was measured on this arm; absent fields fall back to the robot model's nominal values.
+
+    ``probe`` and ``camera`` are the current ``sonospine.calibration/1`` documents. They are shown here so the
+    record round-trips, but changed only by ``POST /robots/{id}/calibrations`` (validated, versioned): a robot's
+    create refuses them, its update accepts them only unchanged and otherwise leaves them as they are.
+    """
 
     T_flange_probe: Annotated[list[Row4], Field(min_length=4, max_length=4)] | None = Field(
         None, description="4×4 homogeneous transform flange → probe tip [m]"
@@ -28,6 +38,12 @@ class Calibration(Schema):
     )
     probe_mass_kg: Annotated[float, Field(gt=0, le=5, allow_inf_nan=False)] | None = None
     notes: Text500 = ""
+    probe: CalibrationDocument | None = Field(
+        None, description="current probe calibration (read-only here: POST /robots/{id}/calibrations)"
+    )
+    camera: CalibrationDocument | None = Field(
+        None, description="current camera calibration (read-only here: POST /robots/{id}/calibrations)"
+    )
 
     @model_validator(mode="after")
     def _physical(self) -> Self:
@@ -121,6 +137,9 @@ class RobotPublic(PublicSchema):
     kind: RobotKind
     address: str | None
     calibration: Calibration
+    calibrations: CurrentCalibrations = Field(
+        default_factory=CurrentCalibrations, description="summaries of the probe and camera calibrations in use"
+    )
     created_at: dt.datetime
     activity: RobotActivity = "idle"
     active_scan_id: int | None = None

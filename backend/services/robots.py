@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
@@ -18,8 +18,16 @@ from backend.db.tables import (
     User,
 )
 from backend.errors import Conflict, InUse, InvalidInput, NotFound, RobotBusy, RobotNotReady
+from backend.schemas.calibrations import CalibrationSummary, CurrentCalibrations
 from backend.schemas.common import Page
-from backend.schemas.robots import RobotCreate, RobotPublic, RobotUpdate, StopLatch
+from backend.schemas.robots import (
+    CALIBRATION_DOCUMENT_KEYS,
+    Calibration,
+    RobotCreate,
+    RobotPublic,
+    RobotUpdate,
+    StopLatch,
+)
 from backend.services import audit
 
 
@@ -73,6 +81,40 @@ def stop_latch_of(robot: Robot) -> StopLatch | None:
     return StopLatch(reason=robot.stop_reason or "stopped", at=robot.stop_latched_at, scan_id=robot.stop_scan_id)
 
 
+def current_calibrations(robot: Robot) -> CurrentCalibrations:
+    """Summaries of the calibration documents the robot's scans are given now."""
+    documents = {k: robot.calibration.get(k) for k in CALIBRATION_DOCUMENT_KEYS}
+    return CurrentCalibrations(**{k: CalibrationSummary.of(d) for k, d in documents.items() if d is not None})
+
+
+def _updated_calibration(robot: Robot, body: Calibration) -> dict[str, Any]:
+    """The measured values of ``body``, with the robot's calibration documents as they are (see ``Calibration``)."""
+    for key in CALIBRATION_DOCUMENT_KEYS:
+        given, current = getattr(body, key), robot.calibration.get(key)
+        if given is not None and given != current:
+            raise InvalidInput(
+                f"calibration.{key}",
+                "(a changed document)",
+                f"a {key} calibration is submitted with POST /api/v1/robots/{robot.id}/calibrations (validated, "
+                "versioned); an update leaves it as it is: send it unchanged or leave it out",
+            )
+    measured = body.model_dump(exclude_none=True, exclude=set(CALIBRATION_DOCUMENT_KEYS))
+    return {**measured, **{k: robot.calibration[k] for k in CALIBRATION_DOCUMENT_KEYS if k in robot.calibration}}
+
+
+def _refuse_rename_if_calibrated(robot: Robot, name: str) -> None:
+    """A calibration document names its arm (``parse_calibration`` refuses another's), so a renamed robot would
+    refuse its own calibrations at the next scan; the name of a calibrated robot stays."""
+    kinds = [k for k in CALIBRATION_DOCUMENT_KEYS if k in robot.calibration]
+    if kinds:
+        raise InvalidInput(
+            "name",
+            name,
+            f"robot {robot.name!r} has {' and '.join(kinds)} calibrations made under its name, and a calibration "
+            "belongs to the arm it names; keep the name",
+        )
+
+
 def public(db: Session, robot: Robot) -> RobotPublic:
     scan_id, session_id = active_scan_id(db, robot.id), recording_session_id(db, robot.id)
     latched = stop_latch_of(robot)
@@ -84,6 +126,7 @@ def public(db: Session, robot: Robot) -> RobotPublic:
             "active_scan_id": scan_id,
             "recording_session_id": session_id,
             "stop_latched": latched,
+            "calibrations": current_calibrations(robot),
         }
     )
 
@@ -91,6 +134,13 @@ def public(db: Session, robot: Robot) -> RobotPublic:
 def create(db: Session, body: RobotCreate, by: User) -> RobotPublic:
     if db.scalar(select(Robot.id).where(Robot.name == body.name)) is not None:
         raise Conflict(f"a robot named {body.name!r} already exists; choose another name")
+    for key in CALIBRATION_DOCUMENT_KEYS:
+        if getattr(body.calibration, key) is not None:
+            raise InvalidInput(
+                f"calibration.{key}",
+                "(a document)",
+                "create the robot first, then submit its calibration with POST /api/v1/robots/{id}/calibrations",
+            )
     robot = Robot(
         name=body.name,
         kind=body.kind,
@@ -111,14 +161,16 @@ def update(db: Session, robot_id: int, body: RobotUpdate, by: User) -> RobotPubl
         raise InvalidInput("address", changes["address"], "a sim robot has no address")
     if active_scan_id(db, robot_id) or recording_session_id(db, robot_id):
         raise RobotBusy(f"robot {robot.name!r} is in use; change it when it is idle")
+    calibration = None if body.calibration is None else _updated_calibration(robot, body.calibration)
     if "name" in changes and changes["name"] != robot.name:
+        _refuse_rename_if_calibrated(robot, changes["name"])
         if db.scalar(select(Robot.id).where(Robot.name == changes["name"])) is not None:
             raise Conflict(f"a robot named {changes['name']!r} already exists; choose another name")
         robot.name = changes["name"]
     if "address" in changes:
         robot.address = changes["address"]
-    if body.calibration is not None:
-        robot.calibration = body.calibration.model_dump(exclude_none=True)
+    if calibration is not None:
+        robot.calibration = calibration
     audit.record(db, by, "update", "robot", robot.id, {"fields": sorted(changes)})
     db.commit()
     return public(db, robot)

@@ -1,6 +1,8 @@
 from __future__ import annotations
 
-from fastapi import APIRouter, Response
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Body, Depends, Query, Response
 from starlette.concurrency import run_in_threadpool
 
 from backend.api.deps import (
@@ -14,6 +16,9 @@ from backend.api.deps import (
     SessionDep,
     StateDep,
 )
+from backend.api.strict_query import known_query
+from backend.db.tables import CalibrationKind
+from backend.schemas.calibrations import CALIBRATION_DOCUMENT_EXAMPLE, RobotCalibrationPublic
 from backend.schemas.common import Page
 from backend.schemas.robots import (
     RobotAcknowledge,
@@ -23,7 +28,7 @@ from backend.schemas.robots import (
     RobotUpdate,
     check_address,
 )
-from backend.services import robot_stop, robots, stop_latch
+from backend.services import calibrations, robot_stop, robots, stop_latch
 
 router = APIRouter(prefix="/robots", tags=["robots"])
 
@@ -76,3 +81,40 @@ def acknowledge_stop(
     """Release a latched stop once a person has checked the robot and the patient. Nothing starts moving;
     409 if the robot is not stopped."""
     return stop_latch.acknowledge(db, robot_id, body or RobotAcknowledge(), by)
+
+
+@router.post("/{robot_id}/calibrations", response_model=RobotCalibrationPublic, status_code=201)
+def submit_calibration(
+    robot_id: IdPath,
+    document: Annotated[
+        dict[str, Any],
+        Body(
+            description="a sonospine.calibration/1 document of this robot, as `sonospine calibrate` writes it",
+            examples=[CALIBRATION_DOCUMENT_EXAMPLE],
+        ),
+    ],
+    db: SessionDep,
+    by: RobotEditor,
+) -> RobotCalibrationPublic:
+    """Store a probe or camera calibration as the next version of its kind; the robot's scans use it from now on.
+
+    422 (nothing stored) for another robot's document, a wrong schema or kind, or values outside what is possible;
+    409 while the robot is scanning or teaching."""
+    return calibrations.submit(db, robot_id, document, by)
+
+
+@router.get(
+    "/{robot_id}/calibrations",
+    response_model=Page[RobotCalibrationPublic],
+    dependencies=[Depends(known_query("kind", "limit", "offset"))],
+)
+def list_calibrations(
+    robot_id: IdPath,
+    db: SessionDep,
+    _: RobotReader,
+    kind: Annotated[CalibrationKind | None, Query(description="only this kind")] = None,
+    limit: Limit = 100,
+    offset: Offset = 0,
+) -> Page[RobotCalibrationPublic]:
+    """The robot's calibration history, newest first; older versions are never changed."""
+    return calibrations.history(db, robot_id, kind=kind, limit=limit, offset=offset)

@@ -7,8 +7,8 @@ from backend.db.tables.calibrations import RobotCalibration
 from backend.db.tables.demonstrations import Demonstration, DemonstrationSession
 from backend.db.tables.enums import (
     ACTIVE_SCAN_STATES,
-    CalibrationKind,
     FINAL_SCAN_STATES,
+    CalibrationKind,
     ForceSource,
     GainModelState,
     RobotKind,
