@@ -25,6 +25,7 @@ from cli import (
     gains,
     phantom,
     reconstruct,
+    robots,
     safety,
     scan,
     serve,
@@ -52,6 +53,7 @@ for name, group in {
     "calibrate": calibrate.app,
     "db": database.app,
     "users": accounts.app,
+    "robots": robots.app,
 }.items():
     app.add_typer(group, name=name)
 

@@ -28,6 +28,7 @@ from backend.schemas.common import MAX_ID
 from backend.security import TokenClaims, read_token
 from backend.services.principals import Principal
 from backend.services.refusals import CLIENT_KEY, USER_KEY
+from backend.services.robots import ROBOT_EDITORS
 
 A, C, T, I = Role.admin, Role.clinician, Role.technician, Role.integration
 
@@ -175,7 +176,7 @@ DemographicsEditor = Annotated[User, Depends(allow(A, C, I, scope="patients:writ
 PresetReader = Annotated[User, Depends(allow(A, C, T))]
 PresetEditor = Annotated[User, Depends(allow(A, T))]
 RobotReader = Annotated[User, Depends(allow(A, C, T))]
-RobotEditor = Annotated[User, Depends(allow(A, T))]
+RobotEditor = Annotated[User, Depends(allow(*ROBOT_EDITORS))]
 RobotStopper = Annotated[TokenClaims, Depends(allow_claims(A, C, T))]
 RobotAcknowledger = Annotated[User, Depends(allow(A, C, T))]  # whoever may stop a robot may release its stop
 Teacher = Annotated[User, Depends(allow(A, T))]

@@ -20,7 +20,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from backend.db.tables import CalibrationKind, Robot, RobotCalibration, User
-from backend.errors import CalibrationRefused, RobotBusy
+from backend.errors import CalibrationRefused, Forbidden, NotFound, RobotBusy
 from backend.schemas.calibrations import CalibrationSummary, RobotCalibrationPublic
 from backend.schemas.common import Page
 from backend.services import audit, robots
@@ -49,7 +49,7 @@ def _check_fields(document: dict[str, Any]) -> None:
     """Each field of the type its dataclass declares, texts of bounded length (before ``parse_calibration``, whose
     own checks assume the types)."""
     kind = document.get("kind")
-    if kind not in KINDS:
+    if not isinstance(kind, str) or kind not in KINDS:
         return  # parse_calibration names what is wrong with the schema or the kind
     values = {k: v for k, v in document.items() if k not in ("schema", "kind")}
     if isinstance(values.get("T_robot_camera"), list):  # JSON has no tuples; the rows are checked as they come
@@ -127,6 +127,21 @@ def submit(db: Session, robot_id: int, document: object, by: User) -> RobotCalib
     )
     db.commit()
     return _public(row, by.username)
+
+
+def submitter(db: Session, username: str) -> User:
+    """The account a submission from the command line is made as: it must exist, be active and be allowed to edit
+    robots, as through the API (the audit trail names a person, not a shell)."""
+    user = db.scalar(select(User).where(User.username == username))
+    if user is None:
+        raise NotFound("user", username)
+    allowed = ", ".join(r.value for r in robots.ROBOT_EDITORS)
+    if not user.is_active or user.role not in robots.ROBOT_EDITORS:
+        raise Forbidden(
+            f"user {username!r} ({user.role.value}{'' if user.is_active else ', deactivated'}) may not calibrate "
+            f"robots; allowed: an active account of role {allowed}"
+        )
+    return user
 
 
 def _public(row: RobotCalibration, username: str | None) -> RobotCalibrationPublic:

@@ -13,6 +13,7 @@ from backend.db.tables import (
     DemonstrationSession,
     Robot,
     RobotKind,
+    Role,
     Scan,
     SessionState,
     User,
@@ -29,6 +30,16 @@ from backend.schemas.robots import (
     StopLatch,
 )
 from backend.services import audit
+
+# Who may create, change and calibrate robots (the API's ``RobotEditor``; the command line checks the same).
+ROBOT_EDITORS = (Role.admin, Role.technician)
+
+
+def load_by_name(db: Session, name: str) -> Robot:
+    robot = db.scalar(select(Robot).where(Robot.name == name))
+    if robot is None:
+        raise NotFound("robot", name)
+    return robot
 
 
 def load(db: Session, robot_id: int) -> Robot:

@@ -63,6 +63,8 @@ EXPECTED: dict[tuple[str, str], tuple[str, ...]] = {
     ("DELETE", "/api/v1/robots/{robot_id}"): (A, T),
     ("POST", "/api/v1/robots/{robot_id}/stop"): (A, C, T),
     ("POST", "/api/v1/robots/{robot_id}/acknowledge"): (A, C, T),
+    ("GET", "/api/v1/robots/{robot_id}/calibrations"): (A, C, T),
+    ("POST", "/api/v1/robots/{robot_id}/calibrations"): (A, T),
     ("GET", "/api/v1/demonstrations/sessions"): (A, T),
     ("POST", "/api/v1/demonstrations/sessions"): (A, T),
     ("GET", "/api/v1/demonstrations/sessions/{session_id}"): (A, T),
