@@ -3,7 +3,9 @@ worker is given the stored document unchanged (it reads back the same calibratio
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import math
 from typing import Any
 
 import numpy as np
@@ -11,8 +13,8 @@ from fastapi.testclient import TestClient
 
 from backend.api.state import AppState
 from backend.db.tables import Role, User
-from backend.services import scans
-from controller.sensing.calibration import ProbeCalibration, camera_calibration
+from backend.services import calibrations, scans
+from controller.sensing.calibration import CameraCalibration, ProbeCalibration, camera_calibration
 from controller.worker.rig import RobotRecord
 from tests.backend.conftest import Actor
 from tests.backend.helpers import add_running_scan, create_scan
@@ -160,3 +162,23 @@ def test_the_robot_record_round_trips_but_its_documents_change_only_by_submissio
     )
     assert created.status_code == 422 and "create the robot first" in created.json()["detail"]
     assert client.get(f"{ROBOTS}/{robot_id}", headers=admin).json()["calibration"]["probe"] == record["probe"]
+
+
+def _read_back(calibration: ProbeCalibration | CameraCalibration, version: int) -> object:
+    """The calibration the worker builds from ``calibration`` stored as ``version`` and sent as JSON."""
+    stored = json.loads(json.dumps(calibrations.stored_document(calibration, version), allow_nan=False))
+    record = RobotRecord.from_params({"kind": "sim", "name": "sim-1", "calibration": {stored["kind"]: stored}})
+    return record.probe_calibration() if stored["kind"] == "probe" else record.camera_calibration()
+
+
+def test_the_worker_reads_back_the_stored_document_as_the_calibration_that_was_checked() -> None:
+    T = np.eye(4)
+    T[:3, 3] = [0.35, 0.0, 0.8]
+    probe = ProbeCalibration("sim-1", "L12-5", lag_s=0.061, origin_col=300.25, lateral_sign=-1)
+    measured = camera_calibration("sim-1", "d435", T, residual_mm=0.7)
+    assert _read_back(probe, 3) == dataclasses.replace(probe, version=3)
+    assert _read_back(measured, 3) == dataclasses.replace(measured, version=3)
+
+    nominal = _read_back(camera_calibration("sim-1", "d435", T), 2)  # residual NaN: stored without it
+    assert isinstance(nominal, CameraCalibration) and math.isnan(nominal.residual_mm)
+    assert nominal.version == 2 and np.array_equal(nominal.matrix, T)
