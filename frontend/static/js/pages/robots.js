@@ -3,7 +3,7 @@
 // editing what was measured on it (its calibration).
 
 import { ApiError, get, patch, post, session } from "../api.js";
-import { announce, clearErrors, confirmDialog, field, fmtDateTime, h, pageTitle, showApiError, stopSummary, table } from "../ui.js";
+import { announce, clearErrors, confirmDialog, field, fmt, fmtDateTime, h, pageTitle, showApiError, stopSummary, table } from "../ui.js";
 
 const BADGE = { idle: "ready", stopped: "stopped" };
 
@@ -106,6 +106,31 @@ function stopNotice(robot, onAcknowledged) {
     h("div", { class: "actions" }, acknowledge));
 }
 
+/** The key values of one calibration summary: the probe's lag and pixel spacing, or where the camera is. */
+function calibrationValues(c) {
+  if (c.kind === "probe") {
+    return `lag ${fmt(c.lag_ms, 1, "ms")} · spacing ${fmt(c.spacing_lateral_mm, 4)} × ${fmt(c.spacing_axial_mm, 4)} mm/px`;
+  }
+  const at = (c.translation_m || []).map((v) => fmt(v, 3)).join(", ");
+  return `at (${at}) m${c.residual_mm === null || c.residual_mm === undefined ? "" : ` · fit ${fmt(c.residual_mm, 2, "mm")}`}`;
+}
+
+/** The calibrations each robot's scans use now (the newest version of each kind); the history is in the API. */
+function calibrationTable(robots) {
+  const rows = robots.flatMap((r) => ["probe", "camera"].filter((k) => r.calibrations && r.calibrations[k]).map((k) => ({ robot: r, c: r.calibrations[k] })));
+  return h("section", { class: "card", "aria-labelledby": "calibrations-h" },
+    h("h2", { id: "calibrations-h" }, "Calibrations in use"),
+    table("Calibrations in use", [
+      { label: "Robot", cell: (row) => row.robot.name },
+      { label: "Kind", cell: (row) => `${row.c.kind} (${row.c.device})` },
+      { label: "Version", cell: (row) => `v${row.c.version}` },
+      { label: "Method", cell: (row) => row.c.method },
+      { label: "Measured", cell: (row) => fmtDateTime(row.c.measured_at) },
+      { label: "Values", cell: (row) => calibrationValues(row.c) },
+    ], rows, "No calibration submitted yet: scans use the probe's and the camera mount's nominal values."),
+    h("p", { class: "help" }, "A new calibration is a new version (older ones are kept): ", h("code", {}, "sonospine robots calibration add ROBOT FILE --by YOU"), "."));
+}
+
 function connection(robot) {
   if (robot.kind === "sim") return "simulated — started with each scan or teach session";
   return `xArm at ${robot.address} — connected when a scan or teach session starts`;
@@ -155,6 +180,7 @@ export async function render(main) {
           : []),
       ], robots.items, "No robots yet."),
       h("p", { class: "help" }, "Stop is a controlled software stop (lift off, retract); it is not the hardware emergency stop."),
+      calibrationTable(robots.items),
     );
   }
   // After a stop the scan retracts for a few seconds, then ends (and latches the robot's stop): show that end.
