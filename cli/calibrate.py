@@ -49,23 +49,30 @@ def _write(record: ProbeCalibration | CameraCalibration, path: Path) -> None:
 
 
 def probe_calibration_in_sim(
-    phantom: Path, out: Path, lag_ms: float, spacing_error_percent: float, duration_s: float, start: Path | None
+    phantom: Path,
+    out: Path,
+    lag_ms: float,
+    spacing_error_percent: float,
+    duration_s: float,
+    start: Path | None,
+    robot: str | None = None,
 ) -> SimulatedProbeCalibration:
     from controller.calibration.simulated import calibrate_probe_in_sim
     from controller.calibration.wiggle import WiggleConfig
     from controller.world.parts import SIM_ROBOT, nominal_probe_calibration
 
-    nominal = nominal_probe_calibration()
+    robot = robot or SIM_ROBOT
+    nominal = nominal_probe_calibration(robot)
     wrong = nominal.with_values(
         spacing_lateral_mm=nominal.spacing_lateral_mm * (1 + spacing_error_percent / 100),
         method=f"simulated: data sheet with a {spacing_error_percent:g} % spacing error",
     )
-    initial = _start_record(start, SIM_ROBOT, "probe", wrong)
+    initial = _start_record(start, robot, "probe", wrong)
     wiggle = WiggleConfig(duration_s=duration_s)  # refused here, before the world is built, when out of range
     world = _world(
         phantom, out, rendering="inline", image_lag_s=lag_ms / 1e3, scanner_latency_s=max(0.08, lag_ms / 1e3)
     )
-    return calibrate_probe_in_sim(world, initial, robot=SIM_ROBOT, wiggle=wiggle)
+    return calibrate_probe_in_sim(world, initial, robot=robot, wiggle=wiggle)
 
 
 def _probe_summary(run: SimulatedProbeCalibration) -> dict[str, Any]:
@@ -94,13 +101,16 @@ def calibrate_probe(
     spacing_error: float = typer.Option(2.0, help="Error of the starting record's lateral spacing [%]."),
     duration: float = typer.Option(10.0, help="Wiggle duration [s] (4–60)."),
     calibration: Path | None = typer.Option(None, help="Start from this probe calibration record (JSON)."),
+    robot: str = typer.Option(
+        "sim", help="The robot's name in the console: the record names its arm, and another robot refuses it."
+    ),
     out: Path = typer.Option(Path("out/calibration"), help="Folder for probe_calibration.json."),
 ) -> None:
     """Temporal and lateral spatial calibration of the probe from a wiggle over L4 (simulated)."""
     from models.errors import ModelsError
 
     try:
-        run = probe_calibration_in_sim(phantom, out, lag_ms, spacing_error, duration, calibration)
+        run = probe_calibration_in_sim(phantom, out, lag_ms, spacing_error, duration, calibration, robot)
     except (ControllerError, ModelsError) as error:
         typer.echo(f"error: {error}", err=True)
         raise typer.Exit(2) from error
@@ -117,20 +127,22 @@ def calibrate_camera(
     touch_error_mm: float = typer.Option(0.3, help="The technician's touch error per axis [mm]."),
     seed: int = typer.Option(0, help="Seed of the injected error and of the touches."),
     calibration: Path | None = typer.Option(None, help="Start from this camera calibration record (JSON)."),
+    robot: str = typer.Option(
+        "sim", help="The robot's name in the console: the record names its arm, and another robot refuses it."
+    ),
     out: Path = typer.Option(Path("out/calibration"), help="Folder for camera_calibration.json."),
 ) -> None:
     """Depth camera to robot extrinsic calibration from six touched fiducial spheres (simulated)."""
     from controller.calibration.simulated import calibrate_camera_in_sim, perturbed
     from controller.world.depth_camera import SimDepthCamera
-    from controller.world.parts import SIM_ROBOT
     from models.errors import ModelsError
 
     try:
         world = _world(phantom, out, rendering="inline")
         world.robot.connect()
-        injected = perturbed(SimDepthCamera(world).nominal_calibration(SIM_ROBOT), offset_mm, angle_deg, seed)
-        initial = _start_record(calibration, SIM_ROBOT, "camera", injected)
-        run = calibrate_camera_in_sim(world, initial, touch_error_mm=touch_error_mm, seed=seed)
+        injected = perturbed(SimDepthCamera(world).nominal_calibration(robot), offset_mm, angle_deg, seed)
+        initial = _start_record(calibration, robot, "camera", injected)
+        run = calibrate_camera_in_sim(world, initial, robot=robot, touch_error_mm=touch_error_mm, seed=seed)
     except (ControllerError, ModelsError) as error:
         typer.echo(f"error: {error}", err=True)
         raise typer.Exit(2) from error

@@ -41,3 +41,14 @@ def test_a_wiggle_too_short_is_refused(tmp_path: Path) -> None:
     assert result.exit_code == 2
     assert "duration_s=2.0 is outside 4–60 s" in result.output
     assert not (tmp_path / "out").exists()
+
+
+def test_the_record_names_the_robot_given(tmp_path: Path) -> None:
+    """The console's robot (``--robot sim-1``) refuses the simulated arm's default record (robot ``sim``)."""
+    out = tmp_path / "out"
+    result = CliRunner().invoke(
+        app, ["calibrate", "probe", "--robot", "sim-1", "--calibration", str(_record(tmp_path)), "--out", str(out)]
+    )
+    assert result.exit_code == 2
+    assert "belongs to robot 'sim', not 'sim-1'" in result.output
+    assert not out.exists()
