@@ -10,6 +10,7 @@ worker is given exactly what was checked and ``RobotRecord.from_params`` reads b
 from __future__ import annotations
 
 import dataclasses
+import datetime as dt
 import functools
 import math
 import typing
@@ -29,10 +30,10 @@ from controller.sensing.calibration import CameraCalibration, ProbeCalibration, 
 
 MAX_TEXT_CHARS = 500  # robot, probe, camera, method, created_at: names and a sentence, not documents
 
-Calibration = ProbeCalibration | CameraCalibration
+AnyCalibration = ProbeCalibration | CameraCalibration
 
 
-KINDS: dict[str, type[Calibration]] = {"probe": ProbeCalibration, "camera": CameraCalibration}
+KINDS: dict[str, type[AnyCalibration]] = {"probe": ProbeCalibration, "camera": CameraCalibration}
 
 
 @functools.cache
@@ -67,7 +68,7 @@ def _check_fields(document: dict[str, Any]) -> None:
             )
 
 
-def validated(document: object, robot: Robot) -> Calibration:
+def validated(document: object, robot: Robot) -> AnyCalibration:
     """The calibration ``document`` holds, checked to be ``robot``'s and possible; ``CalibrationRefused`` (422)
     naming the field, the value and what is allowed otherwise."""
     if not isinstance(document, dict):
@@ -75,12 +76,32 @@ def validated(document: object, robot: Robot) -> Calibration:
         raise CalibrationRefused(f"a calibration is a JSON object (sonospine.calibration/1), got a {kind}")
     _check_fields(document)
     try:
-        return parse_calibration(document, robot=robot.name)
+        calibration = parse_calibration(document, robot=robot.name)
     except CalibrationError as e:
         raise CalibrationRefused(str(e)) from e
+    _check_record_values(calibration)
+    return calibration
 
 
-def stored_document(calibration: Calibration, version: int) -> dict[str, Any]:
+def _check_record_values(calibration: AnyCalibration) -> None:
+    """What the dataclasses leave open and a record cannot hold: a time that is not one, an infinite residual."""
+    kind = calibration.to_json()["kind"]
+    try:
+        dt.datetime.fromisoformat(calibration.created_at)
+    except ValueError:
+        raise CalibrationRefused(
+            f"{kind} calibration created_at={calibration.created_at!r} is not an ISO 8601 time "
+            "(e.g. 2026-12-21T10:00:00+00:00)"
+        ) from None
+    if isinstance(calibration, CameraCalibration):
+        residual = calibration.residual_mm
+        if math.isinf(residual) or residual < 0:
+            raise CalibrationRefused(
+                f"camera calibration residual_mm={residual}; a fit's RMS is finite and >= 0 (NaN: not measured)"
+            )
+
+
+def stored_document(calibration: AnyCalibration, version: int) -> dict[str, Any]:
     """``calibration`` as the record keeps it: its ``to_json`` with the stored ``version``."""
     document = dataclasses.replace(calibration, version=version).to_json()
     if isinstance(calibration, CameraCalibration):

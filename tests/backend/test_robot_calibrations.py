@@ -109,6 +109,14 @@ def test_a_refused_document_changes_nothing(client: TestClient, seeded: dict[str
         "kind 'imu' is not known; allowed: probe, camera": {**probe_document(), "kind": "imu"},
         "lag_s='0.08': input should be a valid number": {**probe_document(), "lag_s": "0.08"},
         "method is 600 characters long; at most 500": {**probe_document(), "method": "m" * 600},
+        "created_at='yesterday' is not an ISO 8601 time": {**probe_document(), "created_at": "yesterday"},
+        "residual_mm=-1.0; a fit's RMS is finite and >= 0": camera_calibration(
+            "sim-1", "d435", np.eye(4), residual_mm=-1.0
+        ).to_json(),
+        "T_robot_camera.0.1='0': input should be a valid number": {
+            **camera_calibration("sim-1", "d435", np.eye(4), residual_mm=0.5).to_json(),
+            "T_robot_camera": [[1, "0", 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]],
+        },
     }
     for says, document in refused.items():
         response = _submit(client, robot_id, document, admin)
