@@ -15,7 +15,8 @@ from controller.errors import ConfigError
 from controller.job import JobTick
 
 _TUNABLE = ("reference", "friction_mu", "duration_s", "speed_m_s")
-_IGNORED = ("scan_id", "robot", "gains_file", "target_force_n")
+# The board has no back: its region and the table's patient (for the console's depth image) are not used.
+_IGNORED = ("scan_id", "robot", "gains_file", "target_force_n", "region", "phantom_dir")
 
 
 class BoardJob:

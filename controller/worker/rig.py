@@ -11,18 +11,24 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from controller.errors import CalibrationError, ConfigError
+from controller.errors import CalibrationError, ConfigError, RegionError
 from controller.robots.config import ROBOT_KINDS
 from controller.scan.parts import ScanParts
 from controller.scan.plan import ScanPlan
 from controller.scan.recording import RecordedScan
 from controller.sensing.calibration import CameraCalibration, ProbeCalibration, parse_calibration
+from controller.sensing.marks import DepthSnapshot, RegionDocument
 from controller.sensing.region import ScanRegion
 
 # Robot kinds the scan job drives end to end. A scan on any other kind is refused at the request (the backend
 # checks this list), never run on a simulation in its stead.
 SCAN_READY_KINDS: tuple[str, ...] = ("sim",)
 TEACH_READY_KINDS: tuple[str, ...] = ("sim",)  # kinds whose teach mode the console records from end to end
+DEPTH_CAMERA_KINDS: tuple[str, ...] = ("sim",)  # kinds whose depth camera the console can take a snapshot from
+
+
+class NoDepthCameraDriver(ConfigError):
+    """The robot's set-up has no depth camera driver the console can take a snapshot with."""
 
 
 class RobotNotScanReady(ConfigError):
@@ -97,6 +103,35 @@ def scan_parts(
     raise RobotNotScanReady(f"robot kind {robot.kind!r} has no scan parts yet")  # pragma: no cover
 
 
+def depth_snapshot(
+    robot: RobotRecord, *, phantom_dir: Path | None, world: dict[str, Any] | None = None
+) -> DepthSnapshot:
+    """One depth image of the patient on ``robot``'s table, for a person to mark the scan region on. Blocks while
+    the simulator renders (~1 s): call it off the event loop."""
+    if robot.kind not in DEPTH_CAMERA_KINDS:
+        raise NoDepthCameraDriver(
+            f"no depth camera driver for kind {robot.kind} yet (depth images: {', '.join(DEPTH_CAMERA_KINDS)}); "
+            "the simulated technician marks the region, or mark it in teach mode"
+        )
+    from controller.world import WorldConfig
+    from controller.world.depth_camera import SimDepthCamera
+    from controller.world.sim_world import SimWorld
+
+    if phantom_dir is None:
+        raise ConfigError(
+            "depth image on the sim robot: no phantom on its table (set the worker's job_params.phantom_dir)"
+        )
+    sim = SimWorld(WorldConfig.from_json(Path(phantom_dir), dict(world or {})))
+    camera = SimDepthCamera(sim)
+    calibration = robot.camera_calibration() or camera.nominal_calibration(robot.name)
+    sim.robot.connect()
+    try:
+        frame = camera.capture()
+    finally:
+        sim.robot.disconnect()
+    return DepthSnapshot(frame.depth_m, frame.intrinsics, calibration.matrix, camera.name)
+
+
 PLAN_FIELDS = tuple(f.name for f in fields(ScanPlan))
 PARTS_FIELDS = ("robot", "phantom_dir", "region", "world")  # what the parts are built from
 IGNORED_FIELDS = ("scan_id", "reference", "duration_s")  # the backend's, or the board job's
@@ -129,15 +164,33 @@ def scan_job(params: dict[str, Any]) -> RecordedScan:
     return scan
 
 
-def region_from_json(document: dict[str, Any]) -> ScanRegion:
-    """A region as the backend sends it (the marks a person made in the console or in teach mode)."""
+def region_from_json(document: RegionDocument | dict[str, Any]) -> ScanRegion:
+    """A region as the backend sends it (the marks a person made in the console or in teach mode); errors name the
+    field."""
+    if not isinstance(document, dict):
+        raise ConfigError(f"scan job: region must be an object {sorted(RegionDocument.__annotations__)}")
+    unknown = set(document) - set(RegionDocument.__annotations__)
+    if unknown:
+        raise ConfigError(
+            f"scan job: unknown region field(s) {sorted(unknown)}; allowed: {sorted(RegionDocument.__annotations__)}"
+        )
+    points = {name: _point(document, name) for name in ("start_world_m", "end_world_m")}
     try:
         return ScanRegion(
-            start_world_m=tuple(float(v) for v in document["start_world_m"]),  # type: ignore[arg-type]
-            end_world_m=tuple(float(v) for v in document["end_world_m"]),  # type: ignore[arg-type]
+            start_world_m=points["start_world_m"],
+            end_world_m=points["end_world_m"],
             start_level=str(document.get("start_level", "L5")),
             end_level=str(document.get("end_level", "T1")),
             marked_by=str(document.get("marked_by", "technician")),
         )
-    except (KeyError, TypeError, ValueError) as error:
-        raise ConfigError(f"scan job: region {document!r} is not usable: {error}") from error
+    except RegionError as error:
+        raise ConfigError(f"scan job: region is not usable: {error}") from error
+
+
+def _point(document: RegionDocument | dict[str, Any], name: str) -> tuple[float, float, float]:
+    value: Any = document.get(name)
+    try:
+        x, y, z = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"scan job: region.{name}={value!r} must be a point [x, y, z] in metres") from None
+    return x, y, z

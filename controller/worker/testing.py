@@ -31,6 +31,7 @@ _ALLOWED = {
     "tick_wait_s",
     "self_stop_at_tick",
     "gains_file",
+    "region",
 }
 
 
@@ -46,6 +47,7 @@ class HoldJob:
     tick_wait_s: float = 0.0  # each tick waits this long (as a simulated scan waits for its renderer on a busy machine)
     self_stop_at_tick: int | None = None
     gains_file: str | None = None  # not used; reported back so tests can check what a scan's plan hands a job
+    region: dict[str, Any] | None = None  # the marked region: not used, reported back like gains_file
 
     def __post_init__(self) -> None:
         if self.ticks < 1 or not 1e-4 <= self.dt_s <= 1.0:
@@ -60,7 +62,8 @@ class HoldJob:
 
     @classmethod
     def from_params(cls, params: dict[str, Any]) -> HoldJob:
-        unknown = set(params) - _ALLOWED - {"robot", "scan_id", "artifact_dir"}
+        # The backend's, and the sim table's patient (the console's depth image comes from it): not used here.
+        unknown = set(params) - _ALLOWED - {"robot", "scan_id", "artifact_dir", "phantom_dir"}
         if unknown:
             raise ConfigError(f"hold job: unknown parameter(s) {sorted(unknown)}; allowed: {sorted(_ALLOWED)}")
         return cls(**{k: v for k, v in params.items() if k in _ALLOWED})
@@ -119,4 +122,5 @@ class HoldJob:
             "stop_reason": self._stop_reason,
             "target_force_n": self.target_force_n,
             "gains_file": self.gains_file,
+            "region": self.region,
         }
