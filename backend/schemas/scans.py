@@ -7,6 +7,7 @@ from pydantic import Field, model_validator
 
 from backend.db.tables import ForceSource, ScanEventKind, ScanState
 from backend.schemas.common import Id, PublicSchema, Schema, Text500
+from backend.schemas.depth_snapshots import RegionMarks
 from backend.schemas.presets import ForceN
 
 
@@ -22,6 +23,8 @@ class ScanCreate(Schema):
     accession_number: Annotated[str, Field(max_length=16)] | None = None
     requested_procedure_id: Annotated[str, Field(max_length=16)] | None = None
     study_instance_uid: Annotated[str, Field(max_length=64, pattern=r"^[0-2](\.(0|[1-9][0-9]*))*$")] | None = None
+    # where the sweep starts and ends, clicked on a depth snapshot of this robot; without: the simulated technician
+    region_marks: RegionMarks | None = None
 
     @model_validator(mode="after")
     def _force_given(self) -> Self:

@@ -20,6 +20,7 @@ from sqlalchemy import and_, case, func, literal, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, selectinload, undefer
 
+from backend.artifacts import ArtifactStore
 from backend.db.base import utcnow
 from backend.db.tables import (
     ACTIVE_SCAN_STATES,
@@ -40,7 +41,8 @@ from backend.db.tables import (
 from backend.errors import InvalidInput, InvalidTransition, NotFound, RobotBusy, RobotStopped
 from backend.schemas.common import Page
 from backend.schemas.scans import ScanCreate, ScanPublic, ScanSummary
-from backend.services import audit, patients, presets, robots, stop_latch
+from backend.services import audit, depth_snapshots, patients, presets, robots, stop_latch
+from controller.sensing.marks import region_to_json
 
 
 @dataclass(frozen=True)
@@ -83,9 +85,11 @@ def _robot(db: Session, robot_id: int) -> Robot:
     return robot
 
 
-def create(db: Session, body: ScanCreate, by: User, *, ceiling_n: float, job: str) -> ScanPublic:
+def create(db: Session, body: ScanCreate, by: User, *, ceiling_n: float, job: str, store: ArtifactStore) -> ScanPublic:
     patient = patients.load(db, body.patient_id)
     robots.check_ready(_robot(db, body.robot_id), "scan", job)
+    marks = body.region_marks
+    region = depth_snapshots.region_of(store, body.robot_id, marks, by) if marks is not None else None
     if body.gain_model_id is not None:
         _approved_gain_model(db, body.gain_model_id)
     preset = presets.load(db, body.preset_id) if body.preset_id is not None else None
@@ -115,9 +119,33 @@ def create(db: Session, body: ScanCreate, by: User, *, ceiling_n: float, job: st
     db.add(scan)
     db.flush()
     _event(db, scan.id, ScanEventKind.state, ScanState.queued, f"created by {by.username}")
+    if region is not None and marks is not None:
+        _event(
+            db,
+            scan.id,
+            ScanEventKind.command,
+            None,
+            f"scan region {region.start_level}–{region.end_level} ({region.length_mm:.0f} mm) marked by "
+            f"{by.username} on depth image {marks.snapshot_id}",
+            data={REGION_KEY: dict(region_to_json(region)), "snapshot_id": marks.snapshot_id},
+        )
     audit.record(db, by, "create", "scan", scan.id, {"patient_id": patient.id, "target_force_n": force_n})
     db.commit()
     return public(db, scan.id)
+
+
+REGION_KEY = "region"  # the marked region, in the data of the scan's event that recorded it
+
+
+def _marked_region(db: Session, scan_id: int) -> dict[str, Any] | None:
+    """The region a person marked for the scan (kept in its events, see ``create``), or None: the simulated
+    technician marks it when the scan starts."""
+    events = db.scalars(
+        select(ScanEvent)
+        .where(ScanEvent.scan_id == scan_id, ScanEvent.kind == ScanEventKind.command)
+        .order_by(ScanEvent.id)
+    ).all()
+    return next((dict(e.data[REGION_KEY]) for e in events if REGION_KEY in (e.data or {})), None)
 
 
 def _event(
@@ -185,6 +213,9 @@ def begin(db: Session, scan_id: int, by: User, *, ceiling_n: float) -> RunPlan:
             "calibration": robot.calibration,
         },
     }
+    region = _marked_region(db, scan.id)
+    if region is not None:  # without one the job's world marks it (the simulated technician), as before
+        params["region"] = region
     return RunPlan(scan.id, robot.id, scan.job, params)
 
 

@@ -27,11 +27,12 @@ SNAPSHOT_SCHEMA = "sonospine.depth-snapshot/1"
 
 
 class MarkRefused(RegionError):
-    """A click (or a level) for the region is not usable; ``field`` names which of the marks is wrong."""
+    """A click (or a level) for the region is not usable: ``field`` names which of the marks, ``value`` is what was
+    given, ``reason`` what is wrong and what to do."""
 
-    def __init__(self, field: str, message: str) -> None:
-        super().__init__(message)
-        self.field = field
+    def __init__(self, field: str, value: object, reason: str) -> None:
+        super().__init__(f"{field}={_shown(value)}: {reason}")
+        self.field, self.value, self.reason = field, value, reason
 
 
 @dataclass(frozen=True)
@@ -107,19 +108,20 @@ def region_from_marks(
     """The region of two clicks ``(column, row)`` on ``snapshot``; ``MarkRefused`` names the mark that is wrong."""
     for name, level in (("start_level", start_level), ("end_level", end_level)):
         if level not in LEVELS:
-            raise MarkRefused(name, f"{name}={level!r} is not a vertebral level; allowed: C1–C7, T1–T12, L1–L5, S1")
+            raise MarkRefused(name, level, "not a vertebral level; allowed: C1–C7, T1–T12, L1–L5, S1")
     if LEVELS.index(start_level) <= LEVELS.index(end_level):
         raise MarkRefused(
             "start_level",
-            f"start_level={start_level!r} is not below end_level={end_level!r}: the start must be the lower (caudal) "
-            "level, the sweep runs from the waist towards the neck; choose the levels again",
+            start_level,
+            f"not below end_level={end_level!r}: the start must be the lower (caudal) level, the sweep runs from the "
+            "waist towards the neck; choose the levels again",
         )
     start = point_of_click(snapshot, start_px, "start_px")
     end = point_of_click(snapshot, end_px, "end_px")
     try:
         return ScanRegion(start, end, start_level, end_level, marked_by)
     except RegionError as error:  # the points themselves (too close, too far apart): the second click is redone
-        raise MarkRefused("end_px", f"end_px={_px(end_px)}: {error}") from error
+        raise MarkRefused("end_px", end_px, str(error)) from error
 
 
 def point_of_click(snapshot: DepthSnapshot, px: tuple[float, float], field: str) -> tuple[float, float, float]:
@@ -131,8 +133,8 @@ def point_of_click(snapshot: DepthSnapshot, px: tuple[float, float], field: str)
     if depths.size == 0:
         raise MarkRefused(
             field,
-            f"{field}={_px(px)}: the depth camera has no depth there (nothing seen within {r} px of the click): "
-            "click on the back",
+            px,
+            f"the depth camera has no depth there (nothing seen within {r} px of the click): click on the back",
         )
     z = float(np.median(depths))
     k = snapshot.intrinsics
@@ -145,22 +147,23 @@ def _pixel(snapshot: DepthSnapshot, px: tuple[float, float], field: str) -> tupl
     try:
         col_f, row_f = (float(v) for v in px)
     except (TypeError, ValueError):
-        raise MarkRefused(field, f"{field}={px!r} must be [column, row], two numbers in pixels") from None
+        raise MarkRefused(field, px, "must be [column, row], two numbers in pixels") from None
     w, h = snapshot.width_px, snapshot.height_px
     finite = bool(np.isfinite(col_f) and np.isfinite(row_f))
     col, row = (round(col_f), round(row_f)) if finite else (-1, -1)
     if not (0 <= col < w and 0 <= row < h):
-        raise MarkRefused(
-            field, f"{field}={_px(px)} is outside the {w} × {h} depth image (columns 0–{w - 1}, rows 0–{h - 1})"
-        )
+        raise MarkRefused(field, px, f"outside the {w} × {h} depth image (columns 0–{w - 1}, rows 0–{h - 1})")
     return col, row
 
 
-def _px(px: Any) -> str:
-    try:
-        return "[" + ", ".join(f"{float(v):g}" for v in px) + "]"
-    except (TypeError, ValueError):
-        return repr(px)
+def _shown(value: Any) -> str:
+    """A pixel as ``[column, row]``, anything else as its repr."""
+    if isinstance(value, list | tuple):
+        try:
+            return "[" + ", ".join(f"{float(v):g}" for v in value) + "]"
+        except (TypeError, ValueError):
+            pass
+    return repr(value)
 
 
 class RegionDocument(TypedDict):

@@ -1,6 +1,8 @@
 from __future__ import annotations
 
-from fastapi import APIRouter, Response
+from typing import Annotated
+
+from fastapi import APIRouter, Path, Response
 from starlette.concurrency import run_in_threadpool
 
 from backend.api.deps import (
@@ -11,10 +13,12 @@ from backend.api.deps import (
     RobotEditor,
     RobotReader,
     RobotStopper,
+    ScanOperator,
     SessionDep,
     StateDep,
 )
 from backend.schemas.common import Page
+from backend.schemas.depth_snapshots import SNAPSHOT_ID_PATTERN, DepthSnapshotPublic
 from backend.schemas.robots import (
     RobotAcknowledge,
     RobotCreate,
@@ -23,7 +27,7 @@ from backend.schemas.robots import (
     RobotUpdate,
     check_address,
 )
-from backend.services import robot_stop, robots, stop_latch
+from backend.services import depth_snapshots, robot_stop, robots, stop_latch
 
 router = APIRouter(prefix="/robots", tags=["robots"])
 
@@ -76,3 +80,24 @@ def acknowledge_stop(
     """Release a latched stop once a person has checked the robot and the patient. Nothing starts moving;
     409 if the robot is not stopped."""
     return stop_latch.acknowledge(db, robot_id, body or RobotAcknowledge(), by)
+
+
+@router.post("/{robot_id}/depth-snapshots", response_model=DepthSnapshotPublic, status_code=201)
+def take_depth_snapshot(robot_id: IdPath, db: SessionDep, by: ScanOperator, state: StateDep) -> DepthSnapshotPublic:
+    """One depth image of the patient on the robot's table, to click the scan region on (``region_marks`` of a
+    new scan). 409 if the robot's set-up has no depth camera driver yet. Takes about a second (rendered here)."""
+    return depth_snapshots.take(db, state.store, state.settings.worker, robot_id, by)
+
+
+@router.get(
+    "/{robot_id}/depth-snapshots/{snapshot_id}.png",
+    response_class=Response,
+    responses={200: {"content": {"image/png": {}}, "description": "the depth image, near = bright"}},
+)
+def get_depth_snapshot_png(
+    robot_id: IdPath,
+    snapshot_id: Annotated[str, Path(pattern=SNAPSHOT_ID_PATTERN)],
+    _: ScanOperator,
+    state: StateDep,
+) -> Response:
+    return Response(depth_snapshots.png(state.store, robot_id, snapshot_id), media_type="image/png")

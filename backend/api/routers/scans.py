@@ -50,8 +50,11 @@ def list_scans(
 
 @router.post("", response_model=ScanPublic, status_code=201)
 def create_scan(body: ScanCreate, db: SessionDep, by: ScanOperator, app: StateDep) -> ScanPublic:
-    """Validate everything (patient, force within the ceiling, approved gains, robot) before anything moves."""
-    return scans.create(db, body, by, ceiling_n=app.settings.force_ceiling_n, job=app.settings.worker.scan_job)
+    """Validate everything (patient, force within the ceiling, approved gains, robot, the marked region) before
+    anything moves."""
+    return scans.create(
+        db, body, by, ceiling_n=app.settings.force_ceiling_n, job=app.settings.worker.scan_job, store=app.store
+    )
 
 
 @router.get("/{scan_id}", response_model=ScanPublic)

@@ -50,9 +50,9 @@ def test_a_click_where_the_camera_saw_nothing_is_refused() -> None:
 @pytest.mark.parametrize(
     ("start_px", "end_px", "field", "message"),
     [
-        ((64, 10), (40, 40), "start_px", r"start_px=\[64, 10\] is outside the 64 × 48 depth image"),
-        ((20, 20), (20, -1), "end_px", r"end_px=\[20, -1\] is outside"),
-        ((20, 20), (float("nan"), 3), "end_px", r"end_px=\[nan, 3\] is outside"),
+        ((64, 10), (40, 40), "start_px", r"start_px=\[64, 10\]: outside the 64 × 48 depth image"),
+        ((20, 20), (20, -1), "end_px", r"end_px=\[20, -1\]: outside"),
+        ((20, 20), (float("nan"), 3), "end_px", r"end_px=\[nan, 3\]: outside"),
         ((20, 20), ("a", 3), "end_px", r"must be \[column, row\]"),
         ((20, 20), (22, 21), "end_px", r"end_px=\[22, 21\]: the marks are \d+ mm apart"),
     ],
@@ -66,10 +66,10 @@ def test_bad_clicks_are_refused_naming_the_mark(
 
 
 def test_levels_must_run_from_the_lower_to_the_higher_vertebra() -> None:
-    with pytest.raises(MarkRefused, match="start_level='T1' is not below end_level='L5'") as refused:
+    with pytest.raises(MarkRefused, match="start_level='T1': not below end_level='L5'") as refused:
         region_from_marks(flat_snapshot(), (20, 5), (20, 45), start_level="T1", end_level="L5")
     assert refused.value.field == "start_level"
-    with pytest.raises(MarkRefused, match="end_level='X9' is not a vertebral level") as refused:
+    with pytest.raises(MarkRefused, match="end_level='X9': not a vertebral level") as refused:
         region_from_marks(flat_snapshot(), (20, 5), (20, 45), end_level="X9")
     assert refused.value.field == "end_level"
 
