@@ -1,10 +1,12 @@
 // New scan: patient, force proposed from the BMI preset (editable within limits, reason shown), approved gain
-// model, robot, and a pre-scan checklist that must be complete before Start is enabled.
+// model, robot, the scan region (marked on a depth image, or left to the simulated technician), and a pre-scan
+// checklist that must be complete before Start is enabled.
 
 import { get, post } from "../api.js";
 import { navigate } from "../main.js";
 import { clearErrors, field, fmt, h, pageTitle, setFieldError, showApiError, stopSummary } from "../ui.js";
 import { orderFromParams, worklistPicker } from "../clinical.js";
+import { regionMarker } from "../region-marker.js";
 
 const CHECKS = [
   ["gel", "Ultrasound gel applied along the spine"],
@@ -82,6 +84,8 @@ export async function render(main, _match, params) {
       : []));
     return latch;
   }
+  const region = regionMarker(() => (robotField.input.value ? Number(robotField.input.value) : null), () => check());
+  robotField.input.addEventListener("change", () => region.forget());
   const start = h("button", { type: "submit", class: "primary big", disabled: true, id: "start-scan" }, "Start scan");
   const checklist = h(
     "fieldset",
@@ -102,6 +106,7 @@ export async function render(main, _match, params) {
     modelField,
     robotField,
     robotStop,
+    region.element,
     checklist,
     h("p", { class: "form-error", role: "alert" }),
     h("div", { class: "actions" }, start, h("a", { class: "button", href: `/patients/${patientId}` }, "Cancel")),
@@ -117,10 +122,13 @@ export async function render(main, _match, params) {
     const missing = CHECKS.filter(([name]) => !form.querySelector(`#check-${name}`).checked);
     const noRobot = !robotField.input.value || robotField.input.selectedOptions[0]?.disabled;
     const stopped = showRobotStop();
-    start.disabled = Boolean(problem || missing.length || noRobot || stopped);
+    const halfMarked = region.incomplete();
+    start.disabled = Boolean(problem || missing.length || noRobot || stopped || halfMarked);
     why.textContent = problem
       ? "Start is disabled: fix the force."
-      : noRobot
+      : halfMarked
+        ? "Start is disabled: click the end of the scan region, or clear the marks."
+        : noRobot
         ? "Start is disabled: no idle robot."
         : stopped
           ? `Start is disabled: robot ${chosenRobot().name} is stopped (${stopped.reason}); acknowledge the stop on the Robots page first.`
@@ -141,13 +149,16 @@ export async function render(main, _match, params) {
     if (proposal.preset) body.preset_id = proposal.preset.id;
     if (proposed === null || Math.abs(value - proposed) > 1e-9) body.target_force_n = value;
     if (modelField.input.value) body.gain_model_id = Number(modelField.input.value);
+    const marks = region.value();
+    if (marks) body.region_marks = marks;
     start.disabled = true;
     try {
       const scan = await post("/scans", body);
       await post(`/scans/${scan.id}/start`);
       navigate(`/scans/${scan.id}/live`);
     } catch (error) {
-      showApiError(form, error);
+      if (String(error.message).startsWith("region_marks.")) region.showError(error);
+      else showApiError(form, error);
       check();
     }
   });
