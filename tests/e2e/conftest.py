@@ -132,12 +132,16 @@ def stop_server(server: Server) -> None:
 
 @pytest.fixture(scope="session")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
-    """The server every test shares; its scans run the board job for ``BOARD_DURATION_S``."""
-    worker_env = {
-        "SONOSPINE_WORKER__SCAN_JOB": "board",
-        "SONOSPINE_WORKER__JOB_PARAMS": json.dumps({"duration_s": BOARD_DURATION_S, "speed_m_s": BOARD_SPEED_M_S}),
-    }
-    running = start_server(tmp_path_factory.mktemp("e2e-server"), worker_env)
+    """The server every test shares; its scans run the board job for ``BOARD_DURATION_S``. The default phantom lies
+    on its sim robot's table (``phantom_dir``) for the console's depth image; the board job does not use it."""
+    from controller.world.config import DEFAULT_PHANTOM_SPEC
+    from models.phantom import build_phantom, load_spec
+
+    root = tmp_path_factory.mktemp("e2e-server")
+    build_phantom(load_spec(DEFAULT_PHANTOM_SPEC)).save(root / "phantom")
+    params = {"duration_s": BOARD_DURATION_S, "speed_m_s": BOARD_SPEED_M_S, "phantom_dir": str(root / "phantom")}
+    worker_env = {"SONOSPINE_WORKER__SCAN_JOB": "board", "SONOSPINE_WORKER__JOB_PARAMS": json.dumps(params)}
+    running = start_server(root, worker_env)
     yield running
     stop_server(running)
 

@@ -186,6 +186,41 @@ def test_new_scan_proposes_the_force_from_the_bmi_and_the_checklist_gates_start(
     shoot("scan-new")
 
 
+def test_the_scan_region_is_clicked_on_a_depth_image_and_goes_with_the_scan(
+    page: Page, server: Server, shoot: Shoot
+) -> None:
+    patient_id = _ensure_patient(page, server)
+    sign_in(page, server, path=f"/scans/new?patient={patient_id}")
+    state = page.locator("#region-state")
+    expect(state).to_have_text("Not marked: the simulated technician marks L5–T1.")
+    page.get_by_role("button", name="Take depth image").click()
+    canvas = page.locator("#region-canvas")
+    expect(canvas).to_be_visible(timeout=60_000)  # rendered by the server (about a second, more on a busy machine)
+    box = canvas.bounding_box()
+    assert box is not None
+    scale = box["width"] / 640  # the canvas may be drawn smaller than the image
+    canvas.click(position={"x": 330 * scale, "y": 175 * scale})  # the lumbar back (far from the camera: top)
+    expect(state).to_contain_text("now click the end (T1)")
+    _fill_checklist(page)
+    start = page.get_by_role("button", name="Start scan")
+    expect(start).to_be_disabled()  # half a region is not a region
+    canvas.click(position={"x": 330 * scale, "y": 360 * scale})  # the upper back, near the head end's camera
+    expect(state).to_contain_text("Marked: L5 at")
+    expect(start).to_be_enabled()
+    shoot("scan-region")
+    start.click()
+    page.wait_for_url(re.compile(r"/scans/\d+/live$"))
+    scan_id = int(re.search(r"/scans/(\d+)/live", page.url).group(1))  # type: ignore[union-attr]
+    with server.api() as api:
+        headers = {"Authorization": f"Bearer {server.admin_token()}"}
+        api.post(f"/scans/{scan_id}/stop", headers=headers).raise_for_status()  # the region is what is checked
+        scan = api.get(f"/scans/{scan_id}", headers=headers).json()
+    marked = [e for e in scan["events"] if "region" in e["data"]]
+    assert marked and marked[0]["message"].startswith("scan region L5–T1 ("), scan["events"]
+    assert marked[0]["data"]["region"]["marked_by"].startswith(f"{ADMIN[0]} (console, depth image ")
+    expect(page.locator("#scan-ended")).to_contain_text("The scan ended", timeout=60_000)
+
+
 def test_live_view_shows_the_force_moving_and_stop_ends_the_scan(page: Page, server: Server, shoot: Shoot) -> None:
     patient_id = _ensure_patient(page, server)
     sign_in(page, server, path=f"/patients/{patient_id}")
