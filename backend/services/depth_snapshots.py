@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import io
 import threading
+import time
 import uuid
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -32,6 +33,9 @@ if TYPE_CHECKING:
     from controller.worker.rig import RobotRecord
 
 FOLDER = "depth-snapshots"
+# Snapshots older than this are removed when the robot's next one is taken: the marks are made minutes after the
+# image, and a scan keeps its region (not the image) once created.
+KEEP_S = 24 * 3600.0
 # One render at a time: PyBullet's software renderer is not documented as thread-safe, and a render keeps a core busy
 # for about a second (two at once would starve a running scan's worker on a 2-core machine).
 _RENDERING = threading.Lock()
@@ -56,6 +60,7 @@ def take(db: Session, store: ArtifactStore, worker: WorkerSettings, robot_id: in
     except ControllerError as error:
         raise NoDepthCamera(f"robot {record.name!r}: {error}") from error
     taken_at = utcnow()
+    _prune(store, robot_id)
     snapshot_id = uuid.uuid4().hex
     name = f"{FOLDER}/{robot_id}/{snapshot_id}"
     store.put(f"{name}.npz", snapshot.to_npz())  # the depth first: a PNG without it would show marks that can't be used
@@ -103,6 +108,19 @@ def region_of(store: ArtifactStore, robot_id: int, marks: RegionMarks, by: User)
     except MarkRefused as refused:
         value = list(refused.value) if isinstance(refused.value, tuple) else refused.value
         raise InvalidInput(f"region_marks.{refused.field}", value, refused.reason) from refused
+
+
+def _prune(store: ArtifactStore, robot_id: int) -> None:
+    folder = store.path(f"{FOLDER}/{robot_id}")
+    if not folder.is_dir():
+        return
+    oldest_kept = time.time() - KEEP_S
+    for path in folder.iterdir():
+        try:
+            if path.stat().st_mtime < oldest_kept:
+                path.unlink()
+        except FileNotFoundError:
+            pass  # removed meanwhile by another request's pruning
 
 
 def _record(robot: Robot) -> RobotRecord:

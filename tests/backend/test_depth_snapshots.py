@@ -8,6 +8,8 @@ to click.
 from __future__ import annotations
 
 import io
+import os
+import time
 from pathlib import Path
 from typing import Any
 
@@ -17,6 +19,7 @@ from fastapi.testclient import TestClient
 
 from backend.api.state import AppState
 from backend.db.tables import Role
+from backend.services.depth_snapshots import KEEP_S
 from controller.sensing.marks import DepthSnapshot
 from tests.backend.conftest import Actor
 from tests.backend.helpers import create_scan, wait_for_state
@@ -89,6 +92,14 @@ def test_a_depth_snapshot_is_rendered_kept_and_shown(
     assert np.asarray(png).max() > 200  # the back, bright (near) on black
     assert client.get(f"{url}/{'f' * 32}.png", headers=clinician).status_code == 404
     assert client.post(url, headers=actors[Role.technician].headers).status_code == 403  # may not start scans
+
+    # A day later the next snapshot removes the old one (a scan keeps its region, not the image).
+    folder = state.store.root / "depth-snapshots" / str(seeded["robot"])
+    day_ago = time.time() - KEEP_S - 60
+    for path in folder.iterdir():
+        os.utime(path, (day_ago, day_ago))
+    newer = client.post(url, headers=clinician).json()
+    assert sorted(p.name for p in folder.iterdir()) == [f"{newer['id']}.npz", f"{newer['id']}.png"]
 
 
 def test_an_xarm_has_no_depth_camera_driver_yet(
