@@ -145,7 +145,8 @@ def _marked_region(db: Session, scan_id: int) -> dict[str, Any] | None:
         .where(ScanEvent.scan_id == scan_id, ScanEvent.kind == ScanEventKind.command)
         .order_by(ScanEvent.id)
     ).all()
-    return next((dict(e.data[REGION_KEY]) for e in events if REGION_KEY in (e.data or {})), None)
+    marked = (e.data for e in events if {REGION_KEY, "snapshot_id"} <= set(e.data or {}))  # not a worker's event
+    return next((dict(data[REGION_KEY]) for data in marked), None)
 
 
 def _event(
