@@ -186,6 +186,19 @@ def test_new_scan_proposes_the_force_from_the_bmi_and_the_checklist_gates_start(
     shoot("scan-new")
 
 
+def _wait_robots_idle(server: Server, timeout_s: float = 60.0) -> None:
+    """Until no robot is scanning (a stopped scan's worker has exited): the next test's form lists it as free."""
+    deadline = time.monotonic() + timeout_s
+    with server.api() as api:
+        headers = {"Authorization": f"Bearer {server.admin_token()}"}
+        while True:
+            robots = api.get("/robots", headers=headers).json()["items"]
+            if all(r["activity"] != "scanning" for r in robots):
+                return
+            assert time.monotonic() < deadline, f"robots still busy after {timeout_s:g} s: {robots}"
+            time.sleep(0.2)
+
+
 def test_the_scan_region_is_clicked_on_a_depth_image_and_goes_with_the_scan(
     page: Page, server: Server, shoot: Shoot
 ) -> None:
@@ -218,7 +231,10 @@ def test_the_scan_region_is_clicked_on_a_depth_image_and_goes_with_the_scan(
     marked = [e for e in scan["events"] if "region" in e["data"]]
     assert marked and marked[0]["message"].startswith("scan region L5–T1 ("), scan["events"]
     assert marked[0]["data"]["region"]["marked_by"].startswith(f"{ADMIN[0]} (console, depth image ")
-    expect(page.locator("#scan-ended")).to_contain_text("The scan ended", timeout=60_000)
+    # done, not aborted: the board job took the region parameter (and the table's phantom_dir) without complaint
+    expect(page.locator("#scan-ended")).to_contain_text("The scan ended: done", timeout=60_000)
+    # The next test starts a scan on the same robot: it must be free again (its worker gone), not still stopping.
+    _wait_robots_idle(server)
 
 
 def test_live_view_shows_the_force_moving_and_stop_ends_the_scan(page: Page, server: Server, shoot: Shoot) -> None:
