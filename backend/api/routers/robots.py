@@ -2,7 +2,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Body, Depends, Query, Response
+from fastapi import APIRouter, Body, Depends, Path, Query, Response
 from starlette.concurrency import run_in_threadpool
 
 from backend.api.deps import (
@@ -13,6 +13,7 @@ from backend.api.deps import (
     RobotEditor,
     RobotReader,
     RobotStopper,
+    ScanOperator,
     SessionDep,
     StateDep,
 )
@@ -20,6 +21,7 @@ from backend.api.strict_query import known_query
 from backend.db.tables import CalibrationKind
 from backend.schemas.calibrations import CALIBRATION_DOCUMENT_EXAMPLE, RobotCalibrationPublic
 from backend.schemas.common import Page
+from backend.schemas.depth_snapshots import SNAPSHOT_ID_PATTERN, DepthSnapshotPublic
 from backend.schemas.robots import (
     RobotAcknowledge,
     RobotCreate,
@@ -28,7 +30,7 @@ from backend.schemas.robots import (
     RobotUpdate,
     check_address,
 )
-from backend.services import calibrations, robot_stop, robots, stop_latch
+from backend.services import calibrations, depth_snapshots, robot_stop, robots, stop_latch
 
 router = APIRouter(prefix="/robots", tags=["robots"])
 
@@ -118,3 +120,24 @@ def list_calibrations(
 ) -> Page[RobotCalibrationPublic]:
     """The robot's calibration history, newest first; older versions are never changed."""
     return calibrations.history(db, robot_id, kind=kind, limit=limit, offset=offset)
+
+
+@router.post("/{robot_id}/depth-snapshots", response_model=DepthSnapshotPublic, status_code=201)
+def take_depth_snapshot(robot_id: IdPath, db: SessionDep, by: ScanOperator, state: StateDep) -> DepthSnapshotPublic:
+    """One depth image of the patient on the robot's table, to click the scan region on (``region_marks`` of a
+    new scan). 409 if the robot's set-up has no depth camera driver yet. Takes about a second (rendered here)."""
+    return depth_snapshots.take(db, state.store, state.settings.worker, robot_id, by)
+
+
+@router.get(
+    "/{robot_id}/depth-snapshots/{snapshot_id}.png",
+    response_class=Response,
+    responses={200: {"content": {"image/png": {}}, "description": "the depth image, near = bright"}},
+)
+def get_depth_snapshot_png(
+    robot_id: IdPath,
+    snapshot_id: Annotated[str, Path(pattern=SNAPSHOT_ID_PATTERN)],
+    _: ScanOperator,
+    state: StateDep,
+) -> Response:
+    return Response(depth_snapshots.png(state.store, robot_id, snapshot_id), media_type="image/png")
