@@ -65,6 +65,8 @@ EXPECTED: dict[tuple[str, str], tuple[str, ...]] = {
     ("POST", "/api/v1/robots/{robot_id}/acknowledge"): (A, C, T),
     ("GET", "/api/v1/robots/{robot_id}/calibrations"): (A, C, T),
     ("POST", "/api/v1/robots/{robot_id}/calibrations"): (A, T),
+    ("POST", "/api/v1/robots/{robot_id}/depth-snapshots"): (A, C),
+    ("GET", "/api/v1/robots/{robot_id}/depth-snapshots/{snapshot_id}.png"): (A, C),
     ("GET", "/api/v1/demonstrations/sessions"): (A, T),
     ("POST", "/api/v1/demonstrations/sessions"): (A, T),
     ("GET", "/api/v1/demonstrations/sessions/{session_id}"): (A, T),
