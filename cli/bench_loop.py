@@ -16,20 +16,17 @@ import contextlib
 import json
 import os
 import shutil
-import socket
 import subprocess
-import sys
 import tempfile
-import threading
 import time
 from collections.abc import Iterator
 from typing import Any
 
 import typer
 
-from controller.worker.link import Link
-from controller.worker.protocol import EVENTS, Done, Heartbeat, Start
+from controller.worker.protocol import Done, Heartbeat, Start
 from controller.worker.scheduling import MAX_RT_PRIORITY
+from controller.worker.spawn import SpawnedWorker, spawn_worker
 
 bench = typer.Typer()
 
@@ -53,33 +50,28 @@ def _cpu_load(hogs: int) -> Iterator[None]:
         process.wait(10)
 
 
+def _done(worker: SpawnedWorker) -> bool:
+    return any(isinstance(e, Done) for e in list(worker.events))
+
+
 def run_phase(seconds: float, rt_priority: int) -> dict[str, Any]:
     """One board run in a fresh worker process; its ``Done.loop`` statistics and how the run ended."""
-    backend_sock, worker_sock = socket.socketpair()
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "controller.worker", "--fd", str(worker_sock.fileno())],
-        pass_fds=[worker_sock.fileno()],
-        stderr=subprocess.DEVNULL,
-    )
-    worker_sock.close()
-    link = Link(backend_sock, EVENTS)
-    done: list[Done] = []
-    reader = threading.Thread(target=lambda: done.extend(m for m in link.receive() if isinstance(m, Done)))
-    reader.start()
+    worker = spawn_worker()
     with tempfile.TemporaryDirectory(prefix="sonospine-bench-loop-") as artifacts:
         params = {"duration_s": seconds, "speed_m_s": BOARD_SPEED_M_S}
         start = Start(1, "board", params, artifacts, realtime=True, backend_silence_s=2.0, rt_priority=rt_priority)
-        link.send(start)
+        worker.link.send(start)
         seq = 0
-        while not done and proc.poll() is None:
-            link.send(Heartbeat(seq))
+        while not _done(worker) and worker.process.poll() is None:
+            worker.link.send(Heartbeat(seq))
             seq += 1
             time.sleep(HEARTBEAT_PERIOD_S)
-        proc.wait(60)
-        reader.join(10)
-    link.close()
+        worker.process.wait(60)
+        worker.close()
+    done = [e for e in worker.events if isinstance(e, Done)]
     if not done:
-        return {"rt_priority_asked": rt_priority, "ended": f"worker exited {proc.returncode} without a result"}
+        ended = f"worker exited {worker.process.returncode} without a result"
+        return {"rt_priority_asked": rt_priority, "ended": ended}
     loop = done[0].loop
     return {
         "rt_priority_asked": rt_priority,

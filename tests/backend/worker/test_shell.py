@@ -7,8 +7,6 @@ per tick, so the timing rules are checked exactly, not against the wall clock.
 from __future__ import annotations
 
 import socket
-import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
@@ -32,6 +30,7 @@ from controller.worker.protocol import (
     WorkerHeartbeat,
 )
 from controller.worker.shell import EXIT_OK, WorkerShell
+from controller.worker.spawn import spawn_worker
 from controller.worker.testing import HoldJob
 
 
@@ -120,17 +119,8 @@ def test_a_silent_backend_makes_the_worker_stop_by_itself_within_200_ms(tmp_path
 def test_a_worker_process_keeps_running_on_heartbeats_and_stops_when_they_end(tmp_path: Path) -> None:
     """The real process on real time: the wiring. (The exact 200 ms bound is the previous test's, on a clock
     that cannot stall; here a 1 s limit keeps a loaded CI machine from stalling the heartbeats past it.)"""
-    backend_sock, worker_sock = socket.socketpair()
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "controller.worker", "--fd", str(worker_sock.fileno())],
-        pass_fds=[worker_sock.fileno()],
-        stderr=subprocess.DEVNULL,
-    )
-    worker_sock.close()
-    link = Link(backend_sock, EVENTS)
-    events: list[Message] = []
-    reader = threading.Thread(target=lambda: events.extend(link.receive()), daemon=True)
-    reader.start()
+    worker = spawn_worker()
+    link, proc, events = worker.link, worker.process, worker.events
     params = {"ticks": 1_000_000, "dt_s": 0.01}
     link.send(
         Start(scan_id=1, job="hold", params=params, artifact_dir=str(tmp_path), realtime=True, backend_silence_s=1.0)
@@ -148,12 +138,11 @@ def test_a_worker_process_keeps_running_on_heartbeats_and_stops_when_they_end(tm
     assert not [e for e in events if isinstance(e, SafetyNotice | Done)], "stopped although the backend spoke"
     assert ticks > 100, f"the loop ran {ticks} ticks in 60 s of heartbeats"
     assert proc.wait(30) == EXIT_OK  # silence from here on
-    reader.join(10)
+    worker.close()  # every event read
     notice = next(e for e in events if isinstance(e, SafetyNotice))
     assert notice.kind == "backend_silent" and notice.data["limit_ms"] == 1000.0 and notice.data["silent_ms"] > 1000.0
     done = next(e for e in events if isinstance(e, Done))
     assert done.result["stopped"] is True and done.stop_reason.startswith("backend silent for")
-    link.close()
 
 
 def test_a_stop_command_is_a_controlled_stop(tmp_path: Path) -> None:
