@@ -3,9 +3,11 @@ calibration`` (scans with the recovered and the true probe calibration compared)
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import math
+from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -43,9 +45,27 @@ def _world(phantom: Path, out: Path, **config: Any) -> Any:
     return SimWorld(WorldConfig(phantom_dir=prepare_phantom(phantom, out), **config))
 
 
-def _write(record: ProbeCalibration | CameraCalibration, path: Path) -> None:
+ROBOT_HELP = "The robot's name in the console: the record names its arm, and another robot refuses it."
+
+
+@contextlib.contextmanager
+def _refused() -> Iterator[None]:
+    """What the set-up or the procedure refuses: one line on stderr and exit code 2, no traceback."""
+    from models.errors import ModelsError
+
+    try:
+        yield
+    except (ControllerError, ModelsError) as error:
+        typer.echo(f"error: {error}", err=True)
+        raise typer.Exit(2) from error
+
+
+def _publish(record: ProbeCalibration | CameraCalibration, path: Path, summary: dict[str, Any]) -> None:
+    """Write the new record and print what the procedure measured."""
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(record.to_json(), indent=2) + "\n")
+    typer.echo(json.dumps(summary, indent=2))
+    typer.echo(f"calibration: {path}")
 
 
 def probe_calibration_in_sim(
@@ -101,22 +121,13 @@ def calibrate_probe(
     spacing_error: float = typer.Option(2.0, help="Error of the starting record's lateral spacing [%]."),
     duration: float = typer.Option(10.0, help="Wiggle duration [s] (4–60)."),
     calibration: Path | None = typer.Option(None, help="Start from this probe calibration record (JSON)."),
-    robot: str = typer.Option(
-        "sim", help="The robot's name in the console: the record names its arm, and another robot refuses it."
-    ),
+    robot: str = typer.Option("sim", help=ROBOT_HELP),
     out: Path = typer.Option(Path("out/calibration"), help="Folder for probe_calibration.json."),
 ) -> None:
     """Temporal and lateral spatial calibration of the probe from a wiggle over L4 (simulated)."""
-    from models.errors import ModelsError
-
-    try:
+    with _refused():
         run = probe_calibration_in_sim(phantom, out, lag_ms, spacing_error, duration, calibration, robot)
-    except (ControllerError, ModelsError) as error:
-        typer.echo(f"error: {error}", err=True)
-        raise typer.Exit(2) from error
-    _write(run.result.calibration, out / "probe_calibration.json")
-    typer.echo(json.dumps(_probe_summary(run), indent=2))
-    typer.echo(f"calibration: {out / 'probe_calibration.json'}")
+    _publish(run.result.calibration, out / "probe_calibration.json", _probe_summary(run))
 
 
 @app.command("camera")
@@ -127,26 +138,19 @@ def calibrate_camera(
     touch_error_mm: float = typer.Option(0.3, help="The technician's touch error per axis [mm]."),
     seed: int = typer.Option(0, help="Seed of the injected error and of the touches."),
     calibration: Path | None = typer.Option(None, help="Start from this camera calibration record (JSON)."),
-    robot: str = typer.Option(
-        "sim", help="The robot's name in the console: the record names its arm, and another robot refuses it."
-    ),
+    robot: str = typer.Option("sim", help=ROBOT_HELP),
     out: Path = typer.Option(Path("out/calibration"), help="Folder for camera_calibration.json."),
 ) -> None:
     """Depth camera to robot extrinsic calibration from six touched fiducial spheres (simulated)."""
     from controller.calibration.simulated import calibrate_camera_in_sim, perturbed
     from controller.world.depth_camera import SimDepthCamera
-    from models.errors import ModelsError
 
-    try:
+    with _refused():
         world = _world(phantom, out, rendering="inline")
         world.robot.connect()
         injected = perturbed(SimDepthCamera(world).nominal_calibration(robot), offset_mm, angle_deg, seed)
         initial = _start_record(calibration, robot, "camera", injected)
         run = calibrate_camera_in_sim(world, initial, robot=robot, touch_error_mm=touch_error_mm, seed=seed)
-    except (ControllerError, ModelsError) as error:
-        typer.echo(f"error: {error}", err=True)
-        raise typer.Exit(2) from error
-    _write(run.result.calibration, out / "camera_calibration.json")
     r = run.result
     summary = {
         "translation_error_mm": round(run.translation_error_mm, 3),
@@ -158,8 +162,7 @@ def calibrate_camera(
         "fiducials": r.fit.pairs,
         "version": r.calibration.version,
     }
-    typer.echo(json.dumps(summary, indent=2))
-    typer.echo(f"calibration: {out / 'camera_calibration.json'}")
+    _publish(r.calibration, out / "camera_calibration.json", summary)
 
 
 @evaluate.command("calibration")
@@ -177,9 +180,8 @@ def eval_calibration(
     from controller.world.config import WorldConfig
     from controller.world.parts import nominal_probe_calibration, sim_scan_parts
     from controller.world.sim_world import SimWorld
-    from models.errors import ModelsError
 
-    try:
+    with _refused():
         run = probe_calibration_in_sim(phantom, out / "wiggle", lag_ms, spacing_error, 10.0, None)
         recovered = run.result.calibration
         truth = nominal_probe_calibration().with_values(lag_s=lag_ms / 1e3, method="simulated: the scanner's truth")
@@ -194,9 +196,6 @@ def eval_calibration(
             outcome = run_scan(plan, functools.partial(sim_scan_parts, world, probe_calibration=probe), folder)
             reports[name] = outcome.report.to_json()
             typer.echo(f"{name}: {reports[name]['state']}, {outcome.wall_s:.0f} s", err=True)
-    except (ControllerError, ModelsError) as error:
-        typer.echo(f"error: {error}", err=True)
-        raise typer.Exit(2) from error
 
     def spa(report: dict[str, Any]) -> list[float]:
         return [float(c["spa_deg"]) if c.get("spa_deg") is not None else math.nan for c in report.get("curves", [])]
