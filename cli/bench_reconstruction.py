@@ -43,8 +43,8 @@ print(json.dumps({"import_s": t1 - t0, "seconds": t2 - t1, "stages": outcome.sec
 
 
 def _make_frames(frames_dir: Path, frames: int, render_scale: float) -> None:
-    from cli.phantom import EXAMPLE_SPEC
     from models.phantom import build_phantom, parse_spec
+    from models.phantom.spec import EXAMPLE_SPEC
     from models.reconstruction.simulate import SweepConfig, iter_sweep
     from models.reconstruction.store import FramesWriter
 

@@ -8,18 +8,9 @@ from pathlib import Path
 import typer
 
 from models.errors import ModelsError
+from models.phantom.spec import EXAMPLE_SPEC
 
 app = typer.Typer(help="Patient phantoms: scoliotic spine, soft tissue, skin, ground truth.", no_args_is_help=True)
-
-EXAMPLE_SPEC = {
-    "schema": "sonospine.phantom/1",
-    "name": "right-thoracic-30",
-    "levels": {"from": "T1", "to": "L5"},
-    "curves": [{"upper": "T5", "lower": "T12", "cobb_deg": 30.0}],
-    "tissue_depth_mm": 20.0,
-    "bmi": 21.0,
-    "seed": 7,
-}
 
 
 @app.command("make")

@@ -121,8 +121,8 @@ def gallery(
     force, tilted off the skin; with the true tip (green cross) and the detection (red dot)."""
     from PIL import Image, ImageDraw
 
-    from cli.phantom import EXAMPLE_SPEC
     from models.phantom import build_phantom, parse_spec
+    from models.phantom.spec import EXAMPLE_SPEC
     from models.ultrasound import UltrasoundConfig, UltrasoundSimulator, probe_pose_on_skin
 
     phantom = build_phantom(parse_spec(EXAMPLE_SPEC))
@@ -195,8 +195,8 @@ def bench_ultrasound(
     """Render rate of both simulator models on this machine, in the same run: JSON with each model's median
     frames_per_s and the physics/legacy ratio. The two are timed frame by frame in turn, so a busy machine slows
     both alike; the medians are what to quote."""
-    from cli.phantom import EXAMPLE_SPEC
     from models.phantom import build_phantom, parse_spec
+    from models.phantom.spec import EXAMPLE_SPEC
     from models.ultrasound import UltrasoundConfig, UltrasoundSimulator, probe_pose_on_skin
 
     phantom = build_phantom(parse_spec(EXAMPLE_SPEC))

@@ -1,6 +1,6 @@
 """The phantom spec, schema ``sonospine.phantom/1``: a validated pydantic model.
 
-Example::
+Example (``EXAMPLE_SPEC``: what ``sonospine phantom example`` prints, and the phantom most model tests image)::
 
     {"schema": "sonospine.phantom/1", "name": "right-thoracic-30",
      "levels": {"from": "T1", "to": "L5"},
@@ -45,6 +45,15 @@ from models.errors import SpecError
 from models.phantom.anatomy import LEVEL_NAMES, THORACIC
 
 SPEC_SCHEMA = "sonospine.phantom/1"
+EXAMPLE_SPEC: dict[str, Any] = {
+    "schema": "sonospine.phantom/1",
+    "name": "right-thoracic-30",
+    "levels": {"from": "T1", "to": "L5"},
+    "curves": [{"upper": "T5", "lower": "T12", "cobb_deg": 30.0}],
+    "tissue_depth_mm": 20.0,
+    "bmi": 21.0,
+    "seed": 7,
+}
 _BOUND_ERRORS = {"greater_than", "greater_than_equal", "less_than", "less_than_equal"}
 _ALLOWED_LEVELS = f"{LEVEL_NAMES[0]}..{LEVEL_NAMES[11]}, {LEVEL_NAMES[12]}..{LEVEL_NAMES[-1]}"
 
