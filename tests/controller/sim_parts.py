@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+SCAN_TIME_LIMIT_S = 120.0  # simulated: the tests' short sweeps end well within it
 
 
 def sim_parts(phantom_dir: Path, *, start_level: str = "L3", rendering: str = "inline", **world: Any) -> Any:
@@ -17,3 +21,29 @@ def sim_parts(phantom_dir: Path, *, start_level: str = "L3", rendering: str = "i
         phantom_dir=phantom_dir, rendering=rendering, technician=TechnicianConfig(start_level=start_level), **world
     )  # type: ignore[arg-type]
     return sim_scan_parts(SimWorld(config))
+
+
+@dataclass
+class ScanRun:
+    job: Any  # controller.scan.job.ScanJob, closed
+    ticks: list[Any]  # every JobTick, in order
+    result: dict[str, Any]
+
+
+def run_scan(plan: Any, parts: Any, *, on_tick: Callable[[Any, Any], None] | None = None) -> ScanRun:
+    """Prepare, start and step a scan job to its end on the simulated clock (``on_tick(job, tick)`` after each
+    tick: a test's stop button), then close it. Fails if the scan runs past two simulated minutes."""
+    from controller.scan.job import ScanJob
+
+    job = ScanJob.prepared(plan, parts)
+    job.start()
+    ticks: list[Any] = []
+    try:
+        while not job.done:
+            ticks.append(job.step())
+            if on_tick is not None:
+                on_tick(job, ticks[-1])
+            assert ticks[-1].time_s < SCAN_TIME_LIMIT_S, "the scan did not finish"
+    finally:
+        job.close()
+    return ScanRun(job, ticks, job.result())

@@ -16,9 +16,8 @@ import numpy as np
 import pytest
 
 from controller.job import JobTick
-from controller.scan.job import ScanJob
 from controller.scan.plan import ScanPlan
-from tests.controller.sim_parts import sim_parts
+from tests.controller.sim_parts import run_scan, sim_parts
 from tests.models.phantom.conftest import BASE_SPEC
 
 BREATH_AMPLITUDE_MM, BREATH_RATE_PER_MIN = 6.0, 20.0
@@ -47,16 +46,8 @@ def _scan(folder: Path, sudden_s: float) -> Run:
     }
     phantom = build_phantom(parse_spec(spec))
     phantom.save(folder)
-    job = ScanJob.prepared(ScanPlan(target_force_n=9.0, imaging="inline", sweep_limit_mm=30.0), sim_parts(folder))
-    job.start()
-    ticks: list[JobTick] = []
-    try:
-        while not job.done:
-            ticks.append(job.step())
-            assert ticks[-1].time_s < 120.0, "the scan did not finish"
-    finally:
-        job.close()
-    return Run(ticks, job.result(), phantom.motion)
+    run = run_scan(ScanPlan(target_force_n=9.0, imaging="inline", sweep_limit_mm=30.0), sim_parts(folder))
+    return Run(run.ticks, run.result, phantom.motion)
 
 
 @pytest.fixture(scope="module")

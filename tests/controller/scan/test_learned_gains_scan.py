@@ -22,9 +22,8 @@ from controller.impedance.fit import fit_gains
 from controller.impedance.gains_file import load_schedule, write_gains
 from controller.impedance.speed import check_schedule
 from controller.job import JobTick
-from controller.scan.job import ScanJob
 from controller.scan.plan import ScanPlan
-from tests.controller.sim_parts import sim_parts
+from tests.controller.sim_parts import run_scan, sim_parts
 
 
 def _peak_speeds_mm_s(ticks: list[JobTick], window_s: float) -> dict[str, float]:
@@ -52,16 +51,8 @@ def test_a_scan_with_a_four_demonstration_model_ends_without_a_speed_stop(
     check = check_schedule(load_schedule(learned_gains))
     assert check.ok, check  # approval would accept it
     plan = ScanPlan(target_force_n=9.0, imaging="inline", sweep_limit_mm=25.0, gains_file=learned_gains)
-    job = ScanJob.prepared(plan, sim_parts(phantom_dir))
-    job.start()
-    ticks: list[JobTick] = []
-    try:
-        while not job.done:
-            ticks.append(job.step())
-            assert ticks[-1].time_s < 120.0, "the scan did not finish"
-    finally:
-        job.close()
-    result = job.result()
+    run = run_scan(plan, sim_parts(phantom_dir))
+    job, ticks, result = run.job, run.ticks, run.result
     assert result["state"] == "done", result["stop_reason"]
     speed_events = [e for e in result["safety_events"] if e["rule"] == "probe_speed"]
     assert not [e for e in speed_events if e["verdict"] == "stop"]

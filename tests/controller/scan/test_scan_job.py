@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from itertools import pairwise
 from pathlib import Path
 
@@ -12,43 +11,31 @@ import pytest
 from controller.job import JobTick
 from controller.scan.job import ScanJob
 from controller.scan.plan import ScanPlan
-from tests.controller.sim_parts import sim_parts
+from tests.controller.sim_parts import ScanRun, run_scan, sim_parts
 
 
-@dataclass
-class Run:
-    job: ScanJob
-    ticks: list[JobTick]
-    result: dict[str, object]
-
-
-def _run(phantom_dir: Path, stop_after_sweep_s: float | None = None, length_mm: float = 25.0) -> Run:
+def _run(phantom_dir: Path, stop_after_sweep_s: float | None = None, length_mm: float = 25.0) -> ScanRun:
     plan = ScanPlan(target_force_n=9.0, imaging="inline", sweep_limit_mm=length_mm)
-    job = ScanJob.prepared(plan, sim_parts(phantom_dir))
-    job.start()
-    ticks: list[JobTick] = []
-    sweep_t0 = None
-    try:
-        while not job.done:
-            tick = job.step()
-            ticks.append(tick)
-            if tick.state == "sweep" and sweep_t0 is None:
-                sweep_t0 = tick.time_s
-            if stop_after_sweep_s is not None and sweep_t0 is not None and tick.time_s >= sweep_t0 + stop_after_sweep_s:
-                job.request_stop("stop pressed")
-                stop_after_sweep_s = None
-            assert tick.time_s < 120.0, "the scan did not finish"
-    finally:
-        job.close()
-    return Run(job, ticks, job.result())
+    sweep_t0: list[float] = []
+    pressed: list[bool] = []
+
+    def stop_button(job: ScanJob, tick: JobTick) -> None:
+        if tick.state == "sweep" and not sweep_t0:
+            sweep_t0.append(tick.time_s)
+        due = stop_after_sweep_s is not None and sweep_t0 and tick.time_s >= sweep_t0[0] + stop_after_sweep_s
+        if due and not pressed:
+            job.request_stop("stop pressed")
+            pressed.append(True)
+
+    return run_scan(plan, sim_parts(phantom_dir), on_tick=stop_button)
 
 
 @pytest.fixture(scope="module")
-def completed(phantom_dir: Path) -> Run:
+def completed(phantom_dir: Path) -> ScanRun:
     return _run(phantom_dir)
 
 
-def test_states_follow_the_procedure_and_every_transition_is_logged(completed: Run) -> None:
+def test_states_follow_the_procedure_and_every_transition_is_logged(completed: ScanRun) -> None:
     states = [t.state for t in completed.ticks]
     order = [s for i, s in enumerate(states) if i == 0 or s != states[i - 1]]
     assert order == ["home", "approach", "contact", "sweep", "lift_off", "retract", "done"]
@@ -57,7 +44,7 @@ def test_states_follow_the_procedure_and_every_transition_is_logged(completed: R
     assert all(isinstance(t["time_s"], float) and t["reason"] for t in transitions)
 
 
-def test_sweep_force_and_tracking_meet_the_scan_bounds(completed: Run) -> None:
+def test_sweep_force_and_tracking_meet_the_scan_bounds(completed: ScanRun) -> None:
     force = completed.result["force"]
     assert force["max_abs_error_n"] < 1.0  # the paper's phantom figure
     assert force["rms_error_n"] < 0.3
@@ -66,7 +53,7 @@ def test_sweep_force_and_tracking_meet_the_scan_bounds(completed: Run) -> None:
     assert not [e for e in completed.result["safety_events"] if e["verdict"] == "stop"]
 
 
-def test_frames_are_published_with_pose_wrench_and_detection(completed: Run) -> None:
+def test_frames_are_published_with_pose_wrench_and_detection(completed: ScanRun) -> None:
     frames = [t.frame for t in completed.ticks if t.frame is not None]
     assert len(frames) > 20
     times = np.array([f.time_s for f in frames])
@@ -77,7 +64,7 @@ def test_frames_are_published_with_pose_wrench_and_detection(completed: Run) -> 
     assert abs(-frame.T_world_probe[:3, 2] @ frame.wrench_world[:3] - 9.0) < 1.0
 
 
-def test_the_tick_is_timed_by_section(completed: Run) -> None:
+def test_the_tick_is_timed_by_section(completed: ScanRun) -> None:
     sections = completed.result["tick_sections_median_us"]
     assert set(sections) == {"read", "safety", "references", "control", "send", "imaging"}
     assert all(v > 0 for v in sections.values())
@@ -98,7 +85,7 @@ def test_stop_during_the_sweep_is_controlled_lift_off_then_retract(phantom_dir: 
     assert z[-1] > z[0] + 0.03, "the probe lifts off and retracts"
 
 
-def test_lasting_warnings_are_reported_once_a_second_with_their_count(completed: Run) -> None:
+def test_lasting_warnings_are_reported_once_a_second_with_their_count(completed: ScanRun) -> None:
     events = completed.result["safety_events"]
     by_rule: dict[tuple[str, str], list[float]] = {}
     for e in events:
