@@ -30,17 +30,20 @@ def wait_for(condition: Callable[[], T], timeout_s: float = 30.0, what: str = "c
 def scan_state(client: TestClient, scan_id: int, headers: dict[str, str]) -> dict[str, Any]:
     response = client.get(f"/api/v1/scans/{scan_id}", headers=headers)
     assert response.status_code == 200, response.text
-    return response.json()  # type: ignore[no-any-return]
+    body: dict[str, Any] = response.json()
+    return body
 
 
 def wait_for_state(
     client: TestClient, scan_id: int, headers: dict[str, str], states: tuple[str, ...], timeout_s: float = 30.0
 ) -> dict[str, Any]:
-    return wait_for(
-        lambda: (s := scan_state(client, scan_id, headers))["state"] in states and s,
-        timeout_s,
-        f"scan {scan_id} to reach {states}",
-    )
+    def reached() -> dict[str, Any] | None:
+        scan = scan_state(client, scan_id, headers)
+        return scan if scan["state"] in states else None
+
+    scan = wait_for(reached, timeout_s, f"scan {scan_id} to reach {states}")
+    assert scan is not None  # wait_for returns only a truthy value
+    return scan
 
 
 def create_scan(client: TestClient, seeded: dict[str, int], headers: dict[str, str], **extra: Any) -> int:
