@@ -81,7 +81,11 @@ class LateralGuidance:
         """One frame: ``measurement_x_mm`` is the detected process's lateral position (None when not detected)."""
         c = self.config
         predicted = self.predict(y_mm)
-        gate = c.gate_mm * (2.0 if self.misses >= c.reacquire_after_misses else 1.0)
+        # The gate widens to reacquire a track that was lost, never before one was held: at the start the prior is
+        # the technician's mark (a few mm off), and a structure beside the spine (a deep image's false detection a
+        # fixed 12–14 mm from the probe) taken through a wide gate would lead the probe away after it.
+        lost = self.accepted > 0 and self.misses >= c.reacquire_after_misses
+        gate = c.gate_mm * (2.0 if lost else 1.0)
         innovation = float("nan")
         ok = measurement_x_mm is not None and confidence >= c.min_confidence
         if ok:

@@ -47,6 +47,19 @@ def test_misses_coast_on_the_slope_and_the_gate_widens_to_reacquire() -> None:
     assert guidance.update(guidance.y_mm + 0.3, guidance.predict(guidance.y_mm + 0.3) + 12.0, 0.9).accepted
 
 
+def test_before_any_track_is_held_the_gate_stays_narrow_whatever_the_misses() -> None:
+    """At the sweep's start the prior is the technician's mark: a confident detection 14 mm beside it (a deep
+    image's false structure, which stays 14 mm from the probe wherever it goes) is refused however long the probe
+    stood pressing without a detection; the spine's own, near the mark, is taken."""
+    config = LateralConfig(reacquire_after_misses=3)
+    guidance = LateralGuidance(0.0, 0.0, config)
+    for _ in range(20):
+        guidance.update(0.0, None, 0.0)
+    assert not guidance.update(0.3, 14.0, 0.95).accepted
+    assert guidance.x_mm == pytest.approx(0.0)
+    assert guidance.update(0.6, 3.0, 0.9).accepted
+
+
 def test_reference_moves_no_faster_than_the_rate_limit() -> None:
     guidance = LateralGuidance(0.0, 0.0)
     guidance.x_mm = 10.0  # the track jumped
