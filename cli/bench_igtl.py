@@ -18,6 +18,18 @@ import numpy as np
 import typer
 
 bench = typer.Typer()
+STOP_GRACE_S = 10.0  # after Ctrl-C, the streamer's time to close its sockets before it is killed
+
+
+def _stop(server: subprocess.Popen[str]) -> None:
+    """End the streamer as a person's Ctrl-C would; one that has not ended ``STOP_GRACE_S`` later is killed. (In
+    a ``make test`` run on a loaded machine one outlived the SIGINT, and with it the bench's output pipes.)"""
+    server.send_signal(signal.SIGINT)
+    try:
+        server.wait(timeout=STOP_GRACE_S)
+    except subprocess.TimeoutExpired:
+        server.kill()
+        server.wait(timeout=STOP_GRACE_S)
 
 
 @bench.command("igtl")
@@ -70,8 +82,7 @@ def bench_igtl(
         finally:
             source.close()
     finally:
-        server.send_signal(signal.SIGINT)
-        server.wait(timeout=30)
+        _stop(server)
 
     def summary(values: list[float]) -> dict[str, float]:
         return {"median": round(float(np.median(values)), 2), "p99": round(float(np.percentile(values, 99)), 2)}
