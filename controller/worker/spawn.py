@@ -11,23 +11,22 @@ import socket
 import subprocess
 import sys
 import threading
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from controller.worker.link import Link
 from controller.worker.protocol import EVENTS, Message
 
 
-@dataclass
+@dataclass(frozen=True)
 class SpawnedWorker:
     process: subprocess.Popen[bytes]
     link: Link  # the backend's end: send commands on it
-    events: list[Message] = field(default_factory=list)  # what the worker has sent, in order (appended live)
-    _reader: threading.Thread | None = None
+    events: list[Message]  # what the worker has sent, in order (appended live by ``reader``)
+    reader: threading.Thread
 
     def close(self, timeout_s: float = 10.0) -> None:
         """Wait for the reader to see the link end, then close the backend's end."""
-        if self._reader is not None:
-            self._reader.join(timeout_s)
+        self.reader.join(timeout_s)
         self.link.close()
 
 
@@ -44,7 +43,8 @@ def spawn_worker() -> SpawnedWorker:
         raise
     finally:
         worker_sock.close()  # the child holds its own copy
-    spawned = SpawnedWorker(process, Link(backend_sock, EVENTS))
-    spawned._reader = threading.Thread(target=lambda: spawned.events.extend(spawned.link.receive()), daemon=True)
-    spawned._reader.start()
-    return spawned
+    link = Link(backend_sock, EVENTS)
+    events: list[Message] = []
+    reader = threading.Thread(target=lambda: events.extend(link.receive()), daemon=True)
+    reader.start()
+    return SpawnedWorker(process, link, events, reader)
