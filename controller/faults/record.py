@@ -115,7 +115,8 @@ class Recorder:
         self._failures = job.record.qp_failures
         cfg = job.safety_config
         self._shadow = SafetyMonitor(
-            replace(cfg, sensor=replace(cfg.sensor, enabled=False), watchdog=replace(cfg.watchdog, enabled=False))
+            replace(cfg, sensor=replace(cfg.sensor, enabled=False), watchdog=replace(cfg.watchdog, enabled=False)),
+            sensor_period_s=job.monitor.sensor_period_s,
         )
         self._shadow.start(rig.robot.time_s, job.monitor.phase)
 

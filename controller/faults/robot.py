@@ -49,6 +49,10 @@ class FaultyRobot(Robot):
     def control_period_s(self) -> float:
         return float(self.inner.control_period_s)
 
+    @property
+    def wrench_period_s(self) -> float:
+        return float(self.inner.wrench_period_s)
+
     def get_observation(self) -> Observation:
         obs: Observation = self.inner.get_observation()
         self.true_observation = obs

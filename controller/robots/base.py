@@ -93,6 +93,12 @@ class Robot(abc.ABC):
     def control_period_s(self) -> float:
         """[s] the period at which the robot takes commands: the control loop ticks at it."""
 
+    @property
+    def wrench_period_s(self) -> float:
+        """[s] the F/T sensor's nominal sample period; by default one sample per control tick. The safety layer
+        counts a stale sensor in these periods, so a sensor slower than the loop is not stale between samples."""
+        return self.control_period_s
+
     def __enter__(self) -> Robot:
         self.connect()
         return self

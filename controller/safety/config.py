@@ -123,7 +123,10 @@ class SensorHealthLimits:
     """F/T sensor health: fresh samples, finite values, inside its range, bias checked before contact."""
 
     enabled: bool = True
-    stale_ticks: int = 3  # stop when ``wrench_seq`` has not changed for this many ticks in a row
+    # Stop when no new sample (``wrench_seq`` unchanged) has come for this many of the sensor's own sample periods:
+    # counted in time, not ticks, because a sensor may sample slower than the loop ticks (the FT300 at 100 Hz under a
+    # 200 Hz xArm loop: one late USB-serial frame must not stop a scan, three missing ones must).
+    stale_periods: float = 3.0
     saturation_force_n: float = 285.0  # 95 % of the FT300's ±300 N range; |f| bounds every sensor axis
     saturation_torque_nm: float = 28.5  # 95 % of the FT300's ±30 N·m range
     zero_check_required: bool = True  # contact is refused until ``zero_check`` passed in this scan
@@ -131,7 +134,7 @@ class SensorHealthLimits:
     max_bias_torque_nm: float = 0.05
 
     def __post_init__(self) -> None:
-        _require(self.stale_ticks >= 1, f"sensor.stale_ticks={self.stale_ticks} must be >= 1")
+        _require(self.stale_periods >= 1.0, f"sensor.stale_periods={self.stale_periods} must be >= 1 (sample periods)")
         _positive("sensor.saturation_force_n", self.saturation_force_n)
         _positive("sensor.saturation_torque_nm", self.saturation_torque_nm)
         _positive("sensor.max_bias_force_n", self.max_bias_force_n)

@@ -37,8 +37,15 @@ from controller.safety.window import WindowedDifference, WindowedDisplacement
 class SafetyMonitor:
     """Checks every rule of ``SafetyConfig`` on each observation and latches stops until acknowledged."""
 
-    def __init__(self, config: SafetyConfig, log_size: int = 10_000) -> None:
+    def __init__(self, config: SafetyConfig, *, sensor_period_s: float = 1e-3, log_size: int = 10_000) -> None:
+        """``sensor_period_s``: the F/T sensor's nominal sample period (``Robot.wrench_period_s``; the simulated
+        sensor samples every 1 kHz tick), which the stale-sensor rule counts in."""
+        if not (sensor_period_s > 0 and math.isfinite(sensor_period_s)):
+            raise SafetyConfigError(f"sensor_period_s={sensor_period_s!r} must be a positive period in seconds")
         self.config = config
+        self.sensor_period_s = sensor_period_s
+        # a tolerance of 1 µs: three 1 ms periods summed on the worker's float clock may come to 2.9999999 ms
+        self._stale_after_s = config.sensor.stale_periods * sensor_period_s - 1e-6
         self._force_rate = WindowedDifference(config.force.rate_window_s)
         self._speed = WindowedDisplacement(config.motion.speed_window_s)
         self._log: deque[SafetyEvent] = deque(maxlen=log_size)
@@ -64,7 +71,7 @@ class SafetyMonitor:
         self._last_detector_s = time_s
         self._qp_failures = 0
         self._prev_seq: int | None = None
-        self._unchanged_seq_ticks = 0
+        self._last_sample_s = time_s
         self._zero_checked = False
         self._force_rate.clear()
         self._speed.clear()
@@ -204,7 +211,8 @@ class SafetyMonitor:
         force_n = math.sqrt(fx * fx + fy * fy + fz * fz) if wrench_ok else math.nan
 
         new_sample = obs.wrench_seq != self._prev_seq
-        self._unchanged_seq_ticks = 0 if new_sample else self._unchanged_seq_ticks + 1
+        if new_sample:
+            self._last_sample_s = t
         self._prev_seq = obs.wrench_seq
 
         if cfg.sensor.enabled:
@@ -241,18 +249,10 @@ class SafetyMonitor:
         s = self.config.sensor
         if not wrench_ok:
             events.append(SafetyEvent(Rule.SENSOR_NONFINITE, Verdict.STOP, math.nan, 0.0, "", t, tick))
-        if self._unchanged_seq_ticks >= s.stale_ticks:
-            events.append(
-                SafetyEvent(
-                    Rule.SENSOR_STALE,
-                    Verdict.STOP,
-                    float(self._unchanged_seq_ticks),
-                    float(s.stale_ticks),
-                    "ticks",
-                    t,
-                    tick,
-                )
-            )
+        age_s = t - self._last_sample_s
+        if age_s >= self._stale_after_s:
+            limit_s = s.stale_periods * self.sensor_period_s
+            events.append(SafetyEvent(Rule.SENSOR_STALE, Verdict.STOP, age_s, limit_s, "s", t, tick))
         if wrench_ok:
             if force_n >= s.saturation_force_n:
                 events.append(

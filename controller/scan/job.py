@@ -127,7 +127,7 @@ class ScanJob:
             ProcedureConfig(), self.normal_correction,
         )  # fmt: skip
         self.procedure: Any = parts.wrap_procedure(procedure) if parts.wrap_procedure else procedure
-        self.monitor = SafetyMonitor(self.safety_config)
+        self.monitor = SafetyMonitor(self.safety_config, sensor_period_s=self.robot.wrench_period_s)
         motion = self.safety_config.motion
         limits = FilterLimits.from_safety(
             self.safety_config, near_patient=False, ddq_max_rad_s2=(20.0,) * 6, dq_max_rad_s=(1.5,) * 6

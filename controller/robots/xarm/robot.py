@@ -41,7 +41,13 @@ from controller.robots.xarm.codes import (
 from controller.robots.xarm.sdk import XArmSdk, load_sdk
 from controller.robots.xarm.servo import ServoIntegrator
 from controller.robots.xarm.streamer import ServoStreamer
-from controller.robots.xarm.wrench_source import FT300WrenchSource, ToolMount, WrenchSource, XArmFtWrenchSource
+from controller.robots.xarm.wrench_source import (
+    XARM_FT_PERIOD_S,
+    FT300WrenchSource,
+    ToolMount,
+    WrenchSource,
+    XArmFtWrenchSource,
+)
 from controller.types import FloatArray
 
 MODE_POSITION, MODE_SERVO, MODE_MANUAL = 0, 1, 2
@@ -132,6 +138,14 @@ class XArmRobot(Robot):
     def control_period_s(self) -> float:
         """The worker must tick at this period: each ``send_action`` advances the targets by one servo step."""
         return 1.0 / self.config.servo_rate_hz
+
+    @property
+    def wrench_period_s(self) -> float:
+        if self._wrench_source is not None:
+            return self._wrench_source.period_s
+        if self.config.wrench_source == "xarm_ft":
+            return XARM_FT_PERIOD_S
+        return 1.0 / FT300Config().expected_rate_hz  # the FT300's stream: 100 Hz, under a 100–250 Hz servo loop
 
     # ----- lifecycle -----
 

@@ -19,6 +19,7 @@ from controller.robots.xarm.sdk import XArmSdk
 
 FloatArray = npt.NDArray[np.float64]
 GRAVITY_WORLD_M_S2 = np.array([0.0, 0.0, -9.81])
+XARM_FT_PERIOD_S = 0.01  # the box refreshes its own F/T sensor's data with its report stream (100 Hz as configured)
 
 
 @dataclass(frozen=True)
@@ -28,6 +29,11 @@ class WrenchReading:
 
 
 class WrenchSource(Protocol):
+    @property
+    def period_s(self) -> float:
+        """[s] the sensor's nominal sample period (what the safety layer's stale rule counts in)."""
+        ...
+
     def start(self) -> None: ...
     def read(self) -> WrenchReading:
         """The newest sample; never blocks."""
@@ -46,6 +52,10 @@ class FT300WrenchSource:
     def __init__(self, sensor: FT300Sensor) -> None:
         self.sensor = sensor
         self._last = WrenchReading(np.full(6, np.nan), 0)
+
+    @property
+    def period_s(self) -> float:
+        return 1.0 / self.sensor.config.expected_rate_hz
 
     def start(self) -> None:
         self.sensor.start()
@@ -69,8 +79,11 @@ class FT300WrenchSource:
 class XArmFtWrenchSource:
     """The xArm's own six-axis F/T sensor, read through the SDK (already load- and offset-compensated)."""
 
-    def __init__(self, sdk: XArmSdk) -> None:
+    def __init__(self, sdk: XArmSdk, period_s: float = XARM_FT_PERIOD_S) -> None:
+        """``period_s``: how often the box refreshes the sensor's data the SDK reads (its report rate, as set on
+        the box); the stale rule allows three such periods without a change."""
         self.sdk = sdk
+        self.period_s = period_s
         self._seq = 0
         self._last: tuple[float, ...] | None = None
         self._reading = WrenchReading(np.full(6, np.nan), 0)

@@ -192,7 +192,8 @@ def test_frozen_sensor_stream_stops_on_the_third_tick_without_a_sample(
 ) -> None:
     o = record(table, checkpoint.run(FrozenSensor()))
     assert o.stop_rule == "sensor_stale"
-    assert o.stop_latency_ticks == SAFETY.sensor.stale_ticks - 1  # onset tick, +1, +2: three ticks without a sample
+    # the sim's sensor samples every tick: onset tick, +1, +2 are three sample periods without a sample
+    assert o.stop_latency_ticks == SAFETY.sensor.stale_periods - 1
     assert o.stop_latency_ticks <= 2
     assert_controlled_stop(o, reason_mentions="sensor_stale")
 

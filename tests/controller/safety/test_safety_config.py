@@ -20,7 +20,7 @@ from controller.safety import (
 def test_defaults_are_the_issue_numbers_and_pass_scan_validation() -> None:
     config = SafetyConfig()
     assert (config.force.warn_n, config.force.stop_n) == (18.0, 25.0)
-    assert config.sensor.stale_ticks == 3
+    assert config.sensor.stale_periods == 3.0
     assert config.motion.speed_near_patient_m_s == pytest.approx(0.010)
     assert config.watchdog.heartbeat_timeout_s == pytest.approx(0.200)
     config.validate_for_scan()
@@ -44,7 +44,7 @@ def test_the_ceiling_itself_is_allowed_and_is_30_n() -> None:
         lambda: ForceLimits(warn_n=float("nan")),
         lambda: ForceLimits(max_rise_rate_n_s=0.0),
         lambda: TorqueLimits(warn_tilt_nm=2.0, stop_tilt_nm=1.0),
-        lambda: SensorHealthLimits(stale_ticks=0),
+        lambda: SensorHealthLimits(stale_periods=0.5),
         lambda: MotionLimits(speed_near_patient_m_s=0.5, speed_far_m_s=0.25),
         lambda: MotionLimits(joint_limits_rad=((0.0, 0.05),), joint_margin_rad=0.05),
         lambda: WatchdogLimits(qp_fail_hold_ticks=5, qp_fail_stop_ticks=5),

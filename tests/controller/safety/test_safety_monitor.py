@@ -115,6 +115,40 @@ def test_stale_sensor_stops_on_the_third_tick_without_a_sample(ticker: Ticker) -
     assert ticker.monitor.stop_request.reason is Rule.SENSOR_STALE
 
 
+def _slow_sensor_run(arrivals: list[bool]) -> list[Verdict]:
+    """A 200 Hz loop over a 100 Hz sensor (the xArm with its FT300): ``arrivals`` says per tick whether a sample
+    came."""
+    monitor = SafetyMonitor(SafetyConfig(), sensor_period_s=0.010)
+    monitor.start(0.0)
+    t, seq, verdicts = 0.0, 0, []
+    for arrived in arrivals:
+        t += 0.005
+        seq += arrived
+        monitor.heartbeat(t)
+        verdicts.append(monitor.check(make_obs(t, seq, wrench=pressing(5.0))).verdict)  # type: ignore[arg-type]
+    return verdicts
+
+
+def test_a_sensor_slower_than_the_loop_is_not_stale_between_its_samples_nor_for_one_late_frame() -> None:
+    every_other = [True, False] * 20
+    late_frame = [True, False] * 5 + [False, False] + [True, False] * 5  # one frame 10 ms late: 20 ms between two
+    assert set(_slow_sensor_run(every_other)) == {Verdict.CONTINUE}
+    assert set(_slow_sensor_run(late_frame)) == {Verdict.CONTINUE}
+
+
+def test_a_sensor_slower_than_the_loop_is_stale_after_three_of_its_periods() -> None:
+    verdicts = _slow_sensor_run([True, False] * 5 + [False] * 10)
+    last_sample = 8  # tick 8 (t = 45 ms); three 10 ms periods later, six 5 ms ticks on, it is stale
+    assert verdicts[: last_sample + 6] == [Verdict.CONTINUE] * (last_sample + 6)
+    assert verdicts[last_sample + 6] is Verdict.STOP
+
+
+def test_the_sensor_period_must_be_a_period() -> None:
+    for bad in (0.0, -0.01, math.nan, math.inf):
+        with pytest.raises(SafetyConfigError, match="sensor_period_s"):
+            SafetyMonitor(SafetyConfig(), sensor_period_s=bad)
+
+
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
 def test_nonfinite_wrench_stops_at_once(ticker: Ticker, bad: float) -> None:
     ticker.tick(wrench=pressing(5.0))

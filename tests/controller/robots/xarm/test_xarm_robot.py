@@ -30,6 +30,7 @@ from controller.robots.xarm import (
     pose_to_matrix,
 )
 from controller.robots.xarm.codes import CONTROLLER_ERRORS, CONTROLLER_WARNINGS
+from controller.robots.xarm.wrench_source import XARM_FT_PERIOD_S
 
 N = 6
 
@@ -42,6 +43,7 @@ class FakeWrenchSource:
         self.seq = 0
         self.started = self.stopped = False
         self.zeroed = 0
+        self.period_s = 0.008  # a 125 Hz sensor
 
     def start(self) -> None:
         self.started = True
@@ -453,6 +455,14 @@ def test_disconnect_stops_the_arm_then_releases_it(robot: XArmRobot, sdk: FakeXA
 
 
 # ----- the arm's own F/T sensor as the wrench source -----
+
+
+def test_the_wrench_period_is_the_sensors_not_the_servo_loops(robot: XArmRobot) -> None:
+    """The safety layer counts a stale sensor in these periods: the FT300 streams at 100 Hz under a 200 Hz loop."""
+    assert robot.control_period_s == pytest.approx(1.0 / robot.config.servo_rate_hz)
+    assert robot.wrench_period_s == pytest.approx(0.008)  # the source's own
+    assert XArmRobot(XArmConfig()).wrench_period_s == pytest.approx(0.010)  # the FT300's stream, before connecting
+    assert XArmRobot(XArmConfig(wrench_source="xarm_ft")).wrench_period_s == pytest.approx(XARM_FT_PERIOD_S)
 
 
 def test_xarm_ft_source_counts_only_new_samples(sdk: FakeXArmSdk, clock: FakeClock) -> None:
