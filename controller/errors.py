@@ -30,6 +30,10 @@ class RobotNotConnected(RobotError):
     """An operation needs ``connect()`` first."""
 
 
+class RobotConnectionLost(RobotError):
+    """The connection to the robot dropped while in use: nothing more can be sent to it."""
+
+
 class ModelError(ControllerError):
     """The robot description (URDF) lacks something the controller needs, e.g. the probe frame."""
 
@@ -60,7 +64,7 @@ class XArmConnectFailed(XArmError):
     """The SDK could not reach the arm's controller."""
 
 
-class XArmConnectionLost(XArmError):
+class XArmConnectionLost(XArmError, RobotConnectionLost):
     """The connection to the arm dropped while in use; the arm's own protections now hold it."""
 
 

@@ -37,6 +37,9 @@ class Rule(enum.Enum):
     HEARTBEAT = "heartbeat"
     DETECTOR = "detector"
     QP_FAILURE = "qp_failure"
+    # Not the monitor's: the robot's own controller stopped or dropped (e-stop, collision, a joint limit, a lost
+    # connection). The scan records it as a stop like the monitor's own.
+    ROBOT_FAULT = "robot_fault"
     ACKNOWLEDGED = "acknowledged"
 
 

@@ -12,11 +12,12 @@ it is due, at the pose the probe had when the image was taken (its timestamp min
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from array import array
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -24,13 +25,13 @@ import numpy as np
 
 from controller.control import ControllerConfig, ForceMotionController, QpFailurePolicy
 from controller.dynamics import ArmModel
-from controller.errors import QpError, SensingError
+from controller.errors import QpError, RobotError, SensingError
 from controller.guidance import LateralGuidance
 from controller.guidance.normal import NormalCorrection
 from controller.job import Frame, JobSafetyEvent, JobTick
 from controller.qp import ContactModel
 from controller.robots.base import Action, Observation
-from controller.safety import CommandFilter, FilterLimits, Phase, SafetyMonitor, Verdict
+from controller.safety import CommandFilter, FilterLimits, Phase, Rule, SafetyMonitor, Verdict
 from controller.scan.detection import STORED_PIXEL_MM, DetectionError, DetectionResult, make_detection
 from controller.scan.geometry import ScanGeometry, arm_polyline, plan_geometry
 from controller.scan.parts import ScanParts
@@ -149,6 +150,7 @@ class ScanJob:
         self._phase_seen = ScanPhase.HOME
         self._gain_buffer = self.schedule.buffer() if self.schedule is not None else None
         self._last_detection: DetectionResult | None = None
+        self._last_observation: Observation | None = None
         self._force_last = np.zeros(0)
         self._time_s = 0.0
         self._started = False
@@ -177,6 +179,7 @@ class ScanJob:
         self.ultrasound.start()
         self.detection.start()
         obs = self.robot.get_observation()
+        self._last_observation = obs
         self._time_s = obs.time_s
         self.monitor.start(obs.time_s)
         self._set_default_gains()
@@ -223,10 +226,36 @@ class ScanJob:
         self._link_alive = alive
 
     def step(self) -> JobTick:
+        try:
+            return self._step()
+        except RobotError as error:
+            if not self._started or self._done:
+                raise
+            return self._robot_failed(error)
+
+    def _robot_failed(self, error: RobotError) -> JobTick:
+        """The robot's own controller stopped it (e-stop, collision, a joint limit: ``XArmFaulted``), or its
+        connection dropped: no lift-off can be sent. The scan ends ABORTED now with the reason as its stop record,
+        and everything recorded so far is kept and reported like any stopped scan's."""
+        reason = f"robot: {type(error).__name__}: {error}"
+        self.procedure.abort_now(reason, self._time_s)
+        event = {"time_s": self._time_s, "rule": Rule.ROBOT_FAULT.value, "verdict": "stop"}
+        self.safety_events.append({**event, "value": None, "limit": None, "unit": "", "occurrences": 1})
+        self._done = True
+        with contextlib.suppress(RobotError):  # the connection is gone already: the images are closed first
+            self.close()
+        last = self._last_observation
+        assert last is not None  # started: start() read one
+        tick = self._tick(last, last.pressing_force_n, self.procedure.ref, None, ())
+        message = JobSafetyEvent(Rule.ROBOT_FAULT.value, reason, {"verdict": "stop"})
+        return replace(tick, safety_events=(message,))
+
+    def _step(self) -> JobTick:
         pc = time.perf_counter
         t0 = pc()
         obs = self.robot.get_observation()
         t1 = pc()
+        self._last_observation = obs
         self._time_s = obs.time_s
         self._safety(obs)
         if self.procedure.status.phase is ScanPhase.HOME:
@@ -275,10 +304,10 @@ class ScanJob:
 
     def close(self) -> None:
         if self._started:
+            self._started = False  # once, even if a part's close raises (a robot whose connection is gone)
             self.detection.close()
             self.ultrasound.close()
             self.robot.disconnect()
-            self._started = False
 
     # --- sections ------------------------------------------------------------------------------------------
 

@@ -127,6 +127,17 @@ class ScanProcedure:
             self.status.stop_reason = reason
             self._stop_pending = True
 
+    def abort_now(self, reason: str, time_s: float) -> None:
+        """The robot can no longer be commanded (its controller faulted or its connection dropped): end ABORTED at
+        once, without the lift-off and retract a controlled stop would send; the arm's own protections hold it."""
+        if self.status.phase.finished:
+            return
+        if self.abort_reason is None:
+            self.abort_reason = reason
+            self.status.stop_reason = reason
+        self._stop_pending = False
+        self._goto(ScanPhase.ABORTED, time_s, reason)
+
     def hold(self, held: bool) -> None:
         """Safety HOLD: stop advancing along the spine (keep pose and force) while it lasts."""
         self._held = held
