@@ -160,11 +160,7 @@ class MotionLimits:
     speed_far_m_s: float = 0.25
     speed_stop_factor: float = 1.5  # measured speed above cap × factor stops; above the cap it warns
     speed_window_s: float = 0.02  # speed is measured as displacement over this window, not per tick
-    contact_force_n: float = 1.0  # |f| above this counts as near the patient wherever the probe is ...
-    # ... once it has lasted this long: a touch lasts, while the probe's own inertia in the arm's servo bursts reads
-    # 1–2 N for a tick or two in free air (the xArm double's trace, docs/xarm.md), which would put a 50 mm/s
-    # approach far from the patient under the 10 mm/s cap. The force rules themselves judge every tick.
-    contact_force_sustain_s: float = 0.02
+    contact_force_n: float = 1.0  # |f| above this counts as near the patient wherever the probe is
     workspace: Box = field(default_factory=_default_workspace)
     near_patient: Box | SurfaceZone = field(default_factory=_default_near_patient)
     joint_limits_rad: tuple[tuple[float, float], ...] = XARM6_JOINT_LIMITS_RAD
@@ -180,10 +176,6 @@ class MotionLimits:
         _require(self.speed_stop_factor >= 1.0, f"motion.speed_stop_factor={self.speed_stop_factor} must be >= 1")
         _positive("motion.speed_window_s", self.speed_window_s)
         _positive("motion.contact_force_n", self.contact_force_n)
-        _require(
-            0.0 <= self.contact_force_sustain_s <= 0.1,
-            f"motion.contact_force_sustain_s={self.contact_force_sustain_s} must be within 0–0.1 s",
-        )
         _require(self.joint_margin_rad >= 0, f"motion.joint_margin_rad={self.joint_margin_rad} must be >= 0")
         for j, (lo, hi) in enumerate(self.joint_limits_rad):
             _require(

@@ -72,7 +72,6 @@ class SafetyMonitor:
         self._qp_failures = 0
         self._prev_seq: int | None = None
         self._last_sample_s = time_s
-        self._touch_since_s = math.inf  # when |f| last rose above motion.contact_force_n (inf: it is below)
         self._zero_checked = False
         self._force_rate.clear()
         self._speed.clear()
@@ -328,14 +327,9 @@ class SafetyMonitor:
                 events.append(SafetyEvent(Rule.JOINT_LIMIT, Verdict.STOP, qj, lo, "rad", t, tick, f"joint {j + 1}"))
             elif qj > hi:
                 events.append(SafetyEvent(Rule.JOINT_LIMIT, Verdict.STOP, qj, hi, "rad", t, tick, f"joint {j + 1}"))
-        if force_n < m.contact_force_n:
-            self._touch_since_s = math.inf
-        elif self._touch_since_s == math.inf:
-            self._touch_since_s = t
         speed = self._speed.push(t, x, y, z)
         if speed is not None:
-            touching = t - self._touch_since_s >= m.contact_force_sustain_s - 1e-6
-            near = self._phase.in_contact or touching or m.near_patient.contains((x, y, z))
+            near = self._phase.in_contact or force_n >= m.contact_force_n or m.near_patient.contains((x, y, z))
             cap = m.speed_near_patient_m_s if near else m.speed_far_m_s
             if speed > cap * m.speed_stop_factor:
                 events.append(

@@ -48,10 +48,17 @@ class DoubleProbeWorld:
         self.config = self.world.config
         self.T_world_patient = self.world.T_world_patient
         self.robot = _Clock()
+        self._physics_minus_driver_s = 0.0  # the double's physics clock less the driver's, at the last status
 
     def probe_truth(self) -> ProbeTruth:
         status = self.control.status()
-        return ProbeTruth(time.monotonic(), np.asarray(status["T_world_tip"]), float(status["contact_force_n"]))
+        now = time.monotonic()
+        self._physics_minus_driver_s = float(status["time_s"]) - now
+        return ProbeTruth(now, np.asarray(status["T_world_tip"]), float(status["contact_force_n"]))
+
+    def T_world_patient_at(self, t_s: float) -> Any:
+        """Where the breathing patient is at driver time ``t_s``: the double moves it on its physics clock."""
+        return self.world.T_world_patient_at(t_s + self._physics_minus_driver_s)
 
 
 def double_scan_parts(world: SimWorld, config: XArmConfig, mount: ToolMount) -> ScanParts:

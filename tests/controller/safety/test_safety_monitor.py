@@ -2,7 +2,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -213,29 +212,6 @@ def test_far_from_the_patient_the_far_cap_applies() -> None:
     for k in range(60):  # 100 mm/s, 200 mm in front of the surface, no contact
         p = np.array([0.40, 0.0, 0.5 + 0.1 * DT * k])
         assert t.tick(p_m=p).verdict is Verdict.CONTINUE
-
-
-def _fast_approach_far_away(force_n_at: Callable[[int], float]) -> list[Verdict]:
-    """80 ticks of a 50 mm/s approach 200 mm in front of the surface (outside the slow zone), with the F/T reading
-    ``force_n_at(tick)``."""
-    t = Ticker(SafetyMonitor(SafetyConfig()))
-    verdicts = []
-    for k in range(80):
-        p = np.array([0.40, 0.0, 0.5 + 0.05 * DT * k])
-        verdicts.append(t.tick(p_m=p, wrench=pressing(force_n_at(k))).verdict)
-    return verdicts
-
-
-def test_free_air_inertia_spikes_do_not_put_a_fast_approach_under_the_slow_cap() -> None:
-    """The probe's inertia in the arm's servo bursts: 2 N for two ticks now and then, touching nothing."""
-    assert set(_fast_approach_far_away(lambda k: 2.0 if k % 10 in (3, 4) else 0.0)) == {Verdict.CONTINUE}
-
-
-def test_a_lasting_touch_far_from_the_patient_puts_the_approach_under_the_slow_cap_after_20_ms() -> None:
-    touch_at = 30
-    verdicts = _fast_approach_far_away(lambda k: 2.0 if k >= touch_at else 0.0)
-    assert set(verdicts[:touch_at]) == {Verdict.CONTINUE}
-    assert verdicts.index(Verdict.STOP) == touch_at + round(SafetyConfig().motion.contact_force_sustain_s / DT)
 
 
 def test_joint_limit_margin_and_workspace_stop() -> None:
