@@ -28,6 +28,19 @@ STORED_SHAPE = (120, 160)  # rows, columns of a stored frame
 STORED_PIXEL_MM = 0.5
 
 
+def T_probe_stored_image_mm() -> npt.NDArray[np.float64]:
+    """(4, 4) stored-frame pixel (col, row, slice, 1) -> probe frame [mm] (PLUS's "ImageToProbe"): pixel centres,
+    column 0 at probe −x and the centre line on the probe axis, row 0 half a pixel below the face; the slice axis
+    is probe −y, so the map is right-handed (as ``ProbeCalibration.T_probe_image_mm``)."""
+    cols = STORED_SHAPE[1]
+    T = np.zeros((4, 4))
+    T[0, 0], T[0, 3] = STORED_PIXEL_MM, -(cols - 1) / 2.0 * STORED_PIXEL_MM
+    T[2, 1], T[2, 3] = STORED_PIXEL_MM, 0.5 * STORED_PIXEL_MM
+    T[1, 2] = -1.0
+    T[3, 3] = 1.0
+    return T
+
+
 class DetectionError(ControllerError):
     """The detection pipeline failed or did not answer in time."""
 

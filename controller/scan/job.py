@@ -32,7 +32,13 @@ from controller.job import Frame, JobSafetyEvent, JobTick
 from controller.qp import ContactModel
 from controller.robots.base import Action, Observation
 from controller.safety import CommandFilter, FilterLimits, Phase, Rule, SafetyMonitor, Verdict
-from controller.scan.detection import STORED_PIXEL_MM, DetectionError, DetectionResult, make_detection
+from controller.scan.detection import (
+    STORED_PIXEL_MM,
+    DetectionError,
+    DetectionResult,
+    T_probe_stored_image_mm,
+    make_detection,
+)
 from controller.scan.geometry import ScanGeometry, arm_polyline, plan_geometry
 from controller.scan.parts import ScanParts
 from controller.scan.plan import ScanPlan, ScanPlanError
@@ -62,6 +68,7 @@ SAFETY_REPORT_PERIOD_S = 1.0  # a lasting warning is reported at most this often
 DETECTION_LATENCY_S = 0.02  # on the simulated clock: an image's detection is applied this long after it arrived
 POSE_HISTORY_S = 2.0  # longer than any image lag a calibration accepts
 DETECTOR_FRAME_WIDTH_PX = 640.0  # the frame the detection's x_px, y_px refer to (controller.scan.imaging)
+T_PROBE_STORED_IMAGE_MM = T_probe_stored_image_mm()  # a published frame's pixels -> probe [mm]
 TICK_SECTIONS = ("read", "safety", "references", "control", "send", "imaging")  # timed in this order
 PHASE_FOR_SAFETY = {
     ScanPhase.HOME: Phase.IDLE,
@@ -148,6 +155,9 @@ class ScanJob:
         self._stamps = array("d")  # per tick, the len(TICK_SECTIONS) + 1 perf_counter readings around the sections
         self._zero_samples: list[FloatArray] = []
         self._phase_seen = ScanPhase.HOME
+        self.tracked_frames = parts.tracked_frames
+        self._utc_minus_clock_s = 0.0  # the robot clock to UTC, for the tracked frames' stamps (set at start)
+        self._published_state: str | None = None
         self._gain_buffer = self.schedule.buffer() if self.schedule is not None else None
         self._last_detection: DetectionResult | None = None
         self._last_observation: Observation | None = None
@@ -181,6 +191,7 @@ class ScanJob:
         obs = self.robot.get_observation()
         self._last_observation = obs
         self._time_s = obs.time_s
+        self._utc_minus_clock_s = time.time() - obs.time_s
         self.monitor.start(obs.time_s)
         self._set_default_gains()
         self._warm_up(obs)
@@ -262,6 +273,9 @@ class ScanJob:
             self._check_imaging_ready()
         t2 = pc()
         ref = self.procedure.step(obs, self.dt_s)
+        if self.tracked_frames is not None and self.procedure.status.phase.value != self._published_state:
+            self._published_state = self.procedure.status.phase.value
+            self.tracked_frames.state(self._published_state, self._utc_minus_clock_s + obs.time_s)
         self._apply_contact_mode()
         self._apply_gains()
         t3 = pc()
@@ -305,6 +319,9 @@ class ScanJob:
     def close(self) -> None:
         if self._started:
             self._started = False  # once, even if a part's close raises (a robot whose connection is gone)
+            if self.tracked_frames is not None:
+                self.tracked_frames.state(self.procedure.status.phase.value, self._utc_minus_clock_s + self._time_s)
+                self.tracked_frames.close()
             self.detection.close()
             self.ultrasound.close()
             self.robot.disconnect()
@@ -474,8 +491,16 @@ class ScanJob:
                 self.record.detected_offset_mm.append(result.lateral_offset_mm)
             if result.truth is not None and result.truth.lateral_mm is not None:
                 self.record.truth_offset_mm.append(result.truth.lateral_mm)
+        taken_s = result.time_s - self.calibration.lag_s
+        if self.tracked_frames is not None:
+            T_reference_probe = T_world_probe.copy()  # the robot's base is the reference, in mm
+            T_reference_probe[:3, 3] *= 1e3
+            T_reference_image = T_reference_probe @ T_PROBE_STORED_IMAGE_MM
+            self.tracked_frames.frame(
+                result.image, T_reference_image, T_reference_probe, self._utc_minus_clock_s + taken_s
+            )
         return Frame(
-            time_s=result.time_s - self.calibration.lag_s,
+            time_s=taken_s,
             image=result.image,
             T_world_probe=T_world_probe,
             wrench_world=taken.wrench_world,

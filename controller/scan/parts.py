@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 from controller.qp.solvers import QpSolver
 from controller.robots.base import Robot
@@ -18,6 +18,20 @@ from controller.sensing.calibration import ProbeCalibration
 from controller.sensing.region import ScanRegion
 from controller.sensing.surface import SurfaceSource
 from controller.sensing.ultrasound import UltrasoundSource
+from controller.types import FloatArray
+
+
+class TrackedFrameSink(Protocol):
+    """Where the scan's tracked frames go as they are taken, e.g. 3D Slicer (``controller.interop.slicer_stream``).
+    Poses are in the robot's base frame [mm]; times are seconds since 1970. Never blocks the control loop."""
+
+    def frame(
+        self, pixels: Any, T_reference_image_mm: FloatArray, T_reference_probe_mm: FloatArray, time_utc_s: float
+    ) -> None: ...
+
+    def state(self, state: str, time_utc_s: float) -> None: ...
+
+    def close(self) -> None: ...
 
 
 @dataclass(frozen=True)
@@ -30,3 +44,4 @@ class ScanParts:
     detection: DetectionPipeline | None = None  # default: the shipped detector, as ScanPlan.imaging says
     solver: QpSolver | None = None  # default: the controller's configured solver
     wrap_procedure: Callable[[Any], Any] | None = None  # fault injection: a wrapper around the scan procedure
+    tracked_frames: TrackedFrameSink | None = None  # e.g. the robot's 3D Slicer stream, when it is switched on
