@@ -2,7 +2,11 @@
 
 Frames are binned along the patient's cranial axis y (``bin_mm``, by the probe's position). A bin is *covered*
 when at least half of its frames detected a spinous process with a confidence of ``min_confidence`` or more; a
-run of uncovered bins at least ``min_gap_mm`` long inside the imaged spine is a *gap*. With named levels, each
+run of uncovered bins inside the imaged spine is a *gap* when it is at least ``MIN_GAP_MM`` long and, where the
+spinous-process tips around it are known, at least ``GAP_PITCH_SHARE`` of their spacing. Between two processes the
+beam finds no process to detect: in the lumbar spine the interspinous space is 30–45 % of the level pitch (10–15 mm
+of 35 mm, the hard world's population scans), which is anatomy, not a stretch left unimaged; a process that was
+missed leaves a run of about a pitch and more (the spaces on both sides and the process itself). With named levels, each
 level's share of covered bins between the midpoints to its neighbours is given, the levels a gap touches are
 named, and planned levels that no spinous process was found for are listed as missing.
 
@@ -21,6 +25,7 @@ from models.reconstruction.frames import FrameBatch
 
 BIN_MM = 5.0
 MIN_GAP_MM = 10.0
+GAP_PITCH_SHARE = 0.6  # of the local spacing of the tips: shorter uncovered runs are the space between processes
 MIN_CONFIDENCE = 0.5
 MIN_GOOD_SHARE = 0.5
 
@@ -60,7 +65,8 @@ class Coverage:
             "missing_levels": list(self.missing_levels),
             "rule": (
                 f"a {self.bin_mm:g} mm bin is covered when >= {MIN_GOOD_SHARE:.0%} of its frames detected a spinous "
-                f"process with confidence >= {MIN_CONFIDENCE}; gaps are uncovered runs >= {MIN_GAP_MM:g} mm"
+                f"process with confidence >= {MIN_CONFIDENCE}; gaps are uncovered runs >= {MIN_GAP_MM:g} mm and >= "
+                f"{GAP_PITCH_SHARE:g} of the spacing of the spinous-process tips around them"
             ),
         }
 
@@ -74,6 +80,16 @@ def _level_spans(tip_y_mm: np.ndarray) -> list[tuple[float, float]]:
         above = (y + tip_y_mm[k + 1]) / 2 if k < n - 1 else y + (y - tip_y_mm[k - 1]) / 2 if n > 1 else y + 12.0
         spans.append((float(below), float(above)))
     return spans
+
+
+def _local_pitch_mm(tip_y_mm: np.ndarray, y_mm: float) -> float:
+    """The level pitch around ``y_mm``: the median spacing of the tips over the four intervals nearest to it, so a
+    process that was not found (one interval twice as long) does not stretch it; 0 with fewer than two tips."""
+    if tip_y_mm.size < 2:
+        return 0.0
+    spacing = np.diff(tip_y_mm)
+    k = int(np.clip(np.searchsorted(tip_y_mm, y_mm) - 1, 0, spacing.size - 1))  # the interval around y
+    return float(np.median(spacing[max(0, k - 2) : k + 2]))
 
 
 def coverage_map(
@@ -114,7 +130,7 @@ def coverage_map(
                 run_start = i
             elif not uncovered and run_start is not None:
                 low, high = start + run_start * bin_mm, start + i * bin_mm
-                if high - low >= MIN_GAP_MM:
+                if high - low >= max(MIN_GAP_MM, GAP_PITCH_SHARE * _local_pitch_mm(tips, (low + high) / 2)):
                     touched = tuple(
                         str(n) for n, (a, b) in zip(names, spans, strict=True) if n is not None and a < high and b > low
                     )

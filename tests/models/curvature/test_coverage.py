@@ -49,3 +49,31 @@ def test_a_complete_sweep_has_no_gap_and_short_dropouts_do_not_count() -> None:
     good[(y > 50) & (y < 53)] = False  # a 3 mm dropout
     cov = coverage_map(_sweep(y, good))
     assert cov.gaps == () and 0.9 <= cov.share < 1.0  # one 5 mm bin short, no 10 mm gap
+
+
+def _lumbar_sweep(missed_tip: int | None = None) -> tuple[FrameBatch, np.ndarray, list[str]]:
+    """A lumbar sweep at a 35 mm pitch: each process detected over 22 mm, none over the 13 mm between two (the
+    interspinous space, as the hard world's population scans show it); ``missed_tip``: one process never detected."""
+    tips = np.arange(20.0, 200.0, 35.0)
+    y = np.arange(0.0, 200.0, 0.3)
+    good = np.zeros(len(y), bool)
+    for k, tip in enumerate(tips):
+        if k != missed_tip:
+            good |= np.abs(y - tip) <= 11.0
+    found = [k for k in range(len(tips)) if k != missed_tip]
+    names = ["L5", "L4", "L3", "L2", "L1", "T12"]
+    return _sweep(y, good), tips[found], [names[k] for k in found]
+
+
+def test_the_space_between_two_processes_is_not_a_gap() -> None:
+    sweep, tips, names = _lumbar_sweep()
+    cov = coverage_map(sweep, tips, names)
+    assert cov.gaps == () and cov.to_json()["covered"].count("0") >= 8  # bins without a process, yet no gap
+
+
+def test_a_process_that_was_never_detected_is_a_gap() -> None:
+    sweep, tips, names = _lumbar_sweep(missed_tip=2)
+    cov = coverage_map(sweep, tips, names)
+    assert len(cov.gaps) == 1
+    gap = cov.gaps[0]
+    assert gap.from_mm <= 90.0 - 11.0 and gap.to_mm >= 90.0 + 11.0  # around L3's process at 90 mm
