@@ -21,7 +21,9 @@ clinic's mild-heavy mix); the second curve of a double pattern 0.6–1.0 × it, 
 
 **Body**: BMI uniform 16–40 kg/m²; soft-tissue depth over the spinous processes follows it,
 10 + 30·(BMI − 16)/24 mm ± N(0, 4 mm), clipped to 10–40 mm; kyphosis 20°–45°, lordosis 25°–50°, vertebra size
-× U(0.9, 1.1). Physiology (breathing, ribs, sacrum) is left at the phantom model's defaults, which are *on*.
+× U(0.9, 1.1). Physiology is left at the phantom model's defaults: breathing *on*; ribs and the sacrum *off*
+(``models.phantom.spec``: with them the curvature measurement misses its bounds), so the levels are named by
+counting the processes found, not from the twelfth rib and the sacrum (``models.curvature.anchors``).
 """
 
 from __future__ import annotations
