@@ -41,6 +41,8 @@ class UtcDateTime(TypeDecorator[dt.datetime]):
 
 # JSONB on PostgreSQL (indexable, compact); plain JSON text on SQLite.
 JsonDoc = JSON().with_variant(JSONB(), "postgresql")
+# The same for an optional document: None is SQL NULL (not the JSON value null), so "not set" reads as NULL.
+OptionalJsonDoc = JSON(none_as_null=True).with_variant(JSONB(none_as_null=True), "postgresql")
 
 
 def utcnow() -> dt.datetime:

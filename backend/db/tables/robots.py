@@ -6,7 +6,7 @@ from typing import Any
 from sqlalchemy import String, Text
 from sqlalchemy.orm import Mapped, mapped_column
 
-from backend.db.base import Base, JsonDoc, utcnow
+from backend.db.base import Base, JsonDoc, OptionalJsonDoc, utcnow
 from backend.db.tables.enums import RobotKind, db_enum
 
 
@@ -16,6 +16,10 @@ class Robot(Base):
     ``stop_*`` is the latched stop: set when a started scan ends aborted (in the same transaction as the scan's
     end), cleared only by a person's acknowledgement. While it is set no scan or teach session starts on the
     robot. ``stop_scan_id`` names the scan that ended so (no foreign key: scans already reference robots).
+
+    ``slicer_stream`` is the robot's 3D Slicer stream setting (``SlicerStreamSettings``, the fields of
+    ``controller.interop.slicer_stream.SlicerStreamConfig``); NULL until it is first set, and off unless its
+    ``enabled`` is true.
     """
 
     __tablename__ = "robots"
@@ -29,3 +33,4 @@ class Robot(Base):
     stop_latched_at: Mapped[dt.datetime | None]
     stop_reason: Mapped[str | None] = mapped_column(Text)
     stop_scan_id: Mapped[int | None]
+    slicer_stream: Mapped[dict[str, Any] | None] = mapped_column(OptionalJsonDoc)
