@@ -12,6 +12,7 @@ from backend.db.tables import RobotKind
 from backend.errors import AddressNotAllowed
 from backend.schemas.calibrations import CurrentCalibrations
 from backend.schemas.common import Finite, Name64, PublicSchema, Schema, Text500
+from backend.schemas.slicer_stream import SlicerStreamSettings
 from controller import limits
 
 Address = Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9]([A-Za-z0-9.-]{0,252}[A-Za-z0-9])?$")]
@@ -101,6 +102,7 @@ class RobotCreate(Schema):
     kind: RobotKind
     address: Address | None = None
     calibration: Calibration = Field(default_factory=Calibration)
+    slicer_stream: SlicerStreamSettings | None = Field(None, description="3D Slicer stream; absent: off")
 
     @model_validator(mode="after")
     def _address(self) -> Self:
@@ -112,6 +114,9 @@ class RobotUpdate(Schema):
     name: Name64 | None = None
     address: Address | None = None
     calibration: Calibration | None = None
+    slicer_stream: SlicerStreamSettings | None = Field(
+        None, description="3D Slicer stream, the whole setting (fields left out take their defaults); 409 while in use"
+    )
 
 
 RobotActivity = Literal["idle", "scanning", "teaching", "stopped"]
@@ -139,6 +144,9 @@ class RobotPublic(PublicSchema):
     calibration: Calibration
     calibrations: CurrentCalibrations = Field(
         default_factory=CurrentCalibrations, description="summaries of the probe and camera calibrations in use"
+    )
+    slicer_stream: SlicerStreamSettings = Field(
+        default_factory=SlicerStreamSettings, description="3D Slicer stream of the robot's scans (off by default)"
     )
     created_at: dt.datetime
     activity: RobotActivity = "idle"

@@ -29,6 +29,7 @@ from backend.schemas.robots import (
     RobotUpdate,
     StopLatch,
 )
+from backend.schemas.slicer_stream import SlicerStreamSettings
 from backend.services import audit
 
 # Who may create, change and calibrate robots (the API's ``RobotEditor``; the command line checks the same).
@@ -126,6 +127,26 @@ def _refuse_rename_if_calibrated(robot: Robot, name: str) -> None:
         )
 
 
+def slicer_stream_params(robot: Robot) -> dict[str, Any] | None:
+    """What a scan's worker builds its ``SlicerStreamConfig`` from (its fields), or None when the stream is off."""
+    stream = robot.slicer_stream
+    return dict(stream) if stream and stream.get("enabled") else None
+
+
+def _refuse_port_taken(db: Session, robot: Robot, stream: SlicerStreamSettings) -> None:
+    """Two robots scanning at once each open their stream on this machine: one port cannot serve both, and the
+    second scan's stream would fail to open."""
+    if not stream.enabled:
+        return
+    for other in db.scalars(select(Robot).where(Robot.id != robot.id)):
+        theirs = slicer_stream_params(other)
+        if theirs is not None and theirs.get("port") == stream.port:
+            raise Conflict(
+                f"slicer_stream.port={stream.port} is taken: robot {other.name!r} streams to 3D Slicer on it, and "
+                "two robots' streams cannot listen on one port; choose another port"
+            )
+
+
 def public(db: Session, robot: Robot) -> RobotPublic:
     scan_id, session_id = active_scan_id(db, robot.id), recording_session_id(db, robot.id)
     latched = stop_latch_of(robot)
@@ -138,6 +159,7 @@ def public(db: Session, robot: Robot) -> RobotPublic:
             "recording_session_id": session_id,
             "stop_latched": latched,
             "calibrations": current_calibrations(robot),
+            "slicer_stream": robot.slicer_stream or {},
         }
     )
 
@@ -152,15 +174,20 @@ def create(db: Session, body: RobotCreate, by: User) -> RobotPublic:
                 "(a document)",
                 "create the robot first, then submit its calibration with POST /api/v1/robots/{id}/calibrations",
             )
+    stream = None if body.slicer_stream is None else body.slicer_stream.model_dump()
     robot = Robot(
         name=body.name,
         kind=body.kind,
         address=body.address,
         calibration=body.calibration.model_dump(exclude_none=True),
+        slicer_stream=stream,
     )
+    if body.slicer_stream is not None:
+        _refuse_port_taken(db, robot, body.slicer_stream)
     db.add(robot)
     db.flush()
-    audit.record(db, by, "create", "robot", robot.id, {"kind": body.kind.value, "address": body.address})
+    detail = {"kind": body.kind.value, "address": body.address, "slicer_stream": stream}
+    audit.record(db, by, "create", "robot", robot.id, detail)
     db.commit()
     return public(db, robot)
 
@@ -182,7 +209,12 @@ def update(db: Session, robot_id: int, body: RobotUpdate, by: User) -> RobotPubl
         robot.address = changes["address"]
     if calibration is not None:
         robot.calibration = calibration
-    audit.record(db, by, "update", "robot", robot.id, {"fields": sorted(changes)})
+    detail: dict[str, Any] = {"fields": sorted(changes)}
+    if body.slicer_stream is not None:
+        _refuse_port_taken(db, robot, body.slicer_stream)
+        detail["slicer_stream"] = {"from": robot.slicer_stream, "to": body.slicer_stream.model_dump()}
+        robot.slicer_stream = body.slicer_stream.model_dump()
+    audit.record(db, by, "update", "robot", robot.id, detail)
     db.commit()
     return public(db, robot)
 

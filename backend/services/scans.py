@@ -212,6 +212,7 @@ def begin(db: Session, scan_id: int, by: User, *, ceiling_n: float) -> RunPlan:
             "name": robot.name,
             "address": robot.address,
             "calibration": robot.calibration,
+            "slicer_stream": robots.slicer_stream_params(robot),  # None: off
         },
     }
     region = _marked_region(db, scan.id)

@@ -37,12 +37,14 @@ class RobotNotScanReady(ConfigError):
 
 @dataclass(frozen=True)
 class RobotRecord:
-    """What the backend knows of a robot (``robots`` table): its kind, name, address and calibrations."""
+    """What the backend knows of a robot (``robots`` table): its kind, name, address and calibrations, and its 3D
+    Slicer stream (``SlicerStreamConfig``'s fields; None: off)."""
 
     kind: str
     name: str = "sim"
     address: str | None = None
     calibration: dict[str, Any] = field(default_factory=dict)
+    slicer_stream: dict[str, Any] | None = None
 
     @classmethod
     def from_params(cls, params: dict[str, Any] | None) -> RobotRecord:
@@ -50,7 +52,14 @@ class RobotRecord:
         kind = params.get("kind", "sim")
         if kind not in ROBOT_KINDS:
             raise ConfigError(f"robot.kind={kind!r} is not known; allowed: {', '.join(ROBOT_KINDS)}")
-        return cls(kind, params.get("name") or kind, params.get("address"), dict(params.get("calibration") or {}))
+        stream = params.get("slicer_stream")
+        return cls(
+            kind,
+            params.get("name") or kind,
+            params.get("address"),
+            dict(params.get("calibration") or {}),
+            None if stream is None else dict(stream),
+        )
 
     def probe_calibration(self) -> ProbeCalibration | None:
         return _calibration(self, "probe", ProbeCalibration)
