@@ -1,5 +1,6 @@
 """``sonospine robots calibration add|list``: a technician stores the file ``sonospine calibrate`` wrote in the
-robot's record, on the configured database directly (as ``sonospine users``), through the same service as the API."""
+robot's record; ``sonospine robots slicer``: switches the robot's 3D Slicer stream on or off. Both on the configured
+database directly (as ``sonospine users``), through the same services as the API."""
 
 from __future__ import annotations
 
@@ -71,3 +72,53 @@ def list_(robot: str = typer.Argument(..., help="The robot's name.")) -> None:
             "by": item.created_by,
         }
         typer.echo(json.dumps(line))
+
+
+@app.command("slicer")
+def slicer(
+    robot: str = typer.Argument(..., help="The robot's name, as the console lists it."),
+    on: bool | None = typer.Option(None, "--on/--off", help="Stream the robot's scans to 3D Slicer, or not."),
+    port: int | None = typer.Option(None, "--port", help="TCP port Slicer connects to (1024–65535)."),
+    host: str | None = typer.Option(None, "--host", help="Address to listen on (default 127.0.0.1, loopback)."),
+    allow_remote: bool | None = typer.Option(
+        None,
+        "--allow-remote/--loopback-only",
+        help="Allow a non-loopback host: OpenIGTLink has no authentication and a patient's images leave the machine.",
+    ),
+    by: str | None = typer.Option(None, "--by", help="Your account (admin or technician), to make a change."),
+) -> None:
+    """Show the robot's 3D Slicer stream setting, or change it (--on/--off, --port, --host, --allow-remote) as
+    ``--by``; what is not given stays as it is. Refused, with nothing changed, while the robot scans or teaches."""
+    from pydantic import ValidationError
+
+    from backend.errors import BackendError
+    from backend.schemas.robots import RobotUpdate
+    from backend.services import robots
+
+    given = {"enabled": on, "port": port, "host": host, "allow_remote": allow_remote}
+    changes = {k: v for k, v in given.items() if v is not None}
+    with _sessions()() as db:
+        try:
+            record = robots.load_by_name(db, robot)
+            current = robots.public(db, record).slicer_stream
+            if changes:
+                if by is None:
+                    raise typer.BadParameter("name your account to make a change", param_hint="--by")
+                update = RobotUpdate.model_validate({"slicer_stream": current.model_dump() | changes})
+                current = robots.update(db, record.id, update, robots.editor(db, by)).slicer_stream
+        except ValidationError as e:
+            typer.echo(f"error: {_refusal(e)}", err=True)
+            raise typer.Exit(1) from e
+        except BackendError as e:
+            typer.echo(f"error: {e.message}", err=True)
+            raise typer.Exit(1) from e
+    typer.echo(json.dumps({"robot": robot, "slicer_stream": current.model_dump()}))
+
+
+def _refusal(error: Any) -> str:
+    """A refused setting as the API words it: the field, what is allowed, the value given."""
+    parts = []
+    for e in error.errors():
+        field = ".".join(str(p) for p in e["loc"])
+        parts.append(f"{field}: {str(e['msg']).removeprefix('Value error, ')} (got {e['input']!r})")
+    return "; ".join(parts)

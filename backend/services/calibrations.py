@@ -21,7 +21,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from backend.db.tables import CalibrationKind, Robot, RobotCalibration, User
-from backend.errors import CalibrationRefused, Forbidden, NotFound, RobotBusy
+from backend.errors import CalibrationRefused, RobotBusy
 from backend.schemas.calibrations import CalibrationSummary, RobotCalibrationPublic
 from backend.schemas.common import Page
 from backend.services import audit, robots
@@ -151,18 +151,8 @@ def submit(db: Session, robot_id: int, document: object, by: User) -> RobotCalib
 
 
 def submitter(db: Session, username: str) -> User:
-    """The account a submission from the command line is made as: it must exist, be active and be allowed to edit
-    robots, as through the API (the audit trail names a person, not a shell)."""
-    user = db.scalar(select(User).where(User.username == username))
-    if user is None:
-        raise NotFound("user", username)
-    allowed = ", ".join(r.value for r in robots.ROBOT_EDITORS)
-    if not user.is_active or user.role not in robots.ROBOT_EDITORS:
-        raise Forbidden(
-            f"user {username!r} ({user.role.value}{'' if user.is_active else ', deactivated'}) may not calibrate "
-            f"robots; allowed: an active account of role {allowed}"
-        )
-    return user
+    """The account a submission from the command line is made as (see ``robots.editor``)."""
+    return robots.editor(db, username, "calibrate robots")
 
 
 def _public(row: RobotCalibration, username: str | None) -> RobotCalibrationPublic:

@@ -18,7 +18,7 @@ from backend.db.tables import (
     SessionState,
     User,
 )
-from backend.errors import Conflict, InUse, InvalidInput, NotFound, RobotBusy, RobotNotReady
+from backend.errors import Conflict, Forbidden, InUse, InvalidInput, NotFound, RobotBusy, RobotNotReady
 from backend.schemas.calibrations import CalibrationSummary, CurrentCalibrations
 from backend.schemas.common import Page
 from backend.schemas.robots import (
@@ -41,6 +41,21 @@ def load_by_name(db: Session, name: str) -> Robot:
     if robot is None:
         raise NotFound("robot", name)
     return robot
+
+
+def editor(db: Session, username: str, doing: str = "change robots") -> User:
+    """The account a change from the command line is made as: it must exist, be active and be allowed to edit
+    robots, as through the API (the audit trail names a person, not a shell)."""
+    user = db.scalar(select(User).where(User.username == username))
+    if user is None:
+        raise NotFound("user", username)
+    allowed = ", ".join(r.value for r in ROBOT_EDITORS)
+    if not user.is_active or user.role not in ROBOT_EDITORS:
+        raise Forbidden(
+            f"user {username!r} ({user.role.value}{'' if user.is_active else ', deactivated'}) may not {doing}; "
+            f"allowed: an active account of role {allowed}"
+        )
+    return user
 
 
 def load(db: Session, robot_id: int) -> Robot:

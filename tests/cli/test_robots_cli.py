@@ -12,7 +12,7 @@ import pytest
 from typer.testing import CliRunner
 
 from backend.db.engine import make_engine, make_session_factory
-from backend.db.tables import Robot, RobotKind, Role, User
+from backend.db.tables import AuditEvent, Robot, RobotKind, Role, User
 from cli.app import app
 from controller.sensing.calibration import ProbeCalibration, camera_calibration
 from controller.worker.rig import RobotRecord
@@ -44,7 +44,12 @@ def _robot(url: str) -> dict[str, Any]:
     engine = make_engine(url)
     with make_session_factory(engine)() as db:
         robot = db.query(Robot).one()
-        record = {"kind": robot.kind.value, "name": robot.name, "calibration": robot.calibration}
+        record = {
+            "kind": robot.kind.value,
+            "name": robot.name,
+            "calibration": robot.calibration,
+            "slicer_stream": robot.slicer_stream,
+        }
     engine.dispose()
     return record
 
@@ -96,3 +101,47 @@ def test_another_robots_file_or_a_reader_is_refused_and_nothing_is_stored(databa
     assert unknown.exit_code == 1 and "'bay-9' does not exist" in unknown.output
     assert _robot(database)["calibration"] == {}
     assert runner.invoke(app, ["robots", "calibration", "list", "bay-1"]).output == ""
+
+
+def _slicer(*args: str) -> Any:
+    return CliRunner().invoke(app, ["robots", "slicer", "bay-1", *args])
+
+
+def test_slicer_switches_the_robots_stream_and_keeps_what_is_not_given(database: str) -> None:
+    shown = _slicer()
+    assert shown.exit_code == 0, shown.output
+    assert json.loads(shown.output)["slicer_stream"]["enabled"] is False, "a robot never set is off"
+    on = _slicer("--on", "--port", "18950", "--by", "tech")
+    assert on.exit_code == 0, on.output
+    assert json.loads(on.output)["slicer_stream"] == {
+        "enabled": True,
+        "allow_remote": False,
+        "host": "127.0.0.1",
+        "port": 18950,
+        "image_device": "Image_Reference",
+        "probe_device": "ProbeToReference",
+        "state_device": "ScanState",
+    }
+    off = _slicer("--off", "--by", "tech")
+    assert off.exit_code == 0 and json.loads(off.output)["slicer_stream"]["port"] == 18950, "the port stays"
+    engine = make_engine(database)
+    with make_session_factory(engine)() as db:
+        stored = db.query(Robot).one().slicer_stream
+        audited = [e.detail["slicer_stream"]["to"]["enabled"] for e in db.query(AuditEvent).order_by(AuditEvent.id)]
+    engine.dispose()
+    assert stored is not None and stored["enabled"] is False and stored["port"] == 18950
+    assert audited == [True, False], "each change is audited as the account named by --by"
+
+
+def test_slicer_refuses_a_bad_setting_a_reader_and_a_change_without_an_account(database: str) -> None:
+    port = _slicer("--on", "--port", "80", "--by", "tech")
+    assert port.exit_code == 1 and "slicer_stream.port: a TCP port 1024–65535" in port.output, port.output
+    remote = _slicer("--on", "--host", "10.0.0.7", "--by", "tech")
+    assert remote.exit_code == 1 and "slicer_stream.host" in remote.output and "allow_remote" in remote.output
+    reader = _slicer("--on", "--by", "doc")
+    assert reader.exit_code == 1 and "may not change robots" in reader.output
+    nobody = _slicer("--on")
+    assert nobody.exit_code == 2 and "--by" in nobody.output
+    assert _robot(database)["slicer_stream"] is None, "nothing was changed"
+    allowed = _slicer("--on", "--host", "0.0.0.0", "--allow-remote", "--by", "tech")
+    assert allowed.exit_code == 0 and json.loads(allowed.output)["slicer_stream"]["host"] == "0.0.0.0"
