@@ -1,6 +1,6 @@
 // Robots: simulated or xArm, what each is doing, a stop that is always accepted, a latched stop to acknowledge
 // (after an aborted scan nothing starts on the robot until a person does), and (technicians) adding one and
-// editing what was measured on it (its calibration).
+// editing what was measured on it (its calibration) and switching its 3D Slicer stream on or off.
 
 import { ApiError, get, patch, post, session } from "../api.js";
 import { announce, clearErrors, confirmDialog, field, fmt, fmtDateTime, h, pageTitle, showApiError, stopSummary, table } from "../ui.js";
@@ -60,6 +60,45 @@ function calibrationEditor(robot, onSaved) {
     try {
       await patch(`/robots/${robot.id}`, { calibration });
       announce(`Calibration of ${robot.name} saved`);
+      await onSaved();
+    } catch (error) {
+      showApiError(form, error);
+    }
+  });
+  return form;
+}
+
+/** The robot's 3D Slicer stream in a few words: "off", or where Slicer connects and whether that is this machine only. */
+function slicerStreamText(robot) {
+  const s = robot.slicer_stream;
+  if (!s || !s.enabled) return "off";
+  const where = s.host.includes(":") ? `[${s.host}]:${s.port}` : `${s.host}:${s.port}`;
+  return `on — ${where} (${s.allow_remote ? "remote allowed: the images leave this machine" : "loopback"})`;
+}
+
+/** Switch one robot's 3D Slicer stream on or off and set its port; the rest of the setting is sent as it is. */
+function slicerStreamEditor(robot, onSaved) {
+  const current = robot.slicer_stream;
+  const enabled = h("input", { type: "checkbox", id: `slicer-enabled-${robot.id}`, name: "enabled", checked: current.enabled });
+  const port = field({ label: "Port", name: "port", type: "number", min: 1024, max: 65535, step: 1, value: current.port, help: "TCP port 3D Slicer's OpenIGTLinkIF connects to as a client, 1024–65535 (PLUS Server takes 18944)" });
+  const form = h(
+    "form",
+    { class: "card", novalidate: true, "aria-label": `3D Slicer stream of ${robot.name}` },
+    h("h2", {}, `3D Slicer stream of ${robot.name}`),
+    h("p", {}, `Now: ${slicerStreamText(robot)}. Scans on this robot send their tracked frames to 3D Slicer (OpenIGTLink) while the stream is on. OpenIGTLink has no authentication, so ${current.allow_remote ? `this robot's stream may listen on ${current.host}, off this machine (set through the API)` : `the stream listens on ${current.host}, this machine only`}.`),
+    h("div", { class: "field", dataset: { field: "enabled" } }, enabled, h("label", { for: enabled.id }, "Stream scans to 3D Slicer"), h("div", { class: "error", role: "alert" })),
+    port,
+    h("p", { class: "form-error", role: "alert" }),
+    h("button", { type: "submit", class: "primary" }, "Save stream setting"),
+  );
+  form.addEventListener("submit", async (event) => {
+    event.preventDefault();
+    clearErrors(form);
+    const slicer_stream = { ...current, enabled: enabled.checked, port: Number(port.input.value) };
+    try {
+      await patch(`/robots/${robot.id}`, { slicer_stream });
+      announce(`3D Slicer stream of ${robot.name} ${slicer_stream.enabled ? "on" : "off"}`);
+      form.remove(); // the table shows the new setting
       await onSaved();
     } catch (error) {
       showApiError(form, error);
@@ -140,7 +179,7 @@ export async function render(main) {
   const role = session.load().role;
   const canEdit = role === "admin" || role === "technician";
   const list = h("div", { id: "robot-list" });
-  const editor = h("div", { id: "calibration-editor" });
+  const editor = h("div", { id: "calibration-editor" }); // the calibration or the stream form of one robot
   main.append(pageTitle("Robots"), list, editor);
 
   async function load() {
@@ -151,6 +190,17 @@ export async function render(main) {
         { label: "Name", cell: (r) => r.name },
         { label: "Kind", cell: (r) => (r.kind === "sim" ? "simulation" : "xArm 6") },
         { label: "Connection", cell: connection },
+        {
+          label: "3D Slicer stream",
+          cell: (r) => h("span", {}, slicerStreamText(r), ...(canEdit
+            ? [" · ", h("button", {
+              type: "button",
+              class: "link",
+              "aria-label": `Edit the 3D Slicer stream of ${r.name}`,
+              onclick: () => editor.replaceChildren(slicerStreamEditor(r, load)),
+            }, "edit")]
+            : [])),
+        },
         { label: "Activity", cell: (r) => h("span", { class: `badge state-${BADGE[r.activity] || "running"}` }, r.activity) },
         { label: "Now", cell: (r) => (r.active_scan_id ? h("a", { href: `/scans/${r.active_scan_id}/live` }, `scan #${r.active_scan_id}`) : r.recording_session_id ? h("a", { href: `/demonstrations/${r.recording_session_id}` }, `teach session #${r.recording_session_id}`) : r.stop_latched ? stopSummary(r.stop_latched) : "—") },
         {
