@@ -86,7 +86,7 @@ function slicerStreamEditor(robot, onSaved) {
     { class: "card", novalidate: true, "aria-label": `3D Slicer stream of ${robot.name}` },
     h("h2", {}, `3D Slicer stream of ${robot.name}`),
     h("p", {}, `Now: ${slicerStreamText(robot)}. Scans on this robot send their tracked frames to 3D Slicer (OpenIGTLink) while the stream is on. OpenIGTLink has no authentication, so ${current.allow_remote ? `this robot's stream may listen on ${current.host}, off this machine (set through the API)` : `the stream listens on ${current.host}, this machine only`}.`),
-    h("div", { class: "field", dataset: { field: "enabled" } }, enabled, h("label", { for: enabled.id }, "Stream scans to 3D Slicer"), h("div", { class: "error", role: "alert" })),
+    h("div", {}, enabled, " ", h("label", { for: enabled.id }, "Stream scans to 3D Slicer")),
     port,
     h("p", { class: "form-error", role: "alert" }),
     h("button", { type: "submit", class: "primary" }, "Save stream setting"),
