@@ -10,7 +10,7 @@ from typing import Any
 from fastapi.testclient import TestClient
 
 from backend.api.state import AppState
-from backend.db.tables import Role, User
+from backend.db.tables import DemonstrationSession, Role, SessionState, SubjectKind, User
 from backend.services import scans
 from controller.interop.slicer_stream import SlicerStreamConfig
 from controller.worker.rig import RobotRecord
@@ -113,6 +113,25 @@ def test_only_who_may_edit_robots_changes_it_and_never_while_it_scans(
     busy = _patch(client, robot_id, {"enabled": False}, actors[Role.admin].headers)
     assert busy.status_code == 409 and busy.json()["code"] == "robot_busy", busy.text
     assert _stream(client, robot_id, actors[Role.admin].headers)["enabled"] is True
+
+
+def test_it_is_not_changed_while_the_robot_teaches(
+    client: TestClient, state: AppState, seeded: dict[str, int], actors: dict[Role, Actor]
+) -> None:
+    with state.sessions() as db:
+        db.add(
+            DemonstrationSession(
+                robot_id=seeded["robot"],
+                technician_id=actors[Role.technician].user_id,
+                subject_kind=SubjectKind.phantom,
+                phantom_name="parametric-back",
+                state=SessionState.recording,
+            )
+        )
+        db.commit()
+    busy = _patch(client, seeded["robot"], {"enabled": True}, actors[Role.technician].headers)
+    assert busy.status_code == 409 and busy.json()["code"] == "robot_busy", busy.text
+    assert _stream(client, seeded["robot"], actors[Role.technician].headers)["enabled"] is False
 
 
 def test_each_change_is_audited_with_what_it_was_and_what_it_became(
