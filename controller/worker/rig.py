@@ -7,11 +7,12 @@ simulated world (``controller.world``) and hardware drivers; the scan job never 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
 from controller.errors import CalibrationError, ConfigError, RegionError
+from controller.interop.slicer_stream import SlicerStream, SlicerStreamConfig, open_slicer_stream
 from controller.robots.config import ROBOT_KINDS
 from controller.scan.parts import ScanParts
 from controller.scan.plan import ScanPlan
@@ -102,14 +103,30 @@ def scan_parts(
                 "scan on the sim robot: no phantom on its table (set the worker's job_params.phantom_dir)"
             )
         sim = SimWorld(WorldConfig.from_json(Path(phantom_dir), world))
-        return sim_scan_parts(
+        parts = sim_scan_parts(
             sim,
             robot=robot.name,
             probe_calibration=robot.probe_calibration(),
             camera_calibration=robot.camera_calibration(),
             region=region,
         )
+        return replace(parts, tracked_frames=tracked_frames_out(robot))
     raise RobotNotScanReady(f"robot kind {robot.kind!r} has no scan parts yet")  # pragma: no cover
+
+
+def slicer_stream_config(robot: RobotRecord) -> SlicerStreamConfig:
+    """The robot's 3D Slicer stream as its record sets it (off when never set); bad settings name the field."""
+    try:
+        return SlicerStreamConfig(**(robot.slicer_stream or {}))
+    except TypeError as error:
+        setting = robot.slicer_stream
+        raise ConfigError(f"robot {robot.name!r}: slicer_stream {setting!r} is not usable: {error}") from None
+
+
+def tracked_frames_out(robot: RobotRecord) -> SlicerStream | None:
+    """Where the scan's tracked frames go: the robot's Slicer stream when it is switched on (a listening server the
+    scan closes when it ends), else nowhere."""
+    return open_slicer_stream(slicer_stream_config(robot))
 
 
 def depth_snapshot(
@@ -161,6 +178,7 @@ def scan_job(params: dict[str, Any]) -> RecordedScan:
     plan = ScanPlan(**plan_fields)
     robot = RobotRecord.from_params(params.get("robot"))
     check_scan_ready(robot.kind)  # refused before anything starts, not after
+    slicer_stream_config(robot)  # likewise a stream setting that cannot be used
     region = region_from_json(params["region"]) if params.get("region") else None
     phantom_dir = Path(params["phantom_dir"]) if params.get("phantom_dir") else None
     world = dict(params.get("world") or {})
