@@ -24,6 +24,9 @@ class ControllerConfig:
     force_kp: float = 1.0  # [N/N]
     force_ki_per_s: float = 50.0  # [1/s]
     force_weight: float = 1.0
+    # The motion tasks are planned under the contact force the F/T sensor measures, not the one commanded, so a
+    # force transient (a patient who moves) yields the probe along the normal, not sideways (controller.qp.builder).
+    motion_under_measured_force: bool = True
     # Inner loop (13).
     force_max_n: float = 25.0  # upper bound on the commanded normal force in (11b)
     solver: str = "daqp"

@@ -71,6 +71,9 @@ class ForceMotionController:
         )
         self.force = ContactForceTask(c.force_kp, c.force_ki_per_s, c.force_weight, gains=GAINS.force.of(self.gains))
         self.motion_tasks: tuple[MotionTask, ...] = (self.posture, self.position, self.orientation)
+        # Plan the motion tasks under the measured normal force (``controller.qp.builder``); the scan turns it off
+        # when the safety layer stops on a sensor rule (the reading is then what failed).
+        self.plan_under_measured_force = c.motion_under_measured_force
         self.set_contact(contact)
 
     @property
@@ -132,7 +135,8 @@ class ForceMotionController:
             self._outer_loop_compiled(ctx)
         else:
             self._outer_loop_tasks(ctx)
-        problem = self.builder.build(dyn, self._v_motion, self.force.command, self._friction_per_n)
+        measured_n = float(self.force.measured[0]) if self.plan_under_measured_force and self.contact.n_c else None
+        problem = self.builder.build(dyn, self._v_motion, self.force.command, self._friction_per_n, measured_n)
         solution = self.solver.solve(problem)
         if not solution.status.ok:
             raise QpError(

@@ -4,9 +4,18 @@ Both compute, from the model terms, the motion tasks' rows (S, d), v*, the weigh
 
     J_c = B_cᵀ J_E,   J̇_c q̇ = B_cᵀ J̇_E q̇,   W_c = B_c − μ ŝ e_nᵀ (friction folded into the wrench map)
     X = [M⁻¹, M⁻¹ J_Eᵀ W_c],   Γ = −M⁻¹ h,   q̈ = X u + Γ
+    E = J_c X,   e = −(J_c Γ + J̇_c q̇)
+    with a measured normal force f_m (``f_normal_n``): Γ ← Γ + M⁻¹ J_Eᵀ W_c e₁ f_m and X's normal column ← 0
     A = S X,   b = S Γ + d − v*
     H = Aᵀ W A + diag(0, w_f) + ε I,   g = Aᵀ W b − [0; w_f v*_f]
-    E = J_c X,   e = −(J_c Γ + J̇_c q̇)
+
+The contact row E u = e is the same either way. With f_m the motion tasks' rows predict the acceleration under the
+normal force the skin applies now (the F/T reading) instead of under the one the QP commands: the QP then chooses
+the torque that holds the probe's lateral position and orientation against that force, while along the normal the
+acceleration is J_c M⁻¹ J_Eᵀ W_c (f_m − f_c), the force error through the arm's own mobility (what the contact row
+leaves the normal with when the skin does not push with exactly f_c). Without f_m a force error also accelerates the
+tip sideways and tips it (the operational-space inertia couples them; ``controller.qp.builder`` has numbers). The
+face contact's moments stay as commanded.
 
 Why two: each numpy call on these 6–12 element arrays costs ~0.7 µs of interpreter overhead and the assembly
 needs about twenty of them (~15 µs), a third of the 50 µs tick budget; the numba kernel does the same ~1,500
@@ -74,10 +83,13 @@ def assemble_numpy(
     w_motion: FloatArray,
     v_force: FloatArray,
     w_force: FloatArray,
+    f_normal_n: float,
+    measured: bool,
     regularization: float,
     out: AssemblyBuffers,
 ) -> None:
-    """The reference implementation (see the module docstring for the equations)."""
+    """The reference implementation (see the module docstring for the equations). ``f_normal_n`` is the measured
+    normal force [N]; it is used only when ``measured`` is true."""
     n, n_c = M_inv.shape[0], B_c.shape[1]
     W_c = B_c.copy()
     if n_c:
@@ -85,6 +97,11 @@ def assemble_numpy(
     J_c = B_c.T @ J_local
     X = np.hstack([M_inv, M_inv @ J_local.T @ W_c])
     Gamma = -M_inv @ h
+    out.E[:] = J_c @ X
+    out.e[:] = -(J_c @ Gamma + B_c.T @ dJdq_local)
+    if measured and n_c:
+        Gamma = Gamma + X[:, n] * f_normal_n
+        X[:, n] = 0.0
     A = S @ X
     b = S @ Gamma + d - v_motion
     H = (A.T * w_motion) @ A + regularization * np.eye(n + n_c)
@@ -95,8 +112,6 @@ def assemble_numpy(
     out.Gamma[:] = Gamma
     out.H[:] = H
     out.g[:] = g
-    out.E[:] = J_c @ X
-    out.e[:] = -(J_c @ Gamma + B_c.T @ dJdq_local)
 
 
 @numba.njit(cache=True)
@@ -113,6 +128,8 @@ def _assemble_kernel(
     w_m: FloatArray,
     v_f: FloatArray,
     w_f: FloatArray,
+    f_m: float,
+    measured: bool,
     reg: float,
     X_T: FloatArray,
     Gamma: FloatArray,
@@ -156,6 +173,20 @@ def _assemble_kernel(
             for i in range(n):
                 s += JW_T[k, i] * M_inv[i, j]
             X_T[n + k, j] = s
+    for k in range(n_c):  # the constraint E u = e, from the commanded-force X and Γ
+        for c in range(nu):
+            s = 0.0
+            for i in range(n):
+                s += J_c[k, i] * X_T[c, i]
+            E[k, c] = s
+        s = 0.0
+        for i in range(n):
+            s += J_c[k, i] * Gamma[i]
+        e[k] = -(s + dJdq_c[k])
+    if measured and n_c:  # the motion rows under the measured normal force: Γ += M⁻¹ J_Eᵀ W_c e₁ f_m, X's column 0
+        for j in range(n):
+            Gamma[j] += X_T[n, j] * f_m
+            X_T[n, j] = 0.0
     for r in range(m):  # A = S X, b = S Γ + d − v*
         for c in range(nu):
             s = 0.0
@@ -178,18 +209,9 @@ def _assemble_kernel(
         for r in range(m):
             s += A[r, a] * w_m[r] * b[r]
         g[a] = s
-    for k in range(n_c):  # the force rows [0, I] and the constraint E u = e
+    for k in range(n_c):  # the force rows [0, I]
         H[n + k, n + k] += w_f[k]
         g[n + k] -= w_f[k] * v_f[k]
-        for c in range(nu):
-            s = 0.0
-            for i in range(n):
-                s += J_c[k, i] * X_T[c, i]
-            E[k, c] = s
-        s = 0.0
-        for i in range(n):
-            s += J_c[k, i] * Gamma[i]
-        e[k] = -(s + dJdq_c[k])
 
 
 def assemble_compiled(
@@ -205,6 +227,8 @@ def assemble_compiled(
     w_motion: FloatArray,
     v_force: FloatArray,
     w_force: FloatArray,
+    f_normal_n: float,
+    measured: bool,
     regularization: float,
     out: AssemblyBuffers,
 ) -> None:
@@ -222,6 +246,8 @@ def assemble_compiled(
         w_motion,
         v_force,
         w_force,
+        float(f_normal_n),
+        bool(measured),
         regularization,
         out.X_T,
         out.Gamma,

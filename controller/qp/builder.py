@@ -11,6 +11,16 @@ The objective ‖A u + b − v*‖²_W becomes H = AᵀWA, g = AᵀW(b − v*). 
 J_c q̈ + J̇_c q̇ = 0 (the paper's (4b)/(11e)/(13) print q̇ and q̈ swapped) becomes E u = e with E = J_c X and
 e = −J_c Γ − J̇_c q̇. The cone C f_c <= 0 of (11c) and the bounds of (11b) complete it. All arrays are
 preallocated; ``build`` allocates nothing per tick. The arithmetic lives in ``controller.qp.assemble``.
+
+The rigid contact row says what the normal does if the skin pushes with exactly f_c; a soft, moving back does not,
+and the difference f_m − f_c (f_m measured) accelerates the tip through the arm's operational-space mobility
+J M⁻¹ J_Eᵀ, which at the scan pose turns a push along the probe axis into 1.6 times as much sideways acceleration
+(and a tilt) as along the axis. Given f_m (``build(..., normal_force_measured_n=)``), the motion tasks' rows are
+written under the measured normal force (Γ takes M⁻¹ J_Eᵀ W_c e₁ f_m, X's normal-force column is zero): the QP then
+spends torque holding the lateral position and the orientation against the force actually there, and the force
+error moves the probe along the normal only. The contact row is unchanged, so the normal still sees
+J_c M⁻¹ J_Eᵀ W_c (f_m − f_c), the force loop's plant as before. Only the measured normal force enters, times the
+friction model's W_c: no measured friction is fed back (the one-tick loop above).
 """
 
 from __future__ import annotations
@@ -39,6 +49,7 @@ class InverseDynamicsQp:
         if force_max_n <= 0:
             raise ConfigError(f"force_max_n={force_max_n} N is not allowed; it must be positive")
         self.n, self.contact, self.m = n, contact, m_motion
+        self.force_max_n = force_max_n
         n_c = contact.n_c
         self.nu = n + n_c
         self.problem = p = QpProblem(self.nu, contact.C.shape[0], n_c)
@@ -64,7 +75,8 @@ class InverseDynamicsQp:
 
     @property
     def X(self) -> FloatArray:
-        """(n, n + n_c) q̈ = X u + Γ at the last build."""
+        """(n, n + n_c) q̈ = X u + Γ at the last build (under the measured force, if one was given: then the
+        normal column is zero and Γ holds the measured force's part)."""
         return self.buffers.X_T.T
 
     @property
@@ -106,12 +118,21 @@ class InverseDynamicsQp:
         v_star_motion: FloatArray,
         v_star_force: FloatArray,
         friction_per_n_tip: FloatArray,
+        normal_force_measured_n: float | None = None,
     ) -> QpProblem:
         """Assemble H, g, E, e from the model terms and the rows in ``S``/``d`` (written by the tasks).
 
         ``friction_per_n_tip`` (3,) is −μ ŝ in frame E: the friction force on the probe per newton of normal force.
+        ``normal_force_measured_n``: the normal force the F/T sensor measures [N]; given, the motion tasks' rows
+        predict the acceleration under it rather than under the commanded one (``controller.qp.assemble``). It is
+        clamped to what the QP may command itself, [0, force_max_n]: a reading beyond that (a saturated or faulty
+        sensor) must not become a torque.
         """
         self._friction_last = friction_per_n_tip
+        measured = normal_force_measured_n is not None and self.contact.n_c > 0
+        f_normal_n = 0.0
+        if measured:
+            f_normal_n = min(max(float(normal_force_measured_n), 0.0), self.force_max_n)  # type: ignore[arg-type]
         self._assemble(
             dyn.M_inv,
             dyn.h,
@@ -125,6 +146,8 @@ class InverseDynamicsQp:
             self._w_motion,
             v_star_force,
             self._w_force,
+            f_normal_n,
+            measured,
             self.regularization,
             self.buffers,
         )

@@ -30,7 +30,7 @@ from controller.guidance.normal import NormalCorrection
 from controller.job import Frame, JobSafetyEvent, JobTick
 from controller.qp import ContactModel
 from controller.robots.base import Action, Observation
-from controller.safety import CommandFilter, FilterLimits, Phase, SafetyMonitor, Verdict
+from controller.safety import CommandFilter, FilterLimits, Phase, Rule, SafetyMonitor, Verdict
 from controller.scan.detection import STORED_PIXEL_MM, DetectionError, DetectionResult, make_detection
 from controller.scan.geometry import ScanGeometry, arm_polyline, plan_geometry
 from controller.scan.parts import ScanParts
@@ -61,6 +61,10 @@ SAFETY_REPORT_PERIOD_S = 1.0  # a lasting warning is reported at most this often
 DETECTION_LATENCY_S = 0.02  # on the simulated clock: an image's detection is applied this long after it arrived
 POSE_HISTORY_S = 2.0  # longer than any image lag a calibration accepts
 DETECTOR_FRAME_WIDTH_PX = 640.0  # the frame the detection's x_px, y_px refer to (controller.scan.imaging)
+# Stops that say the F/T reading itself is wrong (the controller then stops planning the motion under it).
+SENSOR_RULES = frozenset(
+    {Rule.SENSOR_NONFINITE, Rule.SENSOR_STALE, Rule.SENSOR_SATURATED, Rule.SENSOR_BIAS, Rule.ZERO_CHECK_MISSING}
+)
 TICK_SECTIONS = ("read", "safety", "references", "control", "send", "imaging")  # timed in this order
 PHASE_FOR_SAFETY = {
     ScanPhase.HOME: Phase.IDLE,
@@ -300,6 +304,9 @@ class ScanJob:
             request = self.monitor.stop_request
             reason = f"safety: {request.reason.value} ({request.detail})" if request is not None else "safety stop"
             self.procedure.request_stop(reason)
+            if request is None or request.reason in SENSOR_RULES:
+                # The F/T reading is what failed: the controlled stop plans on the commanded force alone.
+                self.controller.plan_under_measured_force = False
         self.procedure.hold(decision.verdict is Verdict.HOLD)
         return decision
 

@@ -11,11 +11,12 @@ from controller.qp.assemble import AssemblyBuffers, assemble_compiled, assemble_
 from tests.controller.conftest import random_configuration
 
 
+@pytest.mark.parametrize("measured", [False, True], ids=["commanded-force", "measured-force"])
 @pytest.mark.parametrize(
     "contact", [ContactModel.free(), ContactModel.normal(0.3), ContactModel.face(0.2)], ids=lambda c: c.name
 )
 def test_kernel_matches_the_numpy_reference(
-    arm_model: ArmModel, rng: np.random.Generator, contact: ContactModel
+    arm_model: ArmModel, rng: np.random.Generator, contact: ContactModel, measured: bool
 ) -> None:
     n, n_c, m = 6, contact.n_c, 11
     for _ in range(5):
@@ -34,6 +35,8 @@ def test_kernel_matches_the_numpy_reference(
             rng.uniform(0.1, 2, m),
             rng.normal(size=n_c),
             rng.uniform(0.1, 2, n_c),
+            float(rng.normal(5.0, 2.0)),
+            measured,
             1e-9,
         )
         outs = []

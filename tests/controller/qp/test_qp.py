@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from controller.control import ControllerConfig, ForceMotionController
+from controller.control.controller import ControlOutput
 from controller.dynamics import ArmModel
 from controller.errors import QpError, UnknownChoice
 from controller.qp import SOLVERS, ContactModel, make_solver
@@ -34,11 +35,25 @@ def _references(model: ArmModel, q: np.ndarray, contact: ContactModel, rng: np.r
     )
 
 
+def _under_commanded_force(
+    arm_model: ArmModel, q: np.ndarray, dq: np.ndarray, controller: ForceMotionController, out: ControlOutput
+) -> np.ndarray:
+    """q̈ the command gives if the skin pushed with exactly f_c (the action's q̈ is under the measured force when
+    the controller plans with it)."""
+    if not controller.contact.n_c or not controller.config.motion_under_measured_force:
+        return out.action.ddq_rad_s2
+    dyn = arm_model.update(q, dq)
+    W_c = controller.builder.W_c
+    error_n = out.force_command[0] - out.force_measured[0]  # the normal force; the face's moments are as commanded
+    return out.action.ddq_rad_s2 + dyn.M_inv @ dyn.J_local.T @ (W_c[:, 0] * error_n)
+
+
+@pytest.mark.parametrize("measured", [False, True], ids=["commanded-force", "measured-force"])
 @pytest.mark.parametrize("contact", [ContactModel.normal(0.3), ContactModel.face(0.3), ContactModel.free()], ids=str)
 def test_solution_satisfies_the_contact_constraint_bounds_and_cone(
-    arm_model: ArmModel, rng: np.random.Generator, contact: ContactModel
+    arm_model: ArmModel, rng: np.random.Generator, contact: ContactModel, measured: bool
 ) -> None:
-    controller = ForceMotionController(arm_model, contact)
+    controller = ForceMotionController(arm_model, contact, ControllerConfig(motion_under_measured_force=measured))
     for _ in range(5):
         q = random_configuration(arm_model, rng)
         dq = rng.uniform(-0.3, 0.3, 6)
@@ -50,23 +65,30 @@ def test_solution_satisfies_the_contact_constraint_bounds_and_cone(
         if contact.n_c:
             np.testing.assert_allclose(problem.E @ u, problem.e, atol=1e-8)
             assert np.all(contact.C @ u[6:] <= 1e-9)
-            # The constraint in the robot's own terms: J_c q̈ + J̇_c q̇ = 0 with q̈ = X u + Γ.
+            # The constraint in the robot's own terms: J_c q̈ + J̇_c q̇ = 0 with q̈ under the commanded force.
+            ddq = _under_commanded_force(arm_model, q, dq, controller, out)
             dyn = arm_model.update(q, dq)
             J_c, dJdq_c = contact.B_c.T @ dyn.J_local, contact.B_c.T @ dyn.dJdq_local
-            np.testing.assert_allclose(J_c @ out.action.ddq_rad_s2 + dJdq_c, 0.0, atol=1e-8)
+            np.testing.assert_allclose(J_c @ ddq + dJdq_c, 0.0, atol=1e-8)
 
 
-def test_commanded_torque_realises_the_predicted_acceleration(arm_model: ArmModel, rng: np.random.Generator) -> None:
-    """(11d): τ = M q̈ + h − J_Eᵀ W_c f_c, with friction folded into W_c."""
+@pytest.mark.parametrize("measured", [False, True], ids=["commanded-force", "measured-force"])
+def test_commanded_torque_realises_the_predicted_acceleration(
+    arm_model: ArmModel, rng: np.random.Generator, measured: bool
+) -> None:
+    """(11d): M q̈ + h = τ + J_Eᵀ W_c f, with friction folded into W_c; f is the commanded f_c, or the measured
+    force when the controller plans the motion under it (then q̈ is what the arm does under the force it feels)."""
     contact = ContactModel.normal(0.4)
-    controller = ForceMotionController(arm_model, contact)
+    controller = ForceMotionController(arm_model, contact, ControllerConfig(motion_under_measured_force=measured))
     q = random_configuration(arm_model, rng)
     dq = rng.uniform(-0.3, 0.3, 6)
     out = controller.step(_observation(arm_model, q, dq, 8.0), _references(arm_model, q, contact, rng), 1e-3)
     dyn = arm_model.update(q, dq)
     W_c = controller.builder.W_c
     lhs = arm_model.mass_matrix(q) @ out.action.ddq_rad_s2 + dyn.h
-    np.testing.assert_allclose(lhs, out.action.tau_nm + dyn.J_local.T @ (W_c @ out.force_command), atol=1e-8)
+    f = out.force_measured if measured else out.force_command
+    assert abs(out.force_measured[0] - out.force_command[0]) > 1.0  # the two predictions differ here
+    np.testing.assert_allclose(lhs, out.action.tau_nm + dyn.J_local.T @ (W_c @ f), atol=1e-8)
     # Friction opposes the sliding direction (+z world) with μ times the normal force.
     R = arm_model.tip_pose(q)[:3, :3]
     friction_world = R @ (W_c[:3, 0] - contact.B_c[:3, 0]) * out.force_command[0]
@@ -75,6 +97,59 @@ def test_commanded_torque_realises_the_predicted_acceleration(arm_model: ArmMode
     np.testing.assert_allclose(
         friction_world, -0.4 * out.force_command[0] * in_plane / np.linalg.norm(in_plane), atol=1e-9
     )
+
+
+def test_a_force_error_moves_the_probe_along_the_normal_only(arm_model: ArmModel, rng: np.random.Generator) -> None:
+    """The skin pushes with 20 N while the controller commands less (a patient lifting into the probe). Planned under
+    the measured force, what the arm does under that push is the QP's plan: the position and orientation tasks get
+    the accelerations the QP chose for them and the force error accelerates the tip along the normal, through the
+    arm's own mobility. Planned under the commanded force, the same push moves the tip sideways and tips it, off
+    the plan, through the arm's operational-space inertia."""
+    contact = ContactModel.normal(0.3)
+    n, k = 6, contact.n_u_linear
+    rows = slice(n, n + k + 3)  # the position and orientation tasks' rows
+    for _ in range(5):
+        q = random_configuration(arm_model, rng)
+        dq = rng.uniform(-0.3, 0.3, 6)
+        refs = _references(arm_model, q, contact, rng)
+        refs.force_n = np.array([9.0])
+        obs = _observation(arm_model, q, dq, 20.0)
+        off_plan = {}
+        for measured in (True, False):
+            config = ControllerConfig(motion_under_measured_force=measured)
+            controller = ForceMotionController(arm_model, contact, config)
+            out = controller.step(obs, refs, 1e-3)
+            dyn = arm_model.update(q, dq)
+            W_c = controller.builder.W_c
+            # What the arm does under the skin's real push: M q̈ + h = τ + J_Eᵀ W_c f_measured.
+            ddq = dyn.M_inv @ (out.action.tau_nm - dyn.h + dyn.J_local.T @ (W_c @ out.force_measured))
+            S = controller.builder.S[rows]
+            off_plan[measured] = float(np.abs(S @ (ddq - out.action.ddq_rad_s2)).max())  # [m/s² | rad/s²]
+            if measured:
+                J_c = contact.B_c.T @ dyn.J_local
+                mobility = float((J_c @ dyn.M_inv @ dyn.J_local.T @ W_c[:, 0])[0])  # [m/s² per N] along the normal
+                normal_acc = float((J_c @ ddq)[0] + contact.B_c[:, 0] @ dyn.dJdq_local)
+                error_n = out.force_measured[0] - out.force_command[0]
+                assert error_n > 5.0 and normal_acc == pytest.approx(mobility * error_n, rel=1e-6)  # away from the skin
+        assert off_plan[True] < 1e-9, off_plan
+        assert off_plan[False] > 0.5, off_plan  # the coupling the measured-force plan removes
+
+
+def test_a_reading_beyond_the_force_bound_is_planned_at_the_bound(
+    arm_model: ArmModel, rng: np.random.Generator
+) -> None:
+    """A saturated or faulty sensor (300 N) must not become a 300 N compensating torque: the plan takes at most the
+    force the QP may command (``force_max_n``)."""
+    contact = ContactModel.normal(0.3)
+    q = random_configuration(arm_model, rng)
+    dq = rng.uniform(-0.3, 0.3, 6)
+    refs = _references(arm_model, q, contact, rng)
+    taus = {}
+    for pressing_n in (ControllerConfig().force_max_n, 300.0):
+        controller = ForceMotionController(arm_model, contact)
+        controller.force.kp = controller.force.ki_per_s = 0.0  # the same command from both readings
+        taus[pressing_n] = controller.step(_observation(arm_model, q, dq, pressing_n), refs, 1e-3).action.tau_nm
+    np.testing.assert_allclose(taus[300.0], taus[ControllerConfig().force_max_n], atol=1e-9)
 
 
 def test_solvers_agree_on_the_same_problem(arm_model: ArmModel, rng: np.random.Generator) -> None:
