@@ -156,6 +156,11 @@ class MotionLimits:
     speed_near_patient_m_s: float = 0.010  # the cap near the patient (in ``near_patient`` or in contact)
     speed_far_m_s: float = 0.25
     speed_stop_factor: float = 1.5  # measured speed above cap × factor stops; above the cap it warns
+    # While the skin pushes the probe back along its axis (pressing at least ``contact_force_n``), the probe's motion
+    # along that axis away from the patient is a compliant retreat, not the robot driving into or across the patient:
+    # it is held to this cap instead (the across-axis part and any motion towards the patient keep the near cap).
+    # The sudden movement (8 mm in 0.4 s) peaks at 31 mm/s, 37 mm/s with the breath on top.
+    speed_retreat_m_s: float = 0.050
     speed_window_s: float = 0.02  # speed is measured as displacement over this window, not per tick
     contact_force_n: float = 1.0  # |f| above this counts as near the patient wherever the probe is
     workspace: Box = field(default_factory=_default_workspace)
@@ -169,6 +174,11 @@ class MotionLimits:
         _require(
             self.speed_near_patient_m_s <= self.speed_far_m_s,
             "motion.speed_near_patient_m_s must not exceed motion.speed_far_m_s",
+        )
+        _require(
+            self.speed_near_patient_m_s <= self.speed_retreat_m_s <= self.speed_far_m_s,
+            f"motion.speed_retreat_m_s={self.speed_retreat_m_s} must lie between speed_near_patient_m_s "
+            f"({self.speed_near_patient_m_s}) and speed_far_m_s ({self.speed_far_m_s})",
         )
         _require(self.speed_stop_factor >= 1.0, f"motion.speed_stop_factor={self.speed_stop_factor} must be >= 1")
         _positive("motion.speed_window_s", self.speed_window_s)

@@ -12,7 +12,9 @@ q̇⁺ = q̇ + q̈ dt, q⁺ = q + q̇⁺ dt, and the tip moves by J q̇⁺ dt. T
   proportion, as fast as the slowest-to-stop joint allows, so the tip keeps its direction and slows linearly,
 
 and the filter sends q̇⁺(s) = q̇⁺_b + s (q̇⁺_c - q̇⁺_b) with the largest s in [0, 1] it can show safe. Both ends
-respect the acceleration limits, so every s does. "Safe" means: the tip speed |J q̇⁺| is under the cap, and the
+respect the acceleration limits, so every s does. "Safe" means: the tip speed |J q̇⁺| is under the cap (while
+the skin pushes the probe back, its velocity along the probe axis away from the patient is a compliant retreat,
+held to its own cap, and only the rest counts against the speed cap: see ``CommandFilter.apply``), and the
 point where braking from q̇⁺ would end, x + y (dt + T⁺/2) with y the next velocity, lies inside the box, for the
 tip (x = p) and for each joint (x = q, box = joint range). From a safe state the brake (s = 0) is safe again, so
 once safe the commanded motion stays safe for good.
@@ -69,12 +71,21 @@ def _safe(
     dt: float,
     cap2: float,
     n_tip: int,
+    axis: FloatArray,
+    retreat_cap2: float,
 ) -> bool:
-    """The tip speed at scale s is under the cap and braking from there ends inside the box and joint range."""
+    """The tip speed at scale s is under the cap and braking from there ends inside the box and joint range.
+    A nonzero ``axis`` (unit, away from the patient) takes a retreat along it out of the cap, under its own."""
     speed2 = 0.0
+    along = 0.0
     for i in range(n_tip):
         yi = y0[i] + s * y1[i]
         speed2 += yi * yi
+        along += yi * axis[i]
+    if along > 0.0:
+        if along * along > retreat_cap2:
+            return False
+        speed2 -= along * along
     if speed2 > cap2:
         return False
     t_stop = 0.0
@@ -102,6 +113,8 @@ def _filter_kernel(
     hi: FloatArray,
     dt: float,
     cap2: float,
+    axis: FloatArray,
+    retreat_cap2: float,
     bisection_steps: int,
     ddq_out: FloatArray,
 ) -> tuple[float, bool, bool]:
@@ -138,23 +151,25 @@ def _filter_kernel(
         y0[i], y1[i] = s0, s1
     for j in range(n):
         x[n_tip + j], y0[n_tip + j], y1[n_tip + j] = q[j], dq_brake[j], delta[j]
-    if _safe(1.0, x, y0, y1, a, lo, hi, dt, cap2, n_tip):
+    if _safe(1.0, x, y0, y1, a, lo, hi, dt, cap2, n_tip, axis, retreat_cap2):
         s, feasible = 1.0, True
-    elif not _safe(0.0, x, y0, y1, a, lo, hi, dt, cap2, n_tip):
+    elif not _safe(0.0, x, y0, y1, a, lo, hi, dt, cap2, n_tip, axis, retreat_cap2):
         s, feasible = 0.0, False
     else:
         lo_s, hi_s = 0.0, 1.0
-        # The speed cap alone is a quadratic in s; when it is the binding limit its root is the answer.
-        s_speed = _largest_root_below_one(y0[:n_tip], y1[:n_tip], cap2)
+        # The speed cap alone is a quadratic in s; when it is the binding limit its root is the answer. With a
+        # retreat axis the speed limits are piecewise (still convex in s): the bisection finds the largest safe s.
+        exempt = axis[0] != 0.0 or axis[1] != 0.0 or axis[2] != 0.0
+        s_speed = 1.0 if exempt else _largest_root_below_one(y0[:n_tip], y1[:n_tip], cap2)
         if s_speed < 1.0:
-            if _safe(s_speed, x, y0, y1, a, lo, hi, dt, cap2, n_tip):
+            if _safe(s_speed, x, y0, y1, a, lo, hi, dt, cap2, n_tip, axis, retreat_cap2):
                 lo_s = hi_s = s_speed
             else:
                 hi_s = s_speed
         if hi_s > lo_s:
             for _ in range(bisection_steps):
                 mid = 0.5 * (lo_s + hi_s)
-                if _safe(mid, x, y0, y1, a, lo, hi, dt, cap2, n_tip):
+                if _safe(mid, x, y0, y1, a, lo, hi, dt, cap2, n_tip, axis, retreat_cap2):
                     lo_s = mid
                 else:
                     hi_s = mid
@@ -177,6 +192,9 @@ class FilterLimits:
     dq_max_rad_s: tuple[float, ...]
     joint_limits_rad: tuple[tuple[float, float], ...]
     margin_m: float = 0.002  # shrinks the box: room for the kinematics' curvature within a tick
+    # The cap on a retreat along the probe axis away from the patient while the skin pushes the probe back
+    # (``CommandFilter.apply(retreat_axis_world=...)``). None: the speed cap.
+    retreat_speed_cap_m_s: float | None = None
 
     def __post_init__(self) -> None:
         n = len(self.ddq_max_rad_s2)
@@ -213,6 +231,10 @@ class FilterLimits:
             dq_max_rad_s=dq_max_rad_s,
             joint_limits_rad=tuple((lo + margin, hi - margin) for lo, hi in m.joint_limits_rad),
             margin_m=margin_m,
+            # A yield is not braked below the far cap: braking it would press the probe into whatever pushes it
+            # back, the force spike yielding avoids. The monitor's own retreat cap (MotionLimits.speed_retreat_m_s)
+            # stops a retreat faster than a patient moves (a push carrying the probe away).
+            retreat_speed_cap_m_s=m.speed_far_m_s,
         )
 
 
@@ -240,6 +262,9 @@ class CommandFilter:
         self._lo = np.concatenate([box_lo, joints[:, 0]])
         self._hi = np.concatenate([box_hi, joints[:, 1]])
         self._cap2 = (limits.speed_cap_m_s * (1 + 1e-12)) ** 2
+        retreat = limits.retreat_speed_cap_m_s
+        self._retreat_cap_m_s = limits.speed_cap_m_s if retreat is None else retreat
+        self._no_axis = np.zeros(3)
         size = 3 + len(joints)
         self._x, self._y0, self._y1 = np.zeros(size), np.zeros(size), np.zeros(size)
 
@@ -251,12 +276,19 @@ class CommandFilter:
         J_lin_world: FloatArray,
         p_world_probe_m: FloatArray,
         speed_cap_m_s: float | None = None,
+        retreat_axis_world: FloatArray | None = None,
     ) -> FilteredCommand:
         """Filter one tick's command. ``J_lin_world`` is the (3, n) linear part of the probe-tip Jacobian [m/rad].
+
+        ``retreat_axis_world`` (3,) unit, the probe's axis pointing away from the patient, given while the skin pushes
+        the probe back: the tip's velocity along it (away) is capped by the retreat cap (at least the speed cap)
+        instead, the rest of the velocity (across the axis, or towards the patient) by the speed cap.
 
         The arithmetic is a compiled kernel (``_filter_kernel``): it runs every control tick, and as ~30 numpy calls
         on 3–9 element arrays it cost ~40 µs; the kernel does the same in a few."""
         cap2 = self._cap2 if speed_cap_m_s is None else (speed_cap_m_s * (1 + 1e-12)) ** 2
+        retreat_cap2 = max((self._retreat_cap_m_s * (1 + 1e-12)) ** 2, cap2)
+        axis = self._no_axis if retreat_axis_world is None else np.asarray(retreat_axis_world, dtype=float)
         ddq_out = np.empty(len(self._a))
         s, feasible, limited = _filter_kernel(
             np.asarray(q_rad, dtype=float),
@@ -270,6 +302,8 @@ class CommandFilter:
             self._hi,
             self.dt_s,
             cap2,
+            axis,
+            retreat_cap2,
             _BISECTION_STEPS,
             ddq_out,
         )

@@ -215,7 +215,9 @@ class SafetyMonitor:
             if cfg.torque.enabled and state_ok:
                 self._check_torque(events, t, tick, r0, r1, r2, tx, ty, tz)
         if cfg.motion.enabled and state_ok:
-            self._check_motion(events, t, tick, r0[3], r1[3], r2[3], q, force_n if wrench_ok else 0.0)
+            ax, ay, az = self._retract_axis
+            pressing_n = fx * ax + fy * ay + fz * az if wrench_ok else 0.0
+            self._check_motion(events, t, tick, r0[3], r1[3], r2[3], q, force_n if wrench_ok else 0.0, pressing_n)
         if cfg.watchdog.enabled:
             self._check_watchdogs(events, t, tick)
 
@@ -317,7 +319,10 @@ class SafetyMonitor:
         z: float,
         q: list[float],
         force_n: float,
+        pressing_n: float,
     ) -> None:
+        """Workspace, joint range and probe speed. ``pressing_n``: the measured force along the probe's outward
+        axis [N] (the skin pushing the probe back)."""
         m = self.config.motion
         box = m.workspace
         if not box.contains((x, y, z)):
@@ -327,16 +332,30 @@ class SafetyMonitor:
                 events.append(SafetyEvent(Rule.JOINT_LIMIT, Verdict.STOP, qj, lo, "rad", t, tick, f"joint {j + 1}"))
             elif qj > hi:
                 events.append(SafetyEvent(Rule.JOINT_LIMIT, Verdict.STOP, qj, hi, "rad", t, tick, f"joint {j + 1}"))
-        speed = self._speed.push(t, x, y, z)
-        if speed is not None:
-            near = self._phase.in_contact or force_n >= m.contact_force_n or m.near_patient.contains((x, y, z))
-            cap = m.speed_near_patient_m_s if near else m.speed_far_m_s
-            if speed > cap * m.speed_stop_factor:
-                events.append(
-                    SafetyEvent(Rule.PROBE_SPEED, Verdict.STOP, speed, cap * m.speed_stop_factor, "m/s", t, tick)
-                )
-            elif speed > cap:
-                events.append(SafetyEvent(Rule.PROBE_SPEED, Verdict.WARN, speed, cap, "m/s", t, tick))
+        moved = self._speed.push_displacement(t, x, y, z)
+        if moved is None:
+            return
+        dx, dy, dz, dt = moved
+        near = self._phase.in_contact or force_n >= m.contact_force_n or m.near_patient.contains((x, y, z))
+        if near and pressing_n >= m.contact_force_n:
+            # The skin pushes the probe back along its axis: motion along that axis away from the patient is a
+            # compliant retreat and has its own cap; across the axis and towards the patient the near cap holds.
+            ax, ay, az = self._retract_axis
+            along = dx * ax + dy * ay + dz * az
+            if along > 0.0:
+                dx, dy, dz = dx - along * ax, dy - along * ay, dz - along * az
+                self._check_speed(events, t, tick, along / dt, m.speed_retreat_m_s, "retreat along the probe axis")
+        cap = m.speed_near_patient_m_s if near else m.speed_far_m_s
+        self._check_speed(events, t, tick, math.sqrt(dx * dx + dy * dy + dz * dz) / dt, cap, "")
+
+    def _check_speed(
+        self, events: list[SafetyEvent], t: float, tick: int, speed: float, cap: float, detail: str
+    ) -> None:
+        factor = self.config.motion.speed_stop_factor
+        if speed > cap * factor:
+            events.append(SafetyEvent(Rule.PROBE_SPEED, Verdict.STOP, speed, cap * factor, "m/s", t, tick, detail))
+        elif speed > cap:
+            events.append(SafetyEvent(Rule.PROBE_SPEED, Verdict.WARN, speed, cap, "m/s", t, tick, detail))
 
     def _check_watchdogs(self, events: list[SafetyEvent], t: float, tick: int) -> None:
         w = self.config.watchdog

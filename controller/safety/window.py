@@ -46,6 +46,17 @@ class WindowedDisplacement:
         self._samples.clear()
 
     def push(self, time_s: float, x: float, y: float, z: float) -> float | None:
+        moved = self.push_displacement(time_s, x, y, z)
+        if moved is None:
+            return None
+        dx, dy, dz, dt = moved
+        return float((dx * dx + dy * dy + dz * dz) ** 0.5 / dt)
+
+    def push_displacement(
+        self, time_s: float, x: float, y: float, z: float
+    ) -> tuple[float, float, float, float] | None:
+        """Add a sample; return the displacement over the window and its duration (dx, dy, dz [m], dt [s]), or None
+        until the window has filled."""
         samples = self._samples
         samples.append((time_s, x, y, z))
         while len(samples) >= 2 and time_s - samples[1][0] >= self.window_s:
@@ -54,5 +65,4 @@ class WindowedDisplacement:
         dt = time_s - t0
         if dt < self.window_s or dt <= 0.0:
             return None
-        dx, dy, dz = x - x0, y - y0, z - z0
-        return float((dx * dx + dy * dy + dz * dz) ** 0.5 / dt)
+        return x - x0, y - y0, z - z0, dt

@@ -379,7 +379,11 @@ class ScanJob:
                 self.procedure.request_stop(decision.reason)
             return decision.action
         # Keep the commanded tip motion inside the workspace and under the speed cap (near the patient: 10 mm/s).
-        near = self.procedure.status.contact_mode == "normal" or self.procedure.status.phase is ScanPhase.CONTACT
+        in_contact = self.procedure.status.contact_mode == "normal"
+        near = in_contact or self.procedure.status.phase is ScanPhase.CONTACT
+        # While the skin pushes the probe back, yielding along the probe axis away from the patient has its own cap
+        # (a patient who moves towards the probe pushes it back faster than the near-patient cap), as the monitor.
+        pushed_back = in_contact and obs.pressing_force_n >= self.safety_config.motion.contact_force_n
         filtered = self.command_filter.apply(
             obs.q_rad,
             obs.dq_rad_s,
@@ -387,6 +391,7 @@ class ScanJob:
             self.model.state.J_world[:3],
             obs.p_world_probe_m,
             self._near_cap if near else self._far_cap,
+            -obs.R_world_probe[:, 2] if pushed_back else None,
         )
         if filtered.limited:
             # Torque for the filtered acceleration: τ + M (q̈_f − q̈).

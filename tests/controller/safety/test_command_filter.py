@@ -20,6 +20,8 @@ N = 6
 DDQ_MAX = (4.0,) * N
 DQ_MAX = (1.5,) * N
 BOX = SafetyConfig().motion.workspace
+RETREAT_CAP_M_S = SafetyConfig().motion.speed_far_m_s  # the filter does not brake a yield below the far cap
+OUT_OF_THE_PATIENT = np.array([-1.0, 0.0, 0.0])  # the probe presses along world +x (safety_helpers)
 
 PROPERTY = settings(max_examples=80, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 
@@ -43,7 +45,10 @@ def simulate(
     kd: float,
     noise: float,
     start: np.ndarray,
+    retreat_axis: np.ndarray | None = None,
 ) -> None:
+    """With ``retreat_axis`` (unit, away from the patient) the tip's velocity along it may exceed the cap, up to the
+    retreat cap; the rest of it (across the axis, or towards the patient) keeps the cap."""
     rng = np.random.default_rng(seed)
     J = rng.normal(scale=0.3, size=(3, N))  # [m/rad]
     J_pinv = np.linalg.pinv(J)
@@ -62,13 +67,18 @@ def simulate(
         v = J @ dq
         a_tip = kp * (refs[k // 50] - p) - kd * v
         ddq_cmd = J_pinv @ a_tip + noise * rng.standard_normal(N)
-        out = filt.apply(q, dq, ddq_cmd, J, p)
+        out = filt.apply(q, dq, ddq_cmd, J, p, retreat_axis_world=retreat_axis)
         assert out.feasible, f"tick {k}: the filter found no safe command from a safe state"
         assert np.all(np.abs(out.ddq_rad_s2) <= a_max * (1 + 1e-9) + 1e-12), f"tick {k}: acceleration limit"
         dq = dq + out.ddq_rad_s2 * dt_s
         q = q + dq * dt_s
         p = p0 + J @ (q - q0)
-        speed = float(np.linalg.norm(J @ dq))
+        v = J @ dq
+        if retreat_axis is not None:
+            retreat = max(float(v @ retreat_axis), 0.0)
+            assert retreat <= RETREAT_CAP_M_S * (1 + 1e-9), f"tick {k}: retreat {retreat} above {RETREAT_CAP_M_S}"
+            v = v - retreat * retreat_axis
+        speed = float(np.linalg.norm(v))
         assert speed <= speed_cap_m_s * (1 + 1e-9), f"tick {k}: tip speed {speed} above cap {speed_cap_m_s}"
         assert np.all(p >= np.array(BOX.lo_m) - 1e-12) and np.all(p <= np.array(BOX.hi_m) + 1e-12), (
             f"tick {k}: tip {p} left the box {BOX}"
@@ -106,6 +116,36 @@ def test_fast_commanded_motion_keeps_box_and_far_cap_from_any_corner(
     lo, hi = np.array(BOX.lo_m) + 0.01, np.array(BOX.hi_m) - 0.01
     start = np.where([(corner >> i) & 1 for i in range(3)], hi, lo)
     simulate(seed, 400, 1e-3, 0.25, kp, kd, noise, start)
+
+
+@PROPERTY
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    kp=st.floats(0.0, 5e4),
+    kd=st.floats(0.0, 500.0),
+    noise=st.sampled_from([0.0, 1.0, 100.0, 1e4]),
+)
+def test_a_yield_along_the_probe_axis_is_not_braked_but_across_it_the_cap_holds(
+    seed: int, kp: float, kd: float, noise: float
+) -> None:
+    # Pushed back by the skin: away from the patient along the axis up to the retreat cap, the near cap otherwise.
+    simulate(seed, 400, 1e-3, 0.010, kp, kd, noise, P_START_M.copy(), retreat_axis=OUT_OF_THE_PATIENT)
+
+
+def test_a_retreat_at_the_patients_speed_passes_only_along_the_given_axis() -> None:
+    J = np.eye(3, N) * 0.3
+    filt = CommandFilter(make_limits(0.010), 1e-3)
+    dq = np.zeros(N)
+    dq[0] = -0.035 / 0.3  # the tip moving out of the patient (−x) at 35 mm/s, the issue's sudden movement
+    hold = np.zeros(N)
+    out = filt.apply(Q_HOME, dq, hold, J, P_START_M, retreat_axis_world=OUT_OF_THE_PATIENT)
+    assert not out.limited and out.scale == 1.0
+    braked = filt.apply(Q_HOME, dq, hold, J, P_START_M)  # not pushed back: the near cap brakes it
+    assert braked.limited and float(np.linalg.norm(J @ (dq + braked.ddq_rad_s2 * 1e-3))) < 0.035
+    sideways = np.zeros(N)
+    sideways[2] = 0.035 / 0.3  # the same speed across the axis is braked, axis or not
+    across = filt.apply(Q_HOME, sideways, hold, J, P_START_M, retreat_axis_world=OUT_OF_THE_PATIENT)
+    assert across.limited
 
 
 def test_a_command_far_from_every_limit_passes_unchanged() -> None:

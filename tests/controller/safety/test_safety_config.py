@@ -46,6 +46,7 @@ def test_the_ceiling_itself_is_allowed_and_is_30_n() -> None:
         lambda: TorqueLimits(warn_tilt_nm=2.0, stop_tilt_nm=1.0),
         lambda: SensorHealthLimits(stale_ticks=0),
         lambda: MotionLimits(speed_near_patient_m_s=0.5, speed_far_m_s=0.25),
+        lambda: MotionLimits(speed_retreat_m_s=0.005),  # a retreat cap under the near-patient cap
         lambda: MotionLimits(joint_limits_rad=((0.0, 0.05),), joint_margin_rad=0.05),
         lambda: WatchdogLimits(qp_fail_hold_ticks=5, qp_fail_stop_ticks=5),
         lambda: WatchdogLimits(detector_hold_after_s=2.0, detector_stop_after_s=1.0),

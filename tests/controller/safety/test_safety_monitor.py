@@ -173,6 +173,40 @@ def test_probe_speed_near_the_patient_warns_then_stops(ticker: Ticker) -> None:
     assert Verdict.STOP in run(0.020)
 
 
+def _verdicts_moving(velocity_m_s: np.ndarray, force_n: float) -> set[Verdict]:
+    t = Ticker(SafetyMonitor(SafetyConfig()))
+    seen = set()
+    for k in range(60):
+        seen.add(t.tick(wrench=pressing(force_n), p_m=P_START_M + velocity_m_s * DT * k).verdict)
+    return seen
+
+
+OUT_OF_THE_PATIENT = np.array([-1.0, 0.0, 0.0])  # the probe presses along world +x
+ACROSS_THE_AXIS = np.array([0.0, 0.0, 1.0])
+
+
+def test_a_retreat_along_the_probe_axis_while_pressed_has_its_own_cap() -> None:
+    """Pushed back by the skin (a patient moving towards the probe), the probe yielding along its axis away from the
+    patient is held to the retreat cap (50 mm/s, stop at 75 mm/s), not the near-patient cap."""
+    retreat = SafetyConfig().motion.speed_retreat_m_s
+    assert _verdicts_moving(0.035 * OUT_OF_THE_PATIENT, 9.0) == {Verdict.CONTINUE}  # the issue's 8 mm in 0.4 s
+    assert Verdict.WARN in _verdicts_moving(1.2 * retreat * OUT_OF_THE_PATIENT, 9.0)
+    assert Verdict.STOP not in _verdicts_moving(1.2 * retreat * OUT_OF_THE_PATIENT, 9.0)
+    assert Verdict.STOP in _verdicts_moving(1.6 * retreat * OUT_OF_THE_PATIENT, 9.0)
+
+
+def test_across_the_axis_and_towards_the_patient_the_near_cap_holds_while_retreating() -> None:
+    # A retreat does not buy speed across the axis: 35 mm/s out plus 20 mm/s across stops on the across part.
+    assert Verdict.STOP in _verdicts_moving(0.035 * OUT_OF_THE_PATIENT + 0.020 * ACROSS_THE_AXIS, 9.0)
+    assert Verdict.WARN in _verdicts_moving(0.035 * OUT_OF_THE_PATIENT + 0.012 * ACROSS_THE_AXIS, 9.0)
+    assert Verdict.STOP in _verdicts_moving(-0.020 * OUT_OF_THE_PATIENT, 9.0)  # into the patient
+
+
+def test_a_retreat_without_the_skin_pushing_back_keeps_the_near_cap() -> None:
+    # Near the patient (in the slow zone) but not pressed (under the 1 N contact force): it yields to nothing.
+    assert Verdict.STOP in _verdicts_moving(0.035 * OUT_OF_THE_PATIENT, 0.5)
+
+
 def test_far_from_the_patient_the_far_cap_applies() -> None:
     t = Ticker(SafetyMonitor(SafetyConfig()))
     for k in range(60):  # 100 mm/s, 200 mm in front of the surface, no contact
