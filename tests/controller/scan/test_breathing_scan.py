@@ -2,15 +2,17 @@
 movement is at most a warning, and the force tracking's phase lag at the breathing frequency is measured.
 
 The patient breathes at the hard end of the issue's range (6 mm peak to peak at the skin, 20 breaths/min) and lifts
-8 mm towards the probe in 0.4 s near the end of the sweep. The force bounds (RMS < 0.3 N, |error| < 1 N) hold over
-the sweep outside the sudden movement and the second after it; the sudden movement itself must not stop the scan.
-Run with ``-s`` to print the figures (docs/models/README.md, "Breathing and the force loop").
+8 mm towards the probe near the end of the sweep: in 1.5 s (the module's scan) and in the issue's 0.4 s (the slow
+test). The force bounds (RMS < 0.3 N, |error| < 1 N) hold over the sweep outside the sudden movement and the second
+after it; the sudden movement itself must not stop the scan. Run with ``-s`` to print the figures
+(docs/models/README.md, "Breathing and the force loop").
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -23,10 +25,11 @@ from tests.models.phantom.conftest import BASE_SPEC
 BREATH_AMPLITUDE_MM, BREATH_RATE_PER_MIN = 6.0, 20.0
 SUDDEN_AT_S, SUDDEN_MM, SUDDEN_S = 27.0, 8.0, 1.5
 SETTLE_S = 1.0  # after the sudden movement, excluded from the breathing bounds
-# The issue's example, 8 mm in 0.4 s, peaks at 31 mm/s: the probe riding the back then exceeds the safety layer's
-# speed stop near the patient (1.5 × 10 mm/s), so that scan ends in a controlled stop (the slow test below); 8 mm
-# in 1.5 s (8.4 mm/s at its fastest, plus the breath's 6.3 mm/s) is the sudden movement the scan rides through.
+# The issue's example, 8 mm in 0.4 s, peaks at 31 mm/s (37 mm/s with the breath): three times the near-patient speed
+# cap. The probe rides it by yielding along its axis (a retreat the safety layer caps on its own, at 50 mm/s) while
+# its motion across the axis stays under the near-patient cap (10 mm/s).
 FAST_SUDDEN_S = 0.4
+NEAR_PATIENT_CAP_MM_S = 10.0
 
 
 @dataclass
@@ -100,8 +103,16 @@ def test_the_sudden_movement_is_at_most_a_warning(breathing_run: Run) -> None:
     speed = _probe_speed_mm_s(breathing_run, SUDDEN_AT_S, SUDDEN_AT_S + SUDDEN_S)
     print(
         f"\nsudden {SUDDEN_MM} mm in {SUDDEN_S} s: peak force error {peak:.3f} N, probe speed up to {speed:.1f} mm/s; "
-        f"events {sorted(verdicts)}"
+        f"events {_events(result)}"
     )
+
+
+def _events(result: dict[str, Any]) -> list[str]:
+    """The scan's safety events as 'rule verdict at t s (value)', for the printed figures."""
+    return [
+        f"{e['rule']} {e['verdict']} at {e['time_s']:.2f} s ({e['value']:.4g} {e['unit']})"
+        for e in result["safety_events"]
+    ]
 
 
 def _probe_speed_mm_s(run: Run, t0: float, t1: float) -> float:
@@ -131,25 +142,64 @@ def test_force_tracking_phase_lag_at_the_breathing_frequency(breathing_run: Run)
     assert abs(err) < 0.3
 
 
+@dataclass
+class Movement:
+    """What the probe did over the sudden movement and the second after it."""
+
+    peak_force_n: float
+    peak_error_n: float
+    across_mm_s: float  # fastest across the probe axis, 20 ms windows (as the safety layer measures)
+    retreat_mm_s: float  # fastest along the probe axis away from the patient
+
+
+def _movement(run: Run, sudden_s: float) -> Movement:
+    poses, forces, errors = [], [], []
+    for t in run.ticks:
+        if (
+            t.force_n is None
+            or t.T_world_probe is None
+            or not SUDDEN_AT_S <= t.time_s <= SUDDEN_AT_S + sudden_s + SETTLE_S
+        ):
+            continue
+        poses.append(t.T_world_probe)
+        forces.append(t.force_n)
+        if t.state == "sweep" and t.target_force_n is not None:
+            errors.append(abs(t.force_n - t.target_force_n))
+    T = np.array(poses)
+    p, out = T[:, :3, 3], -T[:, :3, 2]  # the tip and the probe's outward axis
+    moved = p[20:] - p[:-20]
+    along = np.einsum("ij,ij->i", moved, out[20:])
+    across = np.linalg.norm(moved - along[:, None] * out[20:], axis=1)
+    return Movement(
+        peak_force_n=max(forces),
+        peak_error_n=max(errors),
+        across_mm_s=float(across.max() / 0.020 * 1e3),
+        retreat_mm_s=float(along.max() / 0.020 * 1e3),
+    )
+
+
 @pytest.mark.slow
-def test_the_issues_8mm_in_0_4s_stops_on_probe_speed_and_lifts_off_under_the_force_stop(
+def test_the_issues_8mm_in_0_4s_is_ridden_through_with_the_force_held(
     tmp_path_factory: pytest.TempPathFactory,
 ) -> None:
-    """Measured, not the issue's target: the patient drives the probe faster than the speed stop near the patient,
-    so the scan stops (controlled lift-off); the back keeps rising into the lifting probe, and the force stays
-    under the 25 N force stop (not under the 18 N warning: see docs/models/README.md)."""
+    """The issue's target for its own example: the scan ends done, the sudden movement is at most a warning, the
+    force bounds hold outside it, and the probe yields along its axis, not across it."""
     run = _scan(tmp_path_factory.mktemp("fast") / "phantom", FAST_SUDDEN_S)
-    result = run.result
-    stops = [e for e in result["safety_events"] if e["verdict"] == "stop"]
-    assert result["state"] == "aborted" and [e["rule"] for e in stops] == ["probe_speed"], stops
-    stop_s = stops[0]["time_s"]
-    ticks = [t for t in run.ticks if t.force_n is not None and t.time_s >= SUDDEN_AT_S]
-    before = max(t.force_n for t in ticks if t.time_s <= stop_s)
-    after = max(t.force_n for t in ticks if t.time_s > stop_s)
+    result: dict[str, Any] = run.result
+    verdicts = {(e["rule"], e["verdict"]) for e in result["safety_events"]}
+    moved = _movement(run, FAST_SUDDEN_S)
+    t, error, _ = _sweep(run)
+    calm = (t < SUDDEN_AT_S) | (t > SUDDEN_AT_S + FAST_SUDDEN_S + SETTLE_S)
+    rms, worst = float(np.sqrt(np.mean(error[calm] ** 2))), float(np.abs(error[calm]).max())
     print(
-        f"\n8 mm in {FAST_SUDDEN_S} s: {result['stop_reason']} at {stop_s:.3f} s; "
-        f"peak force {before:.2f} N before the stop, {after:.2f} N during the lift-off"
+        f"\n8 mm in {FAST_SUDDEN_S} s: {result['state']}, events {_events(result)}; during it peak force "
+        f"{moved.peak_force_n:.2f} N (error {moved.peak_error_n:.3f} N), probe speed across its axis up to "
+        f"{moved.across_mm_s:.1f} mm/s, retreat along it up to {moved.retreat_mm_s:.1f} mm/s; outside it sweep "
+        f"force RMS {rms:.4f} N, max {worst:.4f} N"
     )
-    assert after < 25.0
-    states = [t.state for t in run.ticks]
-    assert states[-1] == "aborted" and "lift_off" in states[states.index("sweep") :]
+    assert result["state"] == "done", result["stop_reason"]
+    assert not [v for v in verdicts if v[1] == "stop"], verdicts
+    assert rms < 0.3 and worst < 1.0
+    assert t[-1] > SUDDEN_AT_S + FAST_SUDDEN_S + SETTLE_S  # the sweep went on past the movement
+    assert moved.across_mm_s < NEAR_PATIENT_CAP_MM_S
+    assert moved.retreat_mm_s > 25.0  # the probe did ride the back up (its peak is 31 mm/s), it was not held
