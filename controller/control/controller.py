@@ -1,4 +1,9 @@
-"""``ForceMotionController``: one control tick from an observation and references to a torque command."""
+"""``ForceMotionController``: one control tick from an observation and references to a torque command.
+
+The motion tasks are planned under the normal force the F/T sensor measures (``controller.qp.builder``): when the
+skin pushes harder or softer than commanded (a patient who moves), the difference moves the probe along the normal,
+which is the force loop's business, instead of sideways and tipping it through the arm's operational-space inertia.
+"""
 
 from __future__ import annotations
 
