@@ -1,4 +1,9 @@
-"""``ForceMotionController``: one control tick from an observation and references to a torque command."""
+"""``ForceMotionController``: one control tick from an observation and references to a torque command.
+
+The motion tasks are planned under the normal force the F/T sensor measures (``controller.qp.builder``): when the
+skin pushes harder or softer than commanded (a patient who moves), the difference moves the probe along the normal,
+which is the force loop's business, instead of sideways and tipping it through the arm's operational-space inertia.
+"""
 
 from __future__ import annotations
 
@@ -71,6 +76,9 @@ class ForceMotionController:
         )
         self.force = ContactForceTask(c.force_kp, c.force_ki_per_s, c.force_weight, gains=GAINS.force.of(self.gains))
         self.motion_tasks: tuple[MotionTask, ...] = (self.posture, self.position, self.orientation)
+        # Plan the motion tasks under the measured normal force (``controller.qp.builder``); the scan turns it off
+        # when the safety layer stops on a sensor rule (the reading is then what failed).
+        self.plan_under_measured_force = c.motion_under_measured_force
         self.set_contact(contact)
 
     @property
@@ -132,7 +140,8 @@ class ForceMotionController:
             self._outer_loop_compiled(ctx)
         else:
             self._outer_loop_tasks(ctx)
-        problem = self.builder.build(dyn, self._v_motion, self.force.command, self._friction_per_n)
+        measured_n = float(self.force.measured[0]) if self.plan_under_measured_force and self.contact.n_c else None
+        problem = self.builder.build(dyn, self._v_motion, self.force.command, self._friction_per_n, measured_n)
         solution = self.solver.solve(problem)
         if not solution.status.ok:
             raise QpError(

@@ -69,6 +69,10 @@ DETECTION_LATENCY_S = 0.02  # on the simulated clock: an image's detection is ap
 POSE_HISTORY_S = 2.0  # longer than any image lag a calibration accepts
 DETECTOR_FRAME_WIDTH_PX = 640.0  # the frame the detection's x_px, y_px refer to (controller.scan.imaging)
 T_PROBE_STORED_IMAGE_MM = T_probe_stored_image_mm()  # a published frame's pixels -> probe [mm]
+# Stops that say the F/T reading itself is wrong (the controller then stops planning the motion under it).
+SENSOR_RULES = frozenset(
+    {Rule.SENSOR_NONFINITE, Rule.SENSOR_STALE, Rule.SENSOR_SATURATED, Rule.SENSOR_BIAS, Rule.ZERO_CHECK_MISSING}
+)
 TICK_SECTIONS = ("read", "safety", "references", "control", "send", "imaging")  # timed in this order
 PHASE_FOR_SAFETY = {
     ScanPhase.HOME: Phase.IDLE,
@@ -346,6 +350,9 @@ class ScanJob:
             request = self.monitor.stop_request
             reason = f"safety: {request.reason.value} ({request.detail})" if request is not None else "safety stop"
             self.procedure.request_stop(reason)
+            if request is None or request.reason in SENSOR_RULES:
+                # The F/T reading is what failed: the controlled stop plans on the commanded force alone.
+                self.controller.plan_under_measured_force = False
         self.procedure.hold(decision.verdict is Verdict.HOLD)
         return decision
 
@@ -418,7 +425,11 @@ class ScanJob:
                 self.procedure.request_stop(decision.reason)
             return decision.action
         # Keep the commanded tip motion inside the workspace and under the speed cap (near the patient: 10 mm/s).
-        near = self.procedure.status.contact_mode == "normal" or self.procedure.status.phase is ScanPhase.CONTACT
+        in_contact = self.procedure.status.contact_mode == "normal"
+        near = in_contact or self.procedure.status.phase is ScanPhase.CONTACT
+        # While the skin pushes the probe back, yielding along the probe axis away from the patient has its own cap
+        # (a patient who moves towards the probe pushes it back faster than the near-patient cap), as the monitor.
+        pushed_back = in_contact and obs.pressing_force_n >= self.safety_config.motion.contact_force_n
         filtered = self.command_filter.apply(
             obs.q_rad,
             obs.dq_rad_s,
@@ -426,6 +437,7 @@ class ScanJob:
             self.model.state.J_world[:3],
             obs.p_world_probe_m,
             self._near_cap if near else self._far_cap,
+            -obs.R_world_probe[:, 2] if pushed_back else None,
         )
         if filtered.limited:
             # Torque for the filtered acceleration: τ + M (q̈_f − q̈).
