@@ -129,3 +129,26 @@ def eval_summarise(
     write_report(run, report, results)
     typer.echo(json.dumps(report.to_json(), indent=2))
     typer.echo(f"table: {run / 'table.md'}", err=True)
+
+
+@app.command("rescore")
+def eval_rescore(
+    run: Path = typer.Argument(..., help="A population run folder (only read)."),
+    out: Path = typer.Option(..., "--out", help="Folder for the rescored results, summary, table and plots."),
+) -> None:
+    """Score a population run's finished scans again with today's scoring, without scanning (the reports, tips and
+    specs kept beside each result are all it reads); the table and plots of the rescored results go to OUT."""
+    from controller.evaluation.rescore import rescore_run
+    from controller.evaluation.summary import summarise_results, write_report
+
+    if run.resolve() == out.resolve():
+        typer.echo(f"error: --out {out} is the run itself; the rescore writes beside it, never over it", err=True)
+        raise typer.Exit(2)
+    results = rescore_run(run, out)
+    if not results:
+        typer.echo(f"error: {run} has no finished phantom yet (phantoms/*/result.json)", err=True)
+        raise typer.Exit(2)
+    report = summarise_results(results)
+    write_report(out, report, results)
+    typer.echo(json.dumps(report.to_json(), indent=2))
+    typer.echo(f"table: {out / 'table.md'}", err=True)

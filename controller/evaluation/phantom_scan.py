@@ -52,6 +52,21 @@ def closed_loop_scan(phantom_dir: Path, folder: Path, *, target_force_n: float, 
     return ScanRun(outcome.report.to_json(), sim.truth.to_json(), T_scan_patient(outcome.report, sim.T_world_patient))
 
 
+def scored_fields(
+    truth: dict[str, Any], report: dict[str, Any], curvature: dict[str, Any], T_scan_patient: np.ndarray
+) -> dict[str, Any]:
+    """The scored part of a result: the reference curves matched to the measured ones, the extra curves, the spec's
+    listed curves as ``truth.json`` has them (for reading beside the reference) and the levels named right."""
+    matches, extra = match_curves(truth, report, T_scan_patient)
+    levels = score_levels(truth, list(curvature.get("spinous_tips") or []), T_scan_patient)
+    return {
+        "curves": [m.to_json() for m in matches],
+        "extra_curves": extra,
+        "listed_curves": list(truth.get("curves") or []),
+        "levels": levels.to_json(),
+    }
+
+
 def evaluate_member(member: PopulationPhantom, workdir: Path, settings: ScanSettings) -> dict[str, Any]:
     """Scan and score one phantom; returns the ``sonospine.population-result/1`` document. The scan's own files
     stay in ``workdir`` (frames only with ``keep_frames``)."""
@@ -75,8 +90,6 @@ def evaluate_member(member: PopulationPhantom, workdir: Path, settings: ScanSett
     report = run.report
     curvature_path = scan_dir / "curvature.json"
     curvature = json.loads(curvature_path.read_text()) if curvature_path.is_file() else {}
-    matches, extra = match_curves(run.truth, report, run.T_scan_patient)
-    levels = score_levels(run.truth, list(curvature.get("spinous_tips") or []), run.T_scan_patient)
     if not settings.keep_frames:
         shutil.rmtree(scan_dir / "frames", ignore_errors=True)
     return {
@@ -87,9 +100,7 @@ def evaluate_member(member: PopulationPhantom, workdir: Path, settings: ScanSett
         "spec": member.spec,
         "state": report.get("state", "failed"),
         "error": error or report.get("stop_reason"),
-        "curves": [m.to_json() for m in matches],
-        "extra_curves": extra,
-        "levels": levels.to_json(),
+        **scored_fields(run.truth, report, curvature, run.T_scan_patient),
         "coverage": report.get("coverage"),
         "force": report.get("force"),
         "tracking": report.get("tracking"),

@@ -83,6 +83,7 @@ def summarise(results: list[dict[str, Any]]) -> dict[str, Any]:
     return {
         "phantoms": len(results),
         "curves": len(curves),
+        "curves_compensatory": sum(1 for c in curves if not c["listed"]),  # of the true spine, not in the spec
         "curves_missed": int(np.sum(~np.isfinite(cobb))),
         "spa_error_mean_deg": float(np.mean(spa)),
         "spa_error_max_deg": float(np.max(spa)),

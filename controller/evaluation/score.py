@@ -4,9 +4,11 @@ The report's positions are in the scan frame S (built from the technician's mark
 frame P. ``T_scan_patient`` (from the world's placement of the patient and the report's ``T_world_scan``) maps
 one into the other, so a mark a few millimetres off moves the measured levels, as it would on a patient.
 
-A true curve is matched to the measured curve of the same convexity whose span (y of its end vertebrae) overlaps
-the true span the most; unmatched true curves count as missed, and measured curves of 10° or more that match no
-true curve are reported as extra (compensatory curves the truth does not list).
+The true curves are the reference standard of :mod:`controller.evaluation.reference` (the Cobb rule on the
+phantom's true vertebral tilts: the spec's curves and the compensatory ones above and below them, each marked
+``listed`` or not). Largest first, a true curve is matched to the measured curve of the same convexity whose span
+(y of its end vertebrae) overlaps the true span the most; unmatched true curves count as missed, and measured curves
+of 10° or more that match no true curve are reported as extra.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from controller.evaluation.reference import MeasuredSpan, match_reference, reference_curves
 from controller.scan.report import CurveRecord, ScanReport
 from controller.types import FloatArray
 
@@ -32,6 +35,7 @@ class CurveComparison:
     true_spa_deg: float
     measured_cobb_deg: float | None
     measured_spa_deg: float | None
+    listed: bool = True  # the phantom's spec names this curve (False: a compensatory curve of the true spine)
 
     @property
     def matched(self) -> bool:
@@ -67,31 +71,22 @@ def compare_curves(truth: Any, report: ScanReport, T_world_patient: FloatArray |
         for level in truth.levels
     }
     measured = list(report.curves)
-    used: set[int] = set()
+    reference = reference_curves(truth.to_json())
+    chosen = match_reference(reference, tip_y, [MeasuredSpan(m.convex, m.upper_mm, m.lower_mm) for m in measured])
+    used = set(chosen.values())
     comparisons = []
-    for curve in truth.curves:
-        lo, hi = sorted((tip_y[curve.lower], tip_y[curve.upper]))
-        convex = "right" if curve.cobb_deg > 0 else "left"
-        best, best_overlap = None, 0.0
-        for i, m in enumerate(measured):
-            if i in used or m.convex != convex:
-                continue
-            m_lo, m_hi = sorted((m.lower_mm, m.upper_mm))
-            overlap = min(hi, m_hi) - max(lo, m_lo)
-            if overlap > best_overlap:
-                best, best_overlap = i, overlap
-        if best is not None:
-            used.add(best)
-        match = measured[best] if best is not None else None
+    for k, curve in enumerate(reference):
+        match = measured[chosen[k]] if k in chosen else None
         comparisons.append(
             CurveComparison(
                 upper=curve.upper,
                 lower=curve.lower,
-                convex=convex,
+                convex=curve.convex,
                 true_cobb_deg=abs(curve.cobb_deg),
                 true_spa_deg=abs(curve.spa_deg),
                 measured_cobb_deg=None if match is None else match.cobb_estimate_deg,
                 measured_spa_deg=None if match is None else match.spa_deg,
+                listed=curve.listed,
             )
         )
     extra = [

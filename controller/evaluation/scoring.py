@@ -5,9 +5,11 @@ the world's placement of the patient (``T_scan_patient``) maps one into the othe
 :mod:`controller.evaluation.score` (whose matching rule this follows, on the report's JSON and keeping the whole
 measured curve, its Cobb-equivalent included).
 
-**Curves.** A true curve is matched to the measured curve of the same convexity whose span (y of its end
-vertebrae) overlaps the true span the most; true curves left over are *missed*, measured curves of 10° or more
-left over are *extra* (the rule of ``sonospine eval scans``).
+**Curves.** The true curves are the reference standard of :mod:`controller.evaluation.reference`: the Cobb rule
+on the phantom's true vertebral tilts, the compensatory curves above and below the spec's curves included (each
+marked ``listed`` or not). Largest first, a true curve is matched to the measured curve of the same convexity whose
+span (y of its end vertebrae) overlaps the true span the most; true curves left over are *missed*, measured curves
+of 10° or more left over are *extra* (the rule of ``sonospine eval scans``).
 
 **Levels.** Each true level's spinous-process tip is paired with the nearest measured tip (within half the local
 level pitch); a level counts as right when that tip carries the level's name. A scan whose levels were not
@@ -22,6 +24,8 @@ from typing import Any
 
 import numpy as np
 
+from controller.evaluation.reference import MeasuredSpan, match_reference, reference_curves
+
 SIGNIFICANT_COBB_DEG = 10.0
 
 
@@ -35,6 +39,7 @@ class CurveMatch:
     true_cobb_deg: float
     true_spa_deg: float
     measured: dict[str, Any] | None
+    listed: bool = True  # the phantom's spec names this curve (False: a compensatory curve of the true spine)
 
     def measured_value(self, key: str) -> float | None:
         value = None if self.measured is None else self.measured.get(key)
@@ -53,6 +58,7 @@ class CurveMatch:
             "convex": self.convex,
             "true_cobb_deg": round(self.true_cobb_deg, 3),
             "true_spa_deg": round(self.true_spa_deg, 3),
+            "listed": self.listed,
             "measured_cobb_deg": self.measured_value("cobb_estimate_deg"),
             "measured_spa_deg": self.measured_value("spa_deg"),
             "measured_levels": None if self.measured is None else self.measured.get("levels"),
@@ -74,35 +80,26 @@ def true_tip_y_mm(truth: dict[str, Any], T_scan_patient: np.ndarray | None = Non
 def match_curves(
     truth: dict[str, Any], report: dict[str, Any], T_scan_patient: np.ndarray | None = None
 ) -> tuple[list[CurveMatch], list[dict[str, Any]]]:
-    """Match the report's curves to the true curves of a ``sonospine.truth/1`` document; returns the matches (in
-    truth's order) and the extra measured curves of 10° or more."""
+    """Match the report's curves to the reference curves of a ``sonospine.truth/1`` document; returns the matches
+    (cranial first) and the extra measured curves of 10° or more."""
     tip_y = true_tip_y_mm(truth, T_scan_patient)
     measured = list(report.get("curves") or [])
-    used: set[int] = set()
-    matches = []
-    for curve in truth["curves"]:
-        lo, hi = sorted((tip_y[curve["lower"]], tip_y[curve["upper"]]))
-        convex = "right" if curve["cobb_deg"] > 0 else "left"
-        best, best_overlap = None, 0.0
-        for i, m in enumerate(measured):
-            if i in used or m.get("convex") != convex:
-                continue
-            m_lo, m_hi = sorted((float(m["lower_mm"]), float(m["upper_mm"])))
-            overlap = min(hi, m_hi) - max(lo, m_lo)
-            if overlap > best_overlap:
-                best, best_overlap = i, overlap
-        if best is not None:
-            used.add(best)
-        matches.append(
-            CurveMatch(
-                upper=curve["upper"],
-                lower=curve["lower"],
-                convex=convex,
-                true_cobb_deg=abs(float(curve["cobb_deg"])),
-                true_spa_deg=abs(float(curve["spa_deg"])),
-                measured=None if best is None else measured[best],
-            )
+    reference = reference_curves(truth)
+    spans = [MeasuredSpan(str(m.get("convex")), float(m["upper_mm"]), float(m["lower_mm"])) for m in measured]
+    chosen = match_reference(reference, tip_y, spans)
+    used = set(chosen.values())
+    matches = [
+        CurveMatch(
+            upper=curve.upper,
+            lower=curve.lower,
+            convex=curve.convex,
+            true_cobb_deg=abs(curve.cobb_deg),
+            true_spa_deg=abs(curve.spa_deg),
+            measured=measured[chosen[k]] if k in chosen else None,
+            listed=curve.listed,
         )
+        for k, curve in enumerate(reference)
+    ]
     extra = [
         m
         for i, m in enumerate(measured)

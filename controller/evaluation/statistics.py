@@ -12,9 +12,10 @@ For paired angles (measured, true) of the same curves [deg]:
 - **share within 5°**: the fraction of |d| ≤ 5°, as the robotic-vs-manual studies report;
 - Pearson's r, for comparison with the pooled correlations of the meta-analyses.
 
-:func:`summarise_population` groups the curves of a population run overall, by curve type and by severity (of the
-true Cobb angle), and counts missed curves (true ≥ 10° with no measured curve) and extra curves (measured ≥ 10°
-that match no true curve).
+:func:`summarise_population` groups the curves of a population run overall, by curve type, by severity (of the
+true Cobb angle) and by role (the curves the phantom's spec lists, and the compensatory curves of the true spine that
+the reference standard adds: :mod:`controller.evaluation.reference`), and counts missed curves (true ≥ 10° with no
+measured curve) and extra curves (measured ≥ 10° that match no true curve).
 """
 
 from __future__ import annotations
@@ -144,6 +145,7 @@ class CurveRecord:
     measured_spa_deg: float | None
     cobb_equivalent_deg: float | None = None
     cobb_equivalent_ci95_deg: tuple[float, float] | None = None
+    listed: bool = True  # the phantom's spec lists it (False: a compensatory curve of the true spine)
 
     @property
     def found(self) -> bool:
@@ -198,17 +200,20 @@ class PopulationSummary:
     by_type: tuple[GroupSummary, ...]
     by_severity: tuple[GroupSummary, ...]
     phantoms_failed: tuple[str, ...] = field(default=())  # scans that did not end 'done'
+    by_role: tuple[GroupSummary, ...] = field(default=())  # the spec's listed curves, the compensatory ones
 
     def rows(self) -> Iterable[GroupSummary]:
         yield self.overall
         yield from self.by_type
         yield from self.by_severity
+        yield from self.by_role
 
     def to_json(self) -> dict[str, Any]:
         return {
             "overall": self.overall.to_json(),
             "by_type": [g.to_json() for g in self.by_type],
             "by_severity": [g.to_json() for g in self.by_severity],
+            "by_role": [g.to_json() for g in self.by_role],
             "phantoms_failed": list(self.phantoms_failed),
         }
 
@@ -233,8 +238,12 @@ def summarise_population(
     by_severity = tuple(
         _group(name, [c for c in curves if low <= c.true_cobb_deg < high], None) for name, low, high in SEVERITY_BANDS
     )
+    by_role = tuple(
+        _group(name, [c for c in curves if c.listed == listed], None)
+        for name, listed in (("listed in the spec", True), ("compensatory", False))
+    )
     overall = _group("all", curves, sum(extra_by_phantom.values()))
-    return PopulationSummary(overall, by_type, by_severity, tuple(failed))
+    return PopulationSummary(overall, by_type, by_severity, tuple(failed), by_role)
 
 
 def markdown_table(summary: PopulationSummary) -> str:

@@ -60,6 +60,7 @@ def curve_records(results: Sequence[dict[str, Any]]) -> list[CurveRecord]:
                     measured_spa_deg=c.get("measured_spa_deg"),
                     cobb_equivalent_deg=c.get("cobb_equivalent_deg"),
                     cobb_equivalent_ci95_deg=(float(ci[0]), float(ci[1])) if ci else None,
+                    listed=bool(c.get("listed", True)),  # results scored before the reference standard: all listed
                 )
             )
     return records

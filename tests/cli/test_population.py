@@ -4,6 +4,7 @@ phantom's result as it ends, resumes without scanning again, and its table agree
 from __future__ import annotations
 
 import json
+import shutil
 import socket
 from pathlib import Path
 
@@ -72,3 +73,18 @@ def test_a_small_population_on_local_ray_resumes_and_its_table_matches_the_resul
     for d in documents:  # the scan's small files come back beside the result, its frames are not kept
         folder = out / "phantoms" / d["phantom"]
         assert (folder / "report.json").is_file() and not (folder / "frames").exists()
+
+
+def test_rescore_scores_a_run_again_beside_it_and_never_over_it(tmp_path: Path) -> None:
+    fixture = Path(__file__).parents[1] / "controller" / "evaluation" / "fixtures" / "pop2026-0001-single"
+    run = tmp_path / "run"
+    shutil.copytree(fixture, run / "phantoms" / fixture.name, ignore=shutil.ignore_patterns("truth.json"))
+    refused = CliRunner().invoke(app, ["eval", "rescore", str(run), "--out", str(run)])
+    assert refused.exit_code == 2 and "is the run itself" in refused.output
+    result = CliRunner().invoke(app, ["eval", "rescore", str(run), "--out", str(tmp_path / "rescored")])
+    assert result.exit_code == 0, result.output
+    summary = json.loads((tmp_path / "rescored" / "summary.json").read_text())
+    assert summary["overall"]["curves"] == 3 and summary["overall"]["extra_significant"] == 0
+    assert [g["curves"] for g in summary["by_role"]] == [1, 2]  # the spec's T9-L3, the compensatory two
+    kept = json.loads((run / "phantoms" / fixture.name / "result.json").read_text())
+    assert len(kept["extra_curves"]) == 2  # the run's own result is untouched

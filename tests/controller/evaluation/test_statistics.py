@@ -62,7 +62,7 @@ def test_population_groups_count_missed_and_extra_curves() -> None:
     curves = [
         CurveRecord("a", "single", 30.0, 24.0, 29.0, 23.0),
         CurveRecord("b", "double", 40.0, 30.0, 41.0, 31.0),
-        CurveRecord("b", "double", 8.0, 6.0, None, None),  # a small curve missed
+        CurveRecord("b", "double", 8.0, 6.0, None, None, listed=False),  # a small compensatory curve missed
         CurveRecord("c", "double", 22.0, 15.0, None, None),  # a significant one missed
         CurveRecord("c", "double", 50.0, 38.0, 47.0, 36.0, 49.0, (45.0, 53.0)),
     ]
@@ -75,6 +75,8 @@ def test_population_groups_count_missed_and_extra_curves() -> None:
     bands = {g.group: g.curves for g in summary.by_severity}
     assert bands == {"< 10° (not scoliosis)": 1, "10–25° (mild)": 1, "25–45° (moderate)": 2, "> 45° (severe)": 1}
     assert summary.overall.interval_coverage == 1.0 and summary.phantoms_failed == ("c",)
+    roles = {g.group: (g.curves, g.missed_small) for g in summary.by_role}
+    assert roles == {"listed in the spec": (4, 0), "compensatory": (1, 1)}
     table = markdown_table(summary)
-    assert table.count("\n") == 2 + 1 + 2 + 4 and "| all | 3 / 5 |" in table
+    assert table.count("\n") == 2 + 1 + 2 + 4 + 2 and "| all | 3 / 5 |" in table
     assert math.isclose(summary.overall.cobb_estimate.n, 3)
