@@ -6,8 +6,10 @@ Pipeline (each step in its own module):
 2. :mod:`~models.curvature.vertebrae` — the coronal image's bone map → posterior arches → each vertebra's tilt
    from its mirror symmetry. Where no arch is visible (deep tissue: laminae beyond the 6 cm image), a
    spinous-process tip stands in for its vertebra.
-3. Tilts that disagree with their neighbours by more than ``outlier_deg`` are measured again in a narrow range
-   around the neighbours' value, and dropped if the symmetry is still poor.
+3. :mod:`~models.curvature.cleaning` — tilts that disagree with their neighbours by more than ``outlier_deg``
+   are measured again in a narrow range around the neighbours' value; the second look is kept only if it mirrors
+   better than the first (an end vertebra disagrees with its neighbours by being one). Tilts of poor symmetry are
+   not trusted.
 4. :mod:`~models.curvature.curves` — curves between the alternating extremes of the vertebral tilt: the end
    vertebrae are the most tilted ones. **Cobb estimate** = tilt(upper end) - tilt(lower end).
 5. :mod:`~models.curvature.levels` — arch ↔ tip association and level names. **SPA** of a curve = tilt of the
@@ -28,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from models.curvature.cleaning import clean_tilts
 from models.curvature.curves import find_curves
 from models.curvature.errors import CurvatureError
 from models.curvature.levels import associate, predicted_arch_y, tip_names
@@ -185,33 +188,6 @@ def _anchors(arches: np.ndarray, tips: Tips, pitch: float) -> list[tuple[float, 
     return sorted(anchors)
 
 
-def _clean(measured: list[VertebraTilt], sym: SymmetryTilt, config: CurvatureConfig) -> list[int]:
-    """Indices of the measurements to keep: re-measure outliers against their neighbours, drop poor symmetry."""
-    keep = [i for i, m in enumerate(measured) if m.score >= config.min_score]
-    for _ in range(2):
-        if len(keep) < 3:
-            break
-        tilts = np.array([measured[i].tilt_deg for i in keep])
-        ys = np.array([measured[i].y_mm for i in keep])
-        changed = False
-        for pos, i in enumerate(keep):
-            others = np.delete(np.arange(len(keep)), pos)
-            near = others[np.argsort(np.abs(ys[others] - ys[pos]))[:2]]
-            expected = float(np.interp(ys[pos], np.sort(ys[near]), tilts[near][np.argsort(ys[near])]))
-            if abs(tilts[pos] - expected) > config.outlier_deg:
-                m = measured[i]
-                narrow = SymmetryTilt(sym.bones, _narrow(config.vertebrae))
-                redo = narrow.measure(m.x_mm, m.y_mm, expected, m.source)
-                measured[i] = (
-                    redo if redo.score >= config.min_score else VertebraTilt(m.x_mm, m.y_mm, m.tilt_deg, -1.0, m.source)
-                )
-                changed = True
-        keep = [i for i in keep if measured[i].score >= config.min_score]
-        if not changed:
-            break
-    return keep
-
-
 def _assign_leftovers(
     measured: list[VertebraTilt], tip_of: list[int], arch_rows: list[int], predicted: np.ndarray, pitch: float
 ) -> None:
@@ -281,7 +257,13 @@ def measure_curvature(
             x0 = float(np.interp(y, bones.y_mm, x_centre))
             measured.append(sym.measure(x0, y, float(line.tilt_at(y)), source))
             tip_of.append(tip)
-        keep = _clean(measured, sym, cfg)
+        narrow = SymmetryTilt(bones, _narrow(cfg.vertebrae))
+        keep = clean_tilts(
+            measured,
+            lambda m, expected: narrow.measure(m.x_mm, m.y_mm, expected, m.source),
+            min_score=cfg.min_score,
+            outlier_deg=cfg.outlier_deg,
+        )
         arch_rows = [i for i in keep if measured[i].source == "arch"]
         predicted = predicted_arch_y(tips, bones.y_mm, lamina_depth(coronal, bones, x_centre, cfg.vertebrae), pitch)
         assigned = associate(np.array([measured[i].y_mm for i in arch_rows]), predicted, tips.xy_mm[:, 1], pitch)
