@@ -80,15 +80,18 @@ def summarise(results: list[dict[str, Any]]) -> dict[str, Any]:
     curves = [c for r in results for c in r["curves"]]
     spa = np.array([c["spa_error_deg"] for c in curves])
     cobb = np.array([c["cobb_error_deg"] for c in curves])
+    found = np.isfinite(cobb)  # the errors are of the curves found; the missed ones are counted
+    significant = np.array([c["true_cobb_deg"] >= 10.0 for c in curves], dtype=bool)
     return {
         "phantoms": len(results),
         "curves": len(curves),
         "curves_compensatory": sum(1 for c in curves if not c["listed"]),  # of the true spine, not in the spec
-        "curves_missed": int(np.sum(~np.isfinite(cobb))),
-        "spa_error_mean_deg": float(np.mean(spa)),
-        "spa_error_max_deg": float(np.max(spa)),
-        "cobb_error_mean_deg": float(np.mean(cobb)),
-        "cobb_error_max_deg": float(np.max(cobb)),
+        "curves_missed": int(np.sum(~found)),
+        "curves_missed_10_deg_or_more": int(np.sum(~found & significant)),
+        "spa_error_mean_deg": float(np.mean(spa[found])) if found.any() else None,
+        "spa_error_max_deg": float(np.max(spa[found])) if found.any() else None,
+        "cobb_error_mean_deg": float(np.mean(cobb[found])) if found.any() else None,
+        "cobb_error_max_deg": float(np.max(cobb[found])) if found.any() else None,
         "extra_curves": sum(len(r["extra_curves"]) for r in results),
         "force_max_abs_error_n": max(r["force"]["max_abs_error_n"] for r in results),
         "force_rms_error_n": max(r["force"]["rms_error_n"] for r in results),
