@@ -74,3 +74,13 @@ def test_untrusted_symmetry_is_dropped_and_the_neighbours_value_interpolates() -
     y, t = np.array([0.0, 25.0, 50.0]), np.array([0.0, 30.0, 10.0])
     assert neighbours_tilt_deg(y, t, 1) == pytest.approx(5.0)
     assert neighbours_tilt_deg(y, t, 2) == pytest.approx(30.0)  # both nearest below: the nearer one's
+
+
+@pytest.mark.xfail(strict=True, reason="known: a poorly mirroring first look whose second look mirrors worse stays")
+def test_a_spike_of_poor_symmetry_does_not_make_curves_of_its_own() -> None:
+    # population seed 2026, phantom 11 (T7-L1 36.2 deg): the arch at y 104.7 mm reads +0.8 deg at symmetry 0.73
+    # between -15.9 and -4.5 deg (true L1/L2 tilts about -18 and -16); its second look (-4.1 deg) mirrors at 0.70, so
+    # the first stays and the zig-zag finds two short curves of 10.8 and 16.7 deg around it
+    measured, keep, _ = _replay("pop2026-0011-tilts.json")
+    curves = find_curves(np.array([measured[i].tilt_deg for i in keep]))
+    assert len(curves) == 3  # T1-T7, T7-L1, L1-L5
