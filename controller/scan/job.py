@@ -381,9 +381,13 @@ class ScanJob:
         # Keep the commanded tip motion inside the workspace and under the speed cap (near the patient: 10 mm/s).
         in_contact = self.procedure.status.contact_mode == "normal"
         near = in_contact or self.procedure.status.phase is ScanPhase.CONTACT
-        # While the skin pushes the probe back, yielding along the probe axis away from the patient has its own cap
-        # (a patient who moves towards the probe pushes it back faster than the near-patient cap), as the monitor.
-        pushed_back = in_contact and obs.pressing_force_n >= self.safety_config.motion.contact_force_n
+        # While the probe holds its force and the skin pushes it back, yielding along the probe axis away from the
+        # patient has its own cap (a patient who moves towards the probe pushes it back faster than the near-patient
+        # cap), as in the monitor. Not in the lift-off: there the retreat is the procedure's own force ramp, which
+        # keeps the near cap (the exemption ending at the contact force mid-ramp braked a 12.6 mm/s retreat in one
+        # tick, a 0.76 N jolt).
+        holding = self.procedure.status.phase in (ScanPhase.CONTACT, ScanPhase.SWEEP)
+        pushed_back = holding and in_contact and obs.pressing_force_n >= self.safety_config.motion.contact_force_n
         filtered = self.command_filter.apply(
             obs.q_rad,
             obs.dq_rad_s,
