@@ -95,6 +95,17 @@ class PhysicsImage:
     sample_z_mm: np.ndarray
 
 
+@dataclass(frozen=True)
+class ScattererLines:
+    """Per sample (H, W) of the imager's grid, before any PSF and before TGC: ``amplitude`` the complex scatterer
+    (speckle units of :meth:`PhysicsImager.form`), ``level`` its expected magnitude (the tissue's backscatter,
+    structure and two-way losses) and ``two_way`` the two-way transmission × attenuation from the face."""
+
+    amplitude: np.ndarray
+    level: np.ndarray
+    two_way: np.ndarray
+
+
 class PhysicsImager:
     """Forms B-mode images on a grid of ``n_lines`` scanlines × ``n_samples`` depth samples, output resized."""
 
@@ -248,6 +259,66 @@ class PhysicsImager:
             ring = (self.rings[:, None] * ring_cols[None, :]) * np.float32(10.0 ** ((p.white_db - 14.0) / 20.0))
             np.maximum(env, ring, out=env)
         return PhysicsImage(env, self._display(env), self.line_x_mm, self.sample_z_mm)
+
+    def scatterers(self, medium: RayMedium, face_mm: np.ndarray, ez: np.ndarray) -> ScattererLines:
+        """The scatterers every sample of ``medium`` holds before any PSF (step 2 of the module docstring).
+
+        The same march as :meth:`form` with a one-tap axial kernel and a silent pulse (no echoes placed): what is
+        left per sample is its scatterer amplitude × backscatter × structure × two-way transmission and
+        attenuation. Run a second and third time with unit scatterers (and unit backscatter and structure) it gives
+        each sample's mean level and the medium's two-way factor alone. For an outside simulator (the pymust
+        reference frames) to image the same tissue; :meth:`form` does not use it.
+        """
+        p = self.params
+        ones = np.ones_like(self.field.amplitude)
+        unit_structure = np.ones_like(self.structure_amp)
+        unit_backscatter = np.ones_like(self.backscatter)
+        out = []
+        for amplitude, backscatter, structure in (
+            (self.field.amplitude, self.backscatter, self.structure_amp),
+            (ones, self.backscatter, self.structure_amp),
+            (ones, unit_backscatter, unit_structure),
+        ):
+            line, _ = _form_lines(
+                self.sample_z_mm,
+                np.ascontiguousarray(face_mm, dtype=np.float64),
+                np.asarray(ez, dtype=np.float64),
+                np.asarray(medium.skin_mm, dtype=np.float64),
+                float(medium.dermis_mm),
+                np.asarray(medium.fascia_mm, dtype=np.float64),
+                float(p.fascia_mm),
+                np.ascontiguousarray(medium.bone_in_mm, dtype=np.float64),
+                np.ascontiguousarray(medium.bone_out_mm, dtype=np.float64),
+                np.ascontiguousarray(medium.bone_cos, dtype=np.float64),
+                np.asarray(medium.coupled, dtype=np.bool_),
+                float(medium.layer_cos),
+                self.impedance,
+                self.speed,
+                self.att_step,
+                backscatter,
+                amplitude,
+                np.array(self.field.shape_log2, dtype=np.int64),
+                np.array(self.field.coarse_shape_log2, dtype=np.int64),
+                np.array(self.field.voxel_mm),
+                np.array(self.field.coarse_voxel_mm),
+                self.shift,
+                structure,
+                np.ones(1, dtype=np.float32),
+                self.speckle_scale,
+                np.zeros_like(self.pulse.pulse),
+                float(self.pulse.offsets_mm[0]),
+                self.pulse.step_mm,
+                self.pulse_support_mm,
+                self.theta_ap,
+                float(p.bone_roughness),
+                self.r_face,
+                self.comet_ratio,
+                self.comet_step_mm,
+                np.zeros((0, 3)),
+                self.line_x_mm,
+            )
+            out.append(line)
+        return ScattererLines(out[0], np.abs(out[1]), np.abs(out[2]) / np.float32(self.speckle_scale))
 
     def _display(self, env: np.ndarray) -> np.ndarray:
         p = self.params

@@ -219,6 +219,14 @@ class UltrasoundSimulator:
             force_factor=force_factor,
         )
 
+    @property
+    def physics_imager(self) -> PhysicsImager:
+        """The physics model's imager (its scanline grid and scatterers), for outside simulators to image the same
+        tissue (the pymust reference frames)."""
+        if self._physics is None:
+            raise AcousticParameterError("physics_imager needs UltrasoundConfig(model='physics')")
+        return self._physics
+
     def ray_medium(self, T_patient_probe: np.ndarray, contact_force_n: float) -> tuple[RayMedium, np.ndarray]:
         """What the physics model's scanlines cross at this pose, and their origins (W, 3) [mm, P]."""
         medium, face, _ = self._ray_medium(_checked_pose(T_patient_probe), contact_force_n)
