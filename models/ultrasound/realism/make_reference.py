@@ -56,7 +56,8 @@ def fwhm(positions: np.ndarray, values: np.ndarray) -> float:
     return float(xr - xl)
 
 
-def _param(array: LinearArray) -> Any:
+def pymust_param(array: LinearArray) -> Any:
+    """pymust's ``Param`` of ``array`` (c = 1540 m/s, fs = 8 f₀, no attenuation, receive f-number)."""
     import pymust
 
     param = pymust.utils.Param()
@@ -96,7 +97,7 @@ def _envelope(param: Any, delays: np.ndarray, x_mm: float, z_mm: float, zs_mm: n
 def psf_widths(depth_mm: float, array: LinearArray | None = None) -> PsfWidths:
     """The pymust two-way PSF widths of ``array`` at ``depth_mm``."""
     array = array or LinearArray()
-    param = _param(array)
+    param = pymust_param(array)
     delays = _tx_delays(array, param)
     window = depth_mm + np.arange(-0.3, 0.3001, 0.02)
     lateral = np.array([_envelope(param, delays, float(d), depth_mm, window).max() for d in LATERAL_OFFSETS_MM])
