@@ -9,10 +9,10 @@ work). For 10 seeded poses over spinous processes of the example phantom (:func:
    structure and two-way transmission × attenuation (the table of :mod:`models.ultrasound.acoustics`: partial
    transmission into and behind bone, bone attenuation). A complex amplitude ``|a| e^{iφ}`` becomes one real point
    scatterer of amplitude ``|a|`` displaced in depth by ``φ/2π · λ/2`` (the same echo phase), at a random lateral
-   place inside its cell. pymust's cost grows with the scatterer count (≈ 11 ms per scatterer and transmit here),
-   so every ``SUBSAMPLE`` = (2, 4)-th sample is kept (0.5 mm × 0.5 mm, the detector's input pixel; × √8 in
-   amplitude: the same mean power; spread in depth by whole half wavelengths, which keeps the phase),
-   and samples whose mean level after TGC is 10 dB below the display floor (deep in or behind bone) are dropped.
+   place inside its cell. pymust's cost grows with the scatterer count (11–25 ms per scatterer and transmit on
+   this loaded machine), so every ``SUBSAMPLE`` = (2, 4)-th sample is kept (0.5 mm × 0.5 mm, the detector's input
+   pixel; × √8 in amplitude: the same mean power; spread in depth by whole half wavelengths, which keeps the
+   phase), and samples whose mean level after TGC is 10 dB below the display floor (deep in or behind bone) are dropped.
 2. **Bone.** The posterior bone surface in the plane (first bone entry of every line, joined across lines where it
    is continuous) is a dense line of point scatterers every 0.1 mm (< λ/2): amplitude = the pressure reflection
    coefficient bone/muscle at the surface's incidence angle (``reflection_coefficient``) × the two-way factor above
@@ -22,8 +22,9 @@ work). For 10 seeded poses over spinous processes of the example phantom (:func:
 3. **Acquisition.** One plane-wave transmit (all 128 elements, 0°) of the model's ``LinearArray`` (the pitch,
    element width, 7.5 MHz, 60 % bandwidth of ``make_reference``), ``simus`` with ``ElementSplitting = 1`` (the
    elements are in their far field beyond 1.5 mm) and the spectrum down to −30 dB (``dBThresh``).
-   A 128-line focused scan would cost 128 such transmits (≈ 5 h per frame on this machine), so one plane wave it
-   is: its two-way lateral resolution is the receive aperture's (F# 2), about that of the focused model.
+   A 128-line focused scan would cost 128 such transmits (≈ 15 h per frame here: one took 254–540 s), so one plane
+   wave it is. Its lateral resolution is the receive aperture's (F# 2), about that of the focused model, but it has
+   no transmit focus to keep off-axis echoes out (the frames show it: bone shadows fill in).
    Attenuation is in the scatterer amplitudes (at f₀, as the model has it), so pymust's own is off.
 4. **Image.** ``rf2iq``, then ``dasmtx`` (receive F# 2) onto the detector's grid, 640 × 480 pixels at 0.125 mm of
    the probe's x–z (:class:`ProbeGeometry`); envelope ``|IQ|`` in units of the echo of a perfect plane reflector
@@ -313,7 +314,9 @@ def _merge(out: Path) -> None:
     loaded = [dict(np.load(p)) for p in parts]
     merged = {k: np.concatenate([d[k] for d in loaded]) for k in loaded[0] if k != "meta"}
     order = np.argsort(merged["index"])
-    np.savez_compressed(out, **{k: v[order] for k, v in merged.items()}, meta=loaded[0]["meta"])
+    arrays: dict[str, Any] = {k: v[order] for k, v in merged.items()}
+    arrays["meta"] = loaded[0]["meta"]
+    np.savez_compressed(out, **arrays)
     for p in parts:
         p.unlink()
 
