@@ -49,7 +49,8 @@ def test_shipped_detector_within_4mm_on_90_percent(stored: StoredFrames) -> None
 
 @pytest.mark.slow
 def test_stored_frame_is_what_the_script_makes(stored: StoredFrames) -> None:
-    """Regenerate frame 0 with pymust (≈ 6 min): the stored frames are pymust's output."""
+    """Regenerate frame 0 with pymust (142 s at load ≈ 8, up to 9 min when loaded): the stored frames are pymust's
+    output (mean |difference| ≤ 0.5 grey level, 99 % of pixels within 2)."""
     sim = example_simulator()
     pose = reference_poses(sim, n=1)[0]
     assert np.allclose(pose.T_patient_probe, stored.T_patient_probe[0])
