@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from controller.evaluation.reference import MeasuredSpan, match_reference, reference_curves
+from controller.evaluation.scoring import true_tip_y_mm
 from controller.scan.report import CurveRecord, ScanReport
 from controller.types import FloatArray
 
@@ -65,13 +66,10 @@ def T_scan_patient(report: ScanReport, T_world_patient: FloatArray) -> FloatArra
 
 def compare_curves(truth: Any, report: ScanReport, T_world_patient: FloatArray | None = None) -> Comparison:
     """Match the report's curves to the phantom's true curves (see the module docstring)."""
-    T = T_scan_patient(report, np.eye(4) if T_world_patient is None else T_world_patient)
-    tip_y = {
-        level.name: float((T[:3, :3] @ (np.asarray(level.sp_tip_mm) / 1e3) + T[:3, 3])[1] * 1e3)
-        for level in truth.levels
-    }
+    document = truth.to_json()
+    tip_y = true_tip_y_mm(document, T_scan_patient(report, np.eye(4) if T_world_patient is None else T_world_patient))
     measured = list(report.curves)
-    reference = reference_curves(truth.to_json())
+    reference = reference_curves(document)
     chosen = match_reference(reference, tip_y, [MeasuredSpan(m.convex, m.upper_mm, m.lower_mm) for m in measured])
     used = set(chosen.values())
     comparisons = []
