@@ -80,8 +80,16 @@ def _fill_checklist(page: Page) -> None:
         ).check()
 
 
+def _choose_robot(page: Page, name: str) -> None:
+    """Pick the robot by name: the form proposes the first idle one, which depends on what other tests created."""
+    select = page.get_by_label("Robot", exact=True)
+    label = next(o for o in select.locator("option").all_inner_texts() if o.startswith(f"{name} ("))
+    select.select_option(label=label)
+
+
 def _start_scan(page: Page, server: Server, patient_id: int) -> int:
     page.goto(f"{server.url}/scans/new?patient={patient_id}")
+    _choose_robot(page, "sim-1")
     _fill_checklist(page)
     page.get_by_role("button", name="Start scan").click()
     page.wait_for_url(re.compile(r"/scans/\d+/live$"))
@@ -548,7 +556,8 @@ def test_an_aborted_scan_keeps_the_robot_stopped_until_a_person_acknowledges(
     expect(notice).to_be_visible(timeout=60_000)  # the page follows the scan until it has retracted and ended
     expect(notice.locator(".stop-reason")).to_contain_text("robot stop by")
     expect(notice.get_by_role("link", name=f"scan #{scan_id}")).to_be_visible()
-    expect(page.get_by_role("cell", name="stopped", exact=True)).to_be_visible()
+    sim_1 = page.get_by_role("row").filter(has=page.get_by_role("cell", name="sim-1", exact=True))
+    expect(sim_1.get_by_role("cell", name="stopped", exact=True)).to_be_visible()
     assert page.evaluate(A11Y_AUDIT) == []
     shoot("robots-stopped")
 
@@ -558,6 +567,7 @@ def test_an_aborted_scan_keeps_the_robot_stopped_until_a_person_acknowledges(
     expect(page.locator("#robot-stop")).to_contain_text("stays stopped until a person acknowledges the stop")
 
     page.goto(f"{server.url}/scans/new?patient={patient_id}")
+    _choose_robot(page, "sim-1")
     _fill_checklist(page)
     expect(page.locator("#robot-stopped")).to_contain_text("Robot sim-1 is stopped")
     expect(page.get_by_role("button", name="Start scan")).to_be_disabled()
@@ -577,12 +587,13 @@ def test_an_aborted_scan_keeps_the_robot_stopped_until_a_person_acknowledges(
     dialog.get_by_label("Note (optional)").fill("probe retracted, phantom checked")
     dialog.get_by_role("button", name="Acknowledge stop").click()
     expect(notice).to_be_hidden()
-    expect(page.get_by_role("cell", name="idle", exact=True)).to_be_visible()
+    expect(sim_1.get_by_role("cell", name="idle", exact=True)).to_be_visible()
     with server.api() as api:
         robot = api.get("/robots/1", headers={"Authorization": f"Bearer {server.admin_token()}"}).json()
     assert robot["stop_latched"] is None and robot["activity"] == "idle"
 
     page.goto(f"{server.url}/scans/new?patient={patient_id}")
+    _choose_robot(page, "sim-1")
     _fill_checklist(page)
     expect(page.locator("#robot-stopped")).to_be_hidden()
     expect(page.get_by_role("button", name="Start scan")).to_be_enabled()
