@@ -2,7 +2,8 @@
 
 Pipeline (each step in its own module):
 
-1. :mod:`~models.curvature.spinous` — detections + poses → the spinous-process line and its tips (chord tilts).
+1. :mod:`~models.curvature.spinous` — detections + poses → the spinous-process line and its tips (chord tilts);
+   crests of the trace at the laminae's depth below the last process (the sacrum) are not tips.
 2. :mod:`~models.curvature.vertebrae` — the coronal image's bone map → posterior arches → each vertebra's tilt
    from its mirror symmetry. Where no arch is visible (deep tissue: laminae beyond the 6 cm image), a
    spinous-process tip stands in for its vertebra.
@@ -12,7 +13,8 @@ Pipeline (each step in its own module):
    not trusted.
 4. :mod:`~models.curvature.curves` — curves between the alternating extremes of the vertebral tilt: the end
    vertebrae are the most tilted ones. **Cobb estimate** = tilt(upper end) - tilt(lower end).
-5. :mod:`~models.curvature.levels` — arch ↔ tip association and level names. **SPA** of a curve = tilt of the
+5. :mod:`~models.curvature.levels` — arch ↔ tip association (every arch found, its tilt trusted or not) and level
+   names. **SPA** of a curve = tilt of the
    spinous-process line at the tips of the same end vertebrae (chord from the tip below to the tip above, as in
    ``truth.json``). If an end vertebra's tip is not known for sure, it is interpolated from the neighbouring
    processes' arch–tip offsets and the curve says so (``spa_source`` 'tips-interpolated'); with fewer than two
@@ -38,11 +40,13 @@ from models.curvature.spinous import (
     SpinousConfig,
     SpinousLine,
     Tips,
+    chord_tilts_deg,
     find_tips,
     fit_line,
     spinous_points,
 )
 from models.curvature.vertebrae import (
+    LaminaDepth,
     SymmetryTilt,
     VertebraConfig,
     VertebraTilt,
@@ -68,6 +72,7 @@ class CurvatureConfig:
     min_score: float = 0.6  # symmetry below this: the vertebra's tilt is not trusted
     outlier_deg: float = 8.0
     levels: tuple[str, ...] | None = LEVEL_NAMES  # what the scan covers, cranial first; None: do not name levels
+    min_tip_height_mm: float = 8.0  # a crest of the trace less far behind the laminae is not a spinous process
 
 
 @dataclass(frozen=True)
@@ -82,6 +87,7 @@ class MeasuredVertebra:
     source: str
     tip: int
     level: str | None
+    tip_in_run: bool = False  # its tip continues a run of consecutive arch–tip pairs (see _in_consecutive_run)
 
 
 @dataclass(frozen=True)
@@ -173,6 +179,25 @@ def _pitch_mm(tips: Tips) -> float:
     return float(np.median(np.diff(tips.xy_mm[:, 1]))) if len(tips) >= 2 else 25.0
 
 
+def _behind_laminae(tips: Tips, lamina: LaminaDepth, min_height_mm: float, pitch: float) -> tuple[Tips, int]:
+    """The tips without the crests at the caudal end that stand less than ``min_height_mm`` behind the laminae
+    (their median depth within half a pitch, where seen), and how many were left out. A spinous process stands
+    20–30 mm behind its laminae; a crest at their depth below the last process is the sacrum or L5's laminae
+    caught by the detector, and counted as a process it would shift every level's name by one. Only the caudal
+    end: higher up, a rotated vertebra's tip can lie in the laminae's band and read as their depth."""
+    dropped = 0
+    for y, z_tip in zip(tips.xy_mm[:, 1], tips.z_mm, strict=True):
+        z = lamina.around(float(y), 0.5 * pitch)
+        if z is None or z_tip - z >= min_height_mm:
+            break
+        dropped += 1
+    if dropped == 0:
+        return tips, 0
+    keep = np.arange(len(tips)) >= dropped
+    xy = tips.xy_mm[keep]
+    return Tips(xy, tips.z_mm[keep], chord_tilts_deg(xy), tips.shaft[keep]), dropped
+
+
 def _anchors(arches: np.ndarray, tips: Tips, pitch: float) -> list[tuple[float, str, int]]:
     """(y, source, tip index or -1) of the places to measure: every arch, plus the tips inside stretches of more
     than 1.8 pitches without an arch, at least half a pitch from the arches around (where the posterior arches are
@@ -191,20 +216,43 @@ def _anchors(arches: np.ndarray, tips: Tips, pitch: float) -> list[tuple[float, 
 def _assign_leftovers(
     measured: list[VertebraTilt], tip_of: list[int], arch_rows: list[int], predicted: np.ndarray, pitch: float
 ) -> None:
-    """An arch the monotone assignment left out takes the free tip whose shaft leads closest to it (within half a
-    pitch), so that a single inconsistent arch does not cost its curve the tip-based SPA."""
-    used = {tip_of[i] for i in arch_rows if tip_of[i] >= 0}
-    for i in arch_rows:
+    """An arch the monotone assignment left out takes the free tip whose shaft leads closest to it (within 0.75
+    pitch) among the tips between its assigned neighbours' tips, so that a single inconsistent arch does not cost
+    its curve the tip-based SPA and cannot take a tip out of order."""
+    for pos, i in enumerate(arch_rows):
         if tip_of[i] >= 0:
             continue
-        misfit = np.abs(predicted - measured[i].y_mm)
-        for k in np.argsort(misfit):
-            if misfit[k] > 0.75 * pitch:
-                break
-            if int(k) not in used:
-                tip_of[i] = int(k)
-                used.add(int(k))
-                break
+        below = max((tip_of[r] for r in arch_rows[:pos] if tip_of[r] >= 0), default=-1)
+        above = min((tip_of[r] for r in arch_rows[pos + 1 :] if tip_of[r] >= 0), default=len(predicted))
+        candidates = np.arange(below + 1, above)
+        if candidates.size == 0:
+            continue
+        misfit = np.abs(predicted[candidates] - measured[i].y_mm)
+        best = int(np.argmin(misfit))
+        if misfit[best] <= 0.75 * pitch:
+            tip_of[i] = int(candidates[best])
+
+
+def _in_consecutive_run(tip_of: list[int], arch_rows: list[int]) -> set[int]:
+    """The arch rows whose tip continues a run: the arch below has the tip below and the arch above the tip above
+    (an end of the list, or a neighbour without a tip, neither confirms nor contradicts; one side must confirm).
+    An arch in such a run has its tip from the count of levels, not only from its own shaft's prediction, which
+    runs long or short by a fraction of a level over a whole stretch of the thorax."""
+
+    def neighbour(pos: int, expected: int) -> bool | None:
+        if not 0 <= pos < len(arch_rows) or tip_of[arch_rows[pos]] < 0:
+            return None
+        return tip_of[arch_rows[pos]] == expected
+
+    sure = set()
+    for pos, i in enumerate(arch_rows):
+        k = tip_of[i]
+        if k < 0:
+            continue
+        below, above = neighbour(pos - 1, k - 1), neighbour(pos + 1, k + 1)
+        if below is not False and above is not False and (below or above):
+            sure.add(i)
+    return sure
 
 
 def _narrow(config: VertebraConfig) -> VertebraConfig:
@@ -234,6 +282,19 @@ def measure_curvature(
     line = fit_line(points, cfg.spinous)
     tips = find_tips(points, line, cfg.spinous)
     pitch = _pitch_mm(tips)
+    if coronal is not None:
+        vcfg = scaled_to_pitch(cfg.vertebrae, pitch)
+        cfg = CurvatureConfig(**{**cfg.__dict__, "vertebrae": vcfg})
+        bones = bone_map(coronal, cfg.vertebrae)
+        x_centre = centre_line(bones, line.x_at(bones.y_mm), cfg.vertebrae)
+        lamina = lamina_depth(coronal, bones, x_centre, cfg.vertebrae)
+        tips, dropped = _behind_laminae(tips, lamina, cfg.min_tip_height_mm, pitch)
+        if dropped:
+            notes.append(
+                f"{dropped} crest(s) of the trace at the laminae's depth below the last process were not taken for "
+                "spinous processes"
+            )
+        pitch = _pitch_mm(tips)
     names = tip_names(len(tips), cfg.levels)
     identified = cfg.levels is not None and names[0] is not None if names else False
     if cfg.levels is not None and not identified:
@@ -246,10 +307,6 @@ def measure_curvature(
     tip_of: list[int] = []
     predicted = tips.xy_mm[:, 1].copy()
     if coronal is not None:
-        vcfg = scaled_to_pitch(cfg.vertebrae, pitch)
-        cfg = CurvatureConfig(**{**cfg.__dict__, "vertebrae": vcfg})
-        bones = bone_map(coronal, cfg.vertebrae)
-        x_centre = centre_line(bones, line.x_at(bones.y_mm), cfg.vertebrae)
         arches = find_arches(bones, x_centre, cfg.vertebrae)
         sym = SymmetryTilt(bones, cfg.vertebrae)
         anchors = _anchors(arches, tips, pitch)
@@ -264,12 +321,15 @@ def measure_curvature(
             min_score=cfg.min_score,
             outlier_deg=cfg.outlier_deg,
         )
-        arch_rows = [i for i in keep if measured[i].source == "arch"]
-        predicted = predicted_arch_y(tips, bones.y_mm, lamina_depth(coronal, bones, x_centre, cfg.vertebrae), pitch)
+        # every arch found places the tips, whether its tilt is trusted or not: leaving out one that mirrors poorly
+        # makes a gap the monotone assignment fills by shifting every arch above it onto its neighbour's tip
+        arch_rows = [i for i, m in enumerate(measured) if m.source == "arch"]
+        predicted = predicted_arch_y(tips, lamina.y_mm, lamina.z_mm, pitch)
         assigned = associate(np.array([measured[i].y_mm for i in arch_rows]), predicted, tips.xy_mm[:, 1], pitch)
         for i, k in zip(arch_rows, assigned, strict=True):
             tip_of[i] = int(k)
         _assign_leftovers(measured, tip_of, arch_rows, predicted, pitch)
+        in_run = _in_consecutive_run(tip_of, arch_rows)
         vertebrae = tuple(
             MeasuredVertebra(
                 measured[i].x_mm,
@@ -279,6 +339,7 @@ def measure_curvature(
                 measured[i].source,
                 tip_of[i],
                 names[tip_of[i]] if tip_of[i] >= 0 else None,
+                i in in_run,
             )
             for i in keep
         )
@@ -305,7 +366,8 @@ def measure_curvature(
 def _spinous_tilt(v: MeasuredVertebra, tips: Tips, predicted: np.ndarray, pitch: float) -> tuple[float, bool]:
     """(SP-line tilt at the vertebra's own tip [deg], whether that tip is known for sure).
 
-    Sure: the vertebra is a tip, or its arch was matched with a tip whose shaft leads to it (within 0.35 pitch).
+    Sure: the vertebra is a tip, or its arch was matched with a tip whose shaft leads to it (within 0.35 pitch) or
+    that continues a run of consecutive pairs.
     Otherwise the tip's position is interpolated: the y where a tip's predicted arch offset (smooth along the
     spine) would put its arch at this one, and the chord tilt is interpolated there. A wrong whole-level guess
     costs the SPA several degrees near a curve's end; this costs a fraction of that.
@@ -313,7 +375,7 @@ def _spinous_tilt(v: MeasuredVertebra, tips: Tips, predicted: np.ndarray, pitch:
     tip_y = tips.xy_mm[:, 1]
     if len(tips) < 2:
         raise CurvatureError("fewer than two spinous-process tips were found; the SPA needs the tips")
-    if v.tip >= 0 and (v.source == "tip" or abs(v.y_mm - predicted[v.tip]) <= 0.35 * pitch):
+    if v.tip >= 0 and (v.source == "tip" or v.tip_in_run or abs(v.y_mm - predicted[v.tip]) <= 0.35 * pitch):
         return float(tips.tilt_deg[v.tip]), True
     offsets = predicted - tip_y
     ys = np.arange(tip_y.min(), tip_y.max() + 1e-9, 0.5)

@@ -41,6 +41,7 @@ class SpinousConfig:
     shaft_min_mm: float = 4.0  # ... over at least this much y ...
     shaft_min_slope: float = 0.15  # ... and must descend at least this steeply (dz/dy) ...
     shaft_min_descent_mm: float = 8.0  # ... and this far in all
+    tip_valley_mm: float = 2.0  # a run whose trace goes this much deeper and back between two crests is two processes
     tip_min_spacing_mm: float = 10.0  # closest two tips can be (T1–T3 of a small spine are ~14 mm apart)
     tip_max_offset_mm: float = 5.0  # points this far off the line (laterally) are not the process's trace
 
@@ -182,6 +183,7 @@ def find_tips(points: SpinousPoints, line: SpinousLine, config: SpinousConfig) -
         if gap > config.tip_gap_mm or after < before - config.tip_jump_mm or rising:
             cut.append(i + 1)
     cut.append(n)
+    cut = [c for a, b in itertools.pairwise(cut) for c in (a, *(a + v for v in _valleys(depth[a:b], config)))] + [n]
     xy, z, shaft = [], [], []
     for a, b in itertools.pairwise(cut):
         if b - a < config.tip_min_points or sweep_y[b - 1] - sweep_y[a] < config.tip_min_run_mm:
@@ -199,6 +201,24 @@ def find_tips(points: SpinousPoints, line: SpinousLine, config: SpinousConfig) -
     keep_i = _merge_close(xy_a[order_y], z_a, config.tip_min_spacing_mm)
     xy_k = xy_a[order_y][keep_i]
     return Tips(xy_k, z_a[keep_i], chord_tilts_deg(xy_k), shaft_a[keep_i])
+
+
+def _valleys(depth: np.ndarray, config: SpinousConfig) -> list[int]:
+    """Where one run holds two crests: the indices of the valleys between them (the trace ``tip_valley_mm`` deeper
+    than the crest on either side), recursively. Two lumbar processes close together can leave no gap in the
+    sweep and no sudden rise between them, only the trace sinking between the two tips and rising again."""
+    n = len(depth)
+    if n < 2 * config.tip_min_points + 1:
+        return []
+    smooth = ndimage.median_filter(depth, size=min(5, n), mode="nearest")
+    shallowest_before = np.minimum.accumulate(smooth)
+    shallowest_after = np.minimum.accumulate(smooth[::-1])[::-1]
+    depth_of_valley = np.minimum(smooth - shallowest_before, smooth - shallowest_after)
+    inner = slice(config.tip_min_points, n - config.tip_min_points)
+    m = int(np.argmax(depth_of_valley[inner])) + config.tip_min_points
+    if depth_of_valley[m] < config.tip_valley_mm:
+        return []
+    return [*_valleys(depth[:m], config), m, *(m + v for v in _valleys(depth[m:], config))]
 
 
 def _shaft(run: np.ndarray, tip_y: float, config: SpinousConfig) -> tuple[float, float]:

@@ -132,9 +132,24 @@ def direction_tilt_deg(y_mm: np.ndarray, x_mm: np.ndarray) -> np.ndarray:
     return np.degrees(np.arctan2(-np.gradient(x_mm, y_mm), 1.0))
 
 
-def lamina_depth(coronal: CoronalImage, bones: BoneMap, x_centre: np.ndarray, config: VertebraConfig) -> np.ndarray:
-    """Per bone-map row, the depth z [mm, P] of the bone surface in the lateral band (laminae, facets), from the
-    coronal image's band surface; rows without bone there are interpolated from their neighbours."""
+@dataclass(frozen=True)
+class LaminaDepth:
+    """Per bone-map row (``y_mm``): the depth ``z_mm`` [mm, P] of the bone surface in the lateral band (laminae,
+    facets), interpolated across rows without bone there; ``seen`` marks the rows where bone was there."""
+
+    y_mm: np.ndarray
+    z_mm: np.ndarray
+    seen: np.ndarray
+
+    def around(self, y_mm: float, within_mm: float) -> float | None:
+        """The median depth of the rows within ``within_mm`` of ``y_mm`` where bone was seen (None: none seen).
+        The median: a row's reading can catch a process or a transverse process in the band."""
+        near = self.seen & (np.abs(self.y_mm - y_mm) <= within_mm)
+        return float(np.median(self.z_mm[near])) if near.any() else None
+
+
+def lamina_depth(coronal: CoronalImage, bones: BoneMap, x_centre: np.ndarray, config: VertebraConfig) -> LaminaDepth:
+    """The laminae's depth along the spine, from the coronal image's band surface (see :class:`LaminaDepth`)."""
     y = coronal.y_mm
     xc = np.interp(y, bones.y_mm, x_centre)
     u = np.abs(coronal.x_mm[None, :] - xc[:, None])
@@ -144,12 +159,13 @@ def lamina_depth(coronal: CoronalImage, bones: BoneMap, x_centre: np.ndarray, co
     bony = band & (density > (0.3 * float(np.percentile(positive, 95)) if positive.size else np.inf))
     z = np.where(bony, coronal.surface_z_mm, np.nan)
     have = bony.any(axis=1)
+    seen = np.interp(bones.y_mm, y, have.astype(float)) > 0.5
     rows = np.full(len(y), np.nan)
     rows[have] = np.nanmedian(z[have], axis=1)
     if not have.any():
-        return np.interp(bones.y_mm, y, np.nanmedian(coronal.surface_z_mm, axis=1))
+        return LaminaDepth(bones.y_mm, np.interp(bones.y_mm, y, np.nanmedian(coronal.surface_z_mm, axis=1)), seen)
     filled = np.interp(y, y[have], rows[have])
-    return np.interp(bones.y_mm, y, filled)
+    return LaminaDepth(bones.y_mm, np.interp(bones.y_mm, y, filled), seen)
 
 
 def find_arches(bones: BoneMap, x_centre: np.ndarray, config: VertebraConfig) -> np.ndarray:

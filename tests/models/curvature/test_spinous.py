@@ -79,3 +79,23 @@ def test_a_frame_rate_change_does_not_change_the_tips(evaluated: list[Evaluated]
     assert len(inside) >= 3
     for xy in inside:
         assert np.min(np.linalg.norm(tips.xy_mm - xy, axis=1)) < 4.0
+
+
+def test_two_lumbar_crests_with_no_gap_between_them_are_two_processes() -> None:
+    """L4 and L3 close together: the trace never breaks, it only sinks 4 mm between the two tips and rises again."""
+    from models.curvature.spinous import SpinousPoints, Tips
+
+    y = np.arange(5.0, 50.0, 0.3)
+    config = SpinousConfig()
+
+    def tips_of(depth: np.ndarray) -> Tips:
+        trace = np.column_stack([np.zeros_like(y), y, -depth])
+        points = SpinousPoints(trace, depth, y, np.arange(y.size), np.ones_like(y))
+        return find_tips(points, fit_line(points, config), config)
+
+    # crests at 15 and 40 mm, the valley at 27.5
+    np.testing.assert_allclose(
+        tips_of(25.0 + 4.0 * np.sin(np.pi * (y - 15.0) / 25.0) ** 2).xy_mm[:, 1], [15, 40], atol=1.5
+    )
+    # a shallower dip (breathing, the probe's own ride over the skin) does not split a process
+    assert len(tips_of(25.0 + 1.0 * np.sin(np.pi * (y - 15.0) / 25.0) ** 2)) == 1
