@@ -42,6 +42,7 @@ class SpinousConfig:
     shaft_min_slope: float = 0.15  # ... and must descend at least this steeply (dz/dy) ...
     shaft_min_descent_mm: float = 8.0  # ... and this far in all
     tip_valley_mm: float = 2.0  # a run whose trace goes this much deeper and back between two crests is two processes
+    tip_crests_mm: float = 5.0  # ... if the two crests are this close in depth (neighbouring tips are)
     tip_min_spacing_mm: float = 10.0  # closest two tips can be (T1–T3 of a small spine are ~14 mm apart)
     tip_max_offset_mm: float = 5.0  # points this far off the line (laterally) are not the process's trace
 
@@ -205,8 +206,10 @@ def find_tips(points: SpinousPoints, line: SpinousLine, config: SpinousConfig) -
 
 def _valleys(depth: np.ndarray, config: SpinousConfig) -> list[int]:
     """Where one run holds two crests: the indices of the valleys between them (the trace ``tip_valley_mm`` deeper
-    than the crest on either side), recursively. Two lumbar processes close together can leave no gap in the
-    sweep and no sudden rise between them, only the trace sinking between the two tips and rising again."""
+    than the crest on either side, the crests within ``tip_crests_mm`` of each other), recursively. Two lumbar
+    processes close together can leave no gap in the sweep and no sudden rise between them, only the trace
+    sinking between the two tips and rising again. A bump on a thoracic shaft on its way down is no tip: it lies
+    far deeper than the tip it leaves."""
     n = len(depth)
     if n < 2 * config.tip_min_points + 1:
         return []
@@ -214,6 +217,7 @@ def _valleys(depth: np.ndarray, config: SpinousConfig) -> list[int]:
     shallowest_before = np.minimum.accumulate(smooth)
     shallowest_after = np.minimum.accumulate(smooth[::-1])[::-1]
     depth_of_valley = np.minimum(smooth - shallowest_before, smooth - shallowest_after)
+    depth_of_valley[np.abs(shallowest_before - shallowest_after) > config.tip_crests_mm] = 0.0
     inner = slice(config.tip_min_points, n - config.tip_min_points)
     m = int(np.argmax(depth_of_valley[inner])) + config.tip_min_points
     if depth_of_valley[m] < config.tip_valley_mm:

@@ -99,3 +99,6 @@ def test_two_lumbar_crests_with_no_gap_between_them_are_two_processes() -> None:
     )
     # a shallower dip (breathing, the probe's own ride over the skin) does not split a process
     assert len(tips_of(25.0 + 1.0 * np.sin(np.pi * (y - 15.0) / 25.0) ** 2)) == 1
+    # nor does a bump on a thoracic shaft on its way down, 10 mm deeper than the tip it leaves
+    shaft = np.interp(y, [5.0, 15.0, 25.0, 30.0, 50.0], [21.0, 20.0, 33.5, 30.8, 46.8])
+    assert len(tips_of(shaft)) == 1
