@@ -202,43 +202,16 @@ class PhysicsImager:
         """The image of ``medium``; ``face_mm`` (W, 3) are the lines' origins in P and ``ez`` the beam direction."""
         p = self.params
         points = medium.points if medium.points is not None else np.zeros((0, 3))
-        iq, strong = _form_lines(
-            self.sample_z_mm,
-            np.ascontiguousarray(face_mm, dtype=np.float64),
-            np.asarray(ez, dtype=np.float64),
-            np.asarray(medium.skin_mm, dtype=np.float64),
-            float(medium.dermis_mm),
-            np.asarray(medium.fascia_mm, dtype=np.float64),
-            float(p.fascia_mm),
-            np.ascontiguousarray(medium.bone_in_mm, dtype=np.float64),
-            np.ascontiguousarray(medium.bone_out_mm, dtype=np.float64),
-            np.ascontiguousarray(medium.bone_cos, dtype=np.float64),
-            np.asarray(medium.coupled, dtype=np.bool_),
-            float(medium.layer_cos),
-            self.impedance,
-            self.speed,
-            self.att_step,
-            self.backscatter,
-            self.field.amplitude,
-            np.array(self.field.shape_log2, dtype=np.int64),
-            np.array(self.field.coarse_shape_log2, dtype=np.int64),
-            np.array(self.field.voxel_mm),
-            np.array(self.field.coarse_voxel_mm),
-            self.shift,
-            self.structure_amp,
-            self.axial_kernel,
-            self.speckle_scale,
-            self.pulse.pulse,
-            float(self.pulse.offsets_mm[0]),
-            self.pulse.step_mm,
-            self.pulse_support_mm,
-            self.theta_ap,
-            float(p.bone_roughness),
-            self.r_face,
-            self.comet_ratio,
-            self.comet_step_mm,
-            np.ascontiguousarray(points, dtype=np.float64),
-            self.line_x_mm,
+        iq, strong = self._march(
+            medium,
+            face_mm,
+            ez,
+            amplitude=self.field.amplitude,
+            backscatter=self.backscatter,
+            structure=self.structure_amp,
+            axial_kernel=self.axial_kernel,
+            pulse=self.pulse.pulse,
+            points=points,
         )
         gain = float(10.0 ** (-32.0 * (1.0 - force_factor) / 20.0))
         env = _lateral_envelope(
@@ -269,7 +242,6 @@ class PhysicsImager:
         each sample's mean level and the medium's two-way factor alone. For an outside simulator (the pymust
         reference frames) to image the same tissue; :meth:`form` does not use it.
         """
-        p = self.params
         ones = np.ones_like(self.field.amplitude)
         unit_structure = np.ones_like(self.structure_amp)
         unit_backscatter = np.ones_like(self.backscatter)
@@ -279,46 +251,74 @@ class PhysicsImager:
             (ones, self.backscatter, self.structure_amp),
             (ones, unit_backscatter, unit_structure),
         ):
-            line, _ = _form_lines(
-                self.sample_z_mm,
-                np.ascontiguousarray(face_mm, dtype=np.float64),
-                np.asarray(ez, dtype=np.float64),
-                np.asarray(medium.skin_mm, dtype=np.float64),
-                float(medium.dermis_mm),
-                np.asarray(medium.fascia_mm, dtype=np.float64),
-                float(p.fascia_mm),
-                np.ascontiguousarray(medium.bone_in_mm, dtype=np.float64),
-                np.ascontiguousarray(medium.bone_out_mm, dtype=np.float64),
-                np.ascontiguousarray(medium.bone_cos, dtype=np.float64),
-                np.asarray(medium.coupled, dtype=np.bool_),
-                float(medium.layer_cos),
-                self.impedance,
-                self.speed,
-                self.att_step,
-                backscatter,
-                amplitude,
-                np.array(self.field.shape_log2, dtype=np.int64),
-                np.array(self.field.coarse_shape_log2, dtype=np.int64),
-                np.array(self.field.voxel_mm),
-                np.array(self.field.coarse_voxel_mm),
-                self.shift,
-                structure,
-                np.ones(1, dtype=np.float32),
-                self.speckle_scale,
-                np.zeros_like(self.pulse.pulse),
-                float(self.pulse.offsets_mm[0]),
-                self.pulse.step_mm,
-                self.pulse_support_mm,
-                self.theta_ap,
-                float(p.bone_roughness),
-                self.r_face,
-                self.comet_ratio,
-                self.comet_step_mm,
-                np.zeros((0, 3)),
-                self.line_x_mm,
+            line, _ = self._march(
+                medium,
+                face_mm,
+                ez,
+                amplitude=amplitude,
+                backscatter=backscatter,
+                structure=structure,
+                axial_kernel=np.ones(1, dtype=np.float32),
+                pulse=np.zeros_like(self.pulse.pulse),
+                points=np.zeros((0, 3)),
             )
             out.append(line)
         return ScattererLines(out[0], np.abs(out[1]), np.abs(out[2]) / np.float32(self.speckle_scale))
+
+    def _march(
+        self,
+        medium: RayMedium,
+        face_mm: np.ndarray,
+        ez: np.ndarray,
+        *,
+        amplitude: np.ndarray,
+        backscatter: np.ndarray,
+        structure: np.ndarray,
+        axial_kernel: np.ndarray,
+        pulse: np.ndarray,
+        points: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """One march of every line through ``medium`` (the kernel ``_form_lines``) with the given scatterers,
+        backscatter, structure, axial kernel, pulse and point reflectors; the rest is the simulator's own."""
+        p = self.params
+        return _form_lines(
+            self.sample_z_mm,
+            np.ascontiguousarray(face_mm, dtype=np.float64),
+            np.asarray(ez, dtype=np.float64),
+            np.asarray(medium.skin_mm, dtype=np.float64),
+            float(medium.dermis_mm),
+            np.asarray(medium.fascia_mm, dtype=np.float64),
+            float(p.fascia_mm),
+            np.ascontiguousarray(medium.bone_in_mm, dtype=np.float64),
+            np.ascontiguousarray(medium.bone_out_mm, dtype=np.float64),
+            np.ascontiguousarray(medium.bone_cos, dtype=np.float64),
+            np.asarray(medium.coupled, dtype=np.bool_),
+            float(medium.layer_cos),
+            self.impedance,
+            self.speed,
+            self.att_step,
+            backscatter,
+            amplitude,
+            np.array(self.field.shape_log2, dtype=np.int64),
+            np.array(self.field.coarse_shape_log2, dtype=np.int64),
+            np.array(self.field.voxel_mm),
+            np.array(self.field.coarse_voxel_mm),
+            self.shift,
+            structure,
+            axial_kernel,
+            self.speckle_scale,
+            pulse,
+            float(self.pulse.offsets_mm[0]),
+            self.pulse.step_mm,
+            self.pulse_support_mm,
+            self.theta_ap,
+            float(p.bone_roughness),
+            self.r_face,
+            self.comet_ratio,
+            self.comet_step_mm,
+            np.ascontiguousarray(points, dtype=np.float64),
+            self.line_x_mm,
+        )
 
     def _display(self, env: np.ndarray) -> np.ndarray:
         p = self.params
