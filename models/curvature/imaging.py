@@ -53,6 +53,19 @@ class ImagingOutcome:
     seconds: dict[str, float]
 
 
+def _vertebra_y_mm(curvature: CurvatureResult) -> np.ndarray:
+    """Where each tip's own vertebra is along the spine: the arch it was matched with, else the tip moved by the
+    arch–tip offset of the matched ones around it (a thoracic tip lies up to two levels below its vertebra, so a
+    name beside the tip would sit beside the wrong body); the tips themselves when none was matched."""
+    tip_y = curvature.tips.xy_mm[:, 1].astype(float)
+    matched = {v.tip: v.y_mm for v in curvature.vertebrae if v.source == "arch" and v.tip >= 0}
+    if not matched:
+        return tip_y
+    k = np.array(sorted(matched))
+    offset = np.array([matched[i] for i in k]) - tip_y[k]
+    return tip_y + np.interp(np.arange(len(tip_y)), k, offset)
+
+
 def overlay_for(curvature: CurvatureResult) -> Overlay:
     """Spinous line and tips with their level names, the endplate lines of every curve's end vertebrae, its angles."""
     line = curvature.line
@@ -70,10 +83,10 @@ def overlay_for(curvature: CurvatureResult) -> Overlay:
         cobb = "n/a" if c.cobb_deg is None else f"{abs(c.cobb_deg):.1f} deg"
         where = f"{c.upper_level}-{c.lower_level}" if c.levels else f"y {c.upper_mm:.0f} to {c.lower_mm:.0f} mm"
         legend.append(f"{number}: {where}, convex {c.convex}: Cobb {cobb}, SPA {abs(c.spa_deg):.1f} deg")
-    # each named level beside its spinous-process tip, on the side away from the curves' numbers (left of the line)
-    for (x_tip, y_tip), name in zip(curvature.tips.xy_mm, curvature.tip_levels, strict=False):
+    # each named level at its own vertebra, on the side away from the curves' numbers (left of the line)
+    for y, name in zip(_vertebra_y_mm(curvature), curvature.tip_levels, strict=False):
         if name is not None:
-            labels.append((float(x_tip) - 34.0, float(y_tip), name))
+            labels.append((float(line.x_at(y)) - 34.0, float(y), name))
     return Overlay(
         spinous_xy_mm=np.column_stack([line.x_mm[keep], line.y_mm[keep]]),
         tips_xy_mm=curvature.tips.xy_mm,

@@ -40,3 +40,16 @@ def test_the_report_merges_the_scan_side_and_refuses_two_owners_of_a_field(evalu
     assert report["force"]["target_n"] == 10.0
     with pytest.raises(ValueError, match=r"\['curves'\].*one owner"):
         build_report(imaging, {"curves": []})
+
+
+def test_the_coronal_image_names_each_level_at_its_own_vertebra_not_beside_its_tip(evaluated: list[Evaluated]) -> None:
+    from models.curvature.imaging import overlay_for
+
+    item = evaluated[0]  # right thoracic 30°: thoracic tips lie well below their own arches
+    names = {lv.name: lv for lv in item.phantom.truth.levels}
+    labels = {text: y for _, y, text in overlay_for(item.result).labels if text in names}
+    assert len(labels) == 17
+    # each name sits nearer its own vertebral body than any other level's (T1–T12 included, whose tips do not)
+    centres = {name: lv.body_centre_mm[1] for name, lv in names.items()}
+    for name, y in labels.items():
+        assert min(centres, key=lambda other: abs(centres[other] - y)) == name, (name, y)
