@@ -140,8 +140,14 @@ class ForceMotionController:
             self._outer_loop_compiled(ctx)
         else:
             self._outer_loop_tasks(ctx)
-        measured_n = float(self.force.measured[0]) if self.plan_under_measured_force and self.contact.n_c else None
-        problem = self.builder.build(dyn, self._v_motion, self.force.command, self._friction_per_n, measured_n)
+        measured_n, axis_moment_nm = None, 0.0
+        if self.plan_under_measured_force and self.contact.n_c:
+            measured_n = float(self.force.measured[0])
+            # the skin's torsion about the probe axis z_E: z_Eᵀ m (world axes)
+            axis_moment_nm = float(obs.T_world_probe[:3, 2] @ obs.wrench_world[3:])
+        problem = self.builder.build(
+            dyn, self._v_motion, self.force.command, self._friction_per_n, measured_n, axis_moment_nm
+        )
         solution = self.solver.solve(problem)
         if not solution.status.ok:
             raise QpError(

@@ -5,7 +5,8 @@ Both compute, from the model terms, the motion tasks' rows (S, d), v*, the weigh
     J_c = B_cᵀ J_E,   J̇_c q̇ = B_cᵀ J̇_E q̇,   W_c = B_c − μ ŝ e_nᵀ (friction folded into the wrench map)
     X = [M⁻¹, M⁻¹ J_Eᵀ W_c],   Γ = −M⁻¹ h,   q̈ = X u + Γ
     E = J_c X,   e = −(J_c Γ + J̇_c q̇)
-    with a measured normal force f_m (``f_normal_n``): Γ ← Γ + M⁻¹ J_Eᵀ W_c e₁ f_m and X's normal column ← 0
+    with a measured normal force f_m (``f_normal_n``): Γ ← Γ + M⁻¹ J_Eᵀ W_c e₁ f_m and X's normal column ← 0,
+        and the measured moment about the probe axis m_z (``m_axis_nm``): Γ ← Γ + M⁻¹ J_Eᵀ e₆ m_z
     A = S X,   b = S Γ + d − v*
     H = Aᵀ W A + diag(0, w_f) + ε I,   g = Aᵀ W b − [0; w_f v*_f]
 
@@ -16,6 +17,12 @@ acceleration is J_c M⁻¹ J_Eᵀ W_c (f_m − f_c), the force error through the
 leaves the normal with when the skin does not push with exactly f_c). Without f_m a force error also accelerates the
 tip sideways and tips it (the operational-space inertia couples them; ``controller.qp.builder`` has numbers). The
 face contact's moments stay as commanded.
+
+The moment about the probe's own axis is nobody's: the contact model has no torsion, and the wrist's inertia about
+that axis is so small (~5·10⁻⁴ kg·m²) that the skin's few mN·m of torsion (friction over a face pressed off-centre)
+would need 15–20 rad/s² of the orientation task's acceleration just to stand still, which the command filter's
+joint-acceleration limit (20 rad/s²) then clips: the probe turned about its axis on far-lateral sweeps (docs/scan).
+With m_z in Γ the QP pays for it in torque and asks the joints only for the acceleration the task wants.
 
 Why two: each numpy call on these 6–12 element arrays costs ~0.7 µs of interpreter overhead and the assembly
 needs about twenty of them (~15 µs), a third of the 50 µs tick budget; the numba kernel does the same ~1,500
@@ -84,12 +91,14 @@ def assemble_numpy(
     v_force: FloatArray,
     w_force: FloatArray,
     f_normal_n: float,
+    m_axis_nm: float,
     measured: bool,
     regularization: float,
     out: AssemblyBuffers,
 ) -> None:
     """The reference implementation (see the module docstring for the equations). ``f_normal_n`` is the measured
-    normal force [N]; it is used only when ``measured`` is true."""
+    normal force [N] and ``m_axis_nm`` the measured moment about the probe axis z_E [N·m]; they are used only when
+    ``measured`` is true."""
     n, n_c = M_inv.shape[0], B_c.shape[1]
     W_c = B_c.copy()
     if n_c:
@@ -100,7 +109,7 @@ def assemble_numpy(
     out.E[:] = J_c @ X
     out.e[:] = -(J_c @ Gamma + B_c.T @ dJdq_local)
     if measured and n_c:
-        Gamma = Gamma + X[:, n] * f_normal_n
+        Gamma = Gamma + X[:, n] * f_normal_n + M_inv @ J_local[5] * m_axis_nm
         X[:, n] = 0.0
     A = S @ X
     b = S @ Gamma + d - v_motion
@@ -129,6 +138,7 @@ def _assemble_kernel(
     v_f: FloatArray,
     w_f: FloatArray,
     f_m: float,
+    m_a: float,
     measured: bool,
     reg: float,
     X_T: FloatArray,
@@ -184,8 +194,11 @@ def _assemble_kernel(
             s += J_c[k, i] * Gamma[i]
         e[k] = -(s + dJdq_c[k])
     if measured and n_c:  # the motion rows under the measured normal force: Γ += M⁻¹ J_Eᵀ W_c e₁ f_m, X's column 0
-        for j in range(n):
-            Gamma[j] += X_T[n, j] * f_m
+        for j in range(n):  # and the measured moment about the probe axis: Γ += M⁻¹ J_Eᵀ e₆ m_z
+            s = 0.0
+            for i in range(n):
+                s += M_inv[j, i] * J_local[5, i]
+            Gamma[j] += X_T[n, j] * f_m + s * m_a
             X_T[n, j] = 0.0
     for r in range(m):  # A = S X, b = S Γ + d − v*
         for c in range(nu):
@@ -228,6 +241,7 @@ def assemble_compiled(
     v_force: FloatArray,
     w_force: FloatArray,
     f_normal_n: float,
+    m_axis_nm: float,
     measured: bool,
     regularization: float,
     out: AssemblyBuffers,
@@ -247,6 +261,7 @@ def assemble_compiled(
         v_force,
         w_force,
         float(f_normal_n),
+        float(m_axis_nm),
         bool(measured),
         regularization,
         out.X_T,

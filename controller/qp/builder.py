@@ -20,7 +20,10 @@ written under the measured normal force (Γ takes M⁻¹ J_Eᵀ W_c e₁ f_m, X'
 spends torque holding the lateral position and the orientation against the force actually there, and the force
 error moves the probe along the normal only. The contact row is unchanged, so the normal still sees
 J_c M⁻¹ J_Eᵀ W_c (f_m − f_c), the force loop's plant as before. Only the measured normal force enters, times the
-friction model's W_c: no measured friction is fed back (the one-tick loop above).
+friction model's W_c: no measured friction force is fed back (the one-tick loop above). The one exception is the
+moment about the probe's own axis (``axis_moment_measured_nm``): no contact model has torsion, the wrist's inertia
+about that axis is tiny, and without it the skin's few mN·m turned the probe about its axis on far-lateral sweeps
+(``controller.qp.assemble``, docs/scan).
 """
 
 from __future__ import annotations
@@ -33,6 +36,10 @@ from controller.qp.assemble import AssemblyBuffers, assemble_compiled, assemble_
 from controller.qp.contact import ContactModel
 from controller.qp.problem import QpProblem
 from controller.types import FloatArray
+
+# The most torsion about the probe axis the plan takes from the F/T sensor [N·m]: gel friction (μ ≈ 0.05) at the
+# force limit acting at the end of an 80 mm face makes ~0.1 N·m; a reading beyond this is the sensor's, not the skin's.
+AXIS_MOMENT_MAX_NM = 0.2
 
 
 class InverseDynamicsQp:
@@ -119,6 +126,7 @@ class InverseDynamicsQp:
         v_star_force: FloatArray,
         friction_per_n_tip: FloatArray,
         normal_force_measured_n: float | None = None,
+        axis_moment_measured_nm: float = 0.0,
     ) -> QpProblem:
         """Assemble H, g, E, e from the model terms and the rows in ``S``/``d`` (written by the tasks).
 
@@ -126,13 +134,16 @@ class InverseDynamicsQp:
         ``normal_force_measured_n``: the normal force the F/T sensor measures [N]; given, the motion tasks' rows
         predict the acceleration under it rather than under the commanded one (``controller.qp.assemble``). It is
         clamped to what the QP may command itself, [0, force_max_n]: a reading beyond that (a saturated or faulty
-        sensor) must not become a torque.
+        sensor) must not become a torque. ``axis_moment_measured_nm``: the measured moment about the probe axis
+        [N·m], planned under with the normal force (``controller.qp.assemble``); clamped to ±``AXIS_MOMENT_MAX_NM``
+        for the same reason.
         """
         self._friction_last = friction_per_n_tip
         measured = normal_force_measured_n is not None and self.contact.n_c > 0
         f_normal_n = 0.0
         if measured:
             f_normal_n = min(max(float(normal_force_measured_n), 0.0), self.force_max_n)  # type: ignore[arg-type]
+        m_axis_nm = min(max(float(axis_moment_measured_nm), -AXIS_MOMENT_MAX_NM), AXIS_MOMENT_MAX_NM)
         self._assemble(
             dyn.M_inv,
             dyn.h,
@@ -147,6 +158,7 @@ class InverseDynamicsQp:
             v_star_force,
             self._w_force,
             f_normal_n,
+            m_axis_nm,
             measured,
             self.regularization,
             self.buffers,

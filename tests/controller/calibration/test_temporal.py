@@ -1,8 +1,9 @@
 """The probe's temporal and lateral spatial calibration from a wiggle (issue 11, "Calibration of the probe").
 
-The simulated scanner stamps its images 80 ms late and the calibration in hand has a 2 % wrong lateral spacing; a
-6 s wiggle over L4 must recover the lag within 5 ms and the spacing within 0.5 %. Bad input is refused with a
-message that says what is wrong, before the robot moves."""
+The simulated scanner stamps its images 80 ms late and the calibration in hand has a 2 % wrong lateral spacing; the
+procedure's 10 s wiggle over L4 must recover the lag within 5 ms and the spacing within 0.5 %. (A 6 s wiggle does
+not, on a breathing patient with the probe's orientation held: 3.4 ms and 0.52 %; the README has both.) Bad input
+is refused with a message that says what is wrong, before the robot moves."""
 
 from __future__ import annotations
 
@@ -46,7 +47,7 @@ def wrong_calibration() -> Any:
 def calibrated(world: Any, wrong_calibration: Any) -> Any:
     from controller.calibration.simulated import calibrate_probe_in_sim
 
-    return calibrate_probe_in_sim(world, wrong_calibration, wiggle=WiggleConfig(duration_s=6.0))
+    return calibrate_probe_in_sim(world, wrong_calibration, wiggle=WiggleConfig())
 
 
 def test_the_wiggle_recovers_the_lag_and_the_spacing(calibrated: Any, wrong_calibration: Any) -> None:

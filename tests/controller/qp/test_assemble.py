@@ -36,6 +36,7 @@ def test_kernel_matches_the_numpy_reference(
             rng.normal(size=n_c),
             rng.uniform(0.1, 2, n_c),
             float(rng.normal(5.0, 2.0)),
+            float(rng.normal(0.0, 0.02)),
             measured,
             1e-9,
         )

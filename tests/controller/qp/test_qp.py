@@ -135,6 +135,39 @@ def test_a_force_error_moves_the_probe_along_the_normal_only(arm_model: ArmModel
         assert off_plan[False] > 0.5, off_plan  # the coupling the measured-force plan removes
 
 
+def test_the_skins_torsion_about_the_probe_axis_is_paid_in_torque_not_in_orientation(
+    arm_model: ArmModel, rng: np.random.Generator
+) -> None:
+    """The skin twists the probe about its own axis with 10 mN·m (friction over a face pressed off-centre, as on a
+    far-lateral sweep). Planned under the measured wrench, what the arm does under that twist is the QP's plan; not
+    planned for, the twist turns the probe about its axis by tens of rad/s², more than the command filter's joint
+    acceleration limit leaves the orientation task to fight it with."""
+    contact = ContactModel.normal(0.05)
+    n, k = 6, contact.n_u_linear
+    orientation = slice(n + k, n + k + 3)
+    for _ in range(5):
+        q = random_configuration(arm_model, rng)
+        dq = rng.uniform(-0.3, 0.3, 6)
+        refs = _references(arm_model, q, contact, rng)
+        obs = _observation(arm_model, q, dq, 12.0)
+        twist_nm = 0.010
+        obs.wrench_world[3:] = twist_nm * obs.T_world_probe[:3, 2]
+        off_plan = {}
+        for measured in (True, False):
+            controller = ForceMotionController(
+                arm_model, contact, ControllerConfig(motion_under_measured_force=measured)
+            )
+            out = controller.step(obs, refs, 1e-3)
+            dyn = arm_model.update(q, dq)
+            W_c = controller.builder.W_c
+            wrench_tip = W_c @ out.force_measured + np.r_[0.0, 0.0, 0.0, 0.0, 0.0, twist_nm]
+            ddq = dyn.M_inv @ (out.action.tau_nm - dyn.h + dyn.J_local.T @ wrench_tip)
+            S = controller.builder.S
+            off_plan[measured] = float(np.abs(S[orientation] @ (ddq - out.action.ddq_rad_s2)).max())  # [rad/s²]
+        assert off_plan[True] < 1e-6, off_plan
+        assert off_plan[False] > 5.0, off_plan
+
+
 def test_a_reading_beyond_the_force_bound_is_planned_at_the_bound(
     arm_model: ArmModel, rng: np.random.Generator
 ) -> None:
