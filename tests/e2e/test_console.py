@@ -83,8 +83,9 @@ def _fill_checklist(page: Page) -> None:
 def _choose_robot(page: Page, name: str) -> None:
     """Pick the robot by name: the form proposes the first idle one, which depends on what other tests created."""
     select = page.get_by_label("Robot", exact=True)
-    label = next(o for o in select.locator("option").all_inner_texts() if o.startswith(f"{name} ("))
-    select.select_option(label=label)
+    option = select.locator("option", has_text=re.compile(rf"^{re.escape(name)} \("))
+    expect(option).to_have_count(1)  # the form fills its robots in once the page has fetched them
+    select.select_option(value=option.get_attribute("value"))
 
 
 def _start_scan(page: Page, server: Server, patient_id: int) -> int:
