@@ -28,8 +28,9 @@ def _parse_pose(phantom: Any, pose: str, force_n: float) -> np.ndarray:
     """A pose option: a JSON file with a 4×4 "T_patient_probe" [m], a level name ("T8", "L3+12" = 12 mm
     cranial of its tip), or "x_mm,y_mm[,tilt_lateral_deg,tilt_elevation_deg,yaw_deg]" on the skin."""
     from models.ultrasound import probe_pose_on_skin
+    from models.ultrasound.poses import indentation_mm, probe_pose_pressed
 
-    press_mm = force_n / phantom.contact_stiffness_n_m * 1000.0
+    press_mm = indentation_mm(phantom, force_n)
     if pose.endswith(".json"):
         T = np.array(json.loads(Path(pose).read_text())["T_patient_probe"], dtype=float)
         return T
@@ -47,16 +48,7 @@ def _parse_pose(phantom: Any, pose: str, force_n: float) -> np.ndarray:
         ) from None
     if len(values) not in (2, 5):
         raise ValueError(f"--pose={pose!r}: give 2 or 5 comma-separated numbers")
-    tilts = values[2:] if len(values) == 5 else [0.0, 0.0, 0.0]
-    return probe_pose_on_skin(
-        phantom,
-        values[0],
-        values[1],
-        tilt_lateral_deg=tilts[0],
-        tilt_elevation_deg=tilts[1],
-        yaw_deg=tilts[2],
-        press_mm=press_mm,
-    )
+    return probe_pose_pressed(phantom, values[0], values[1], force_n, values[2:] if len(values) == 5 else (0, 0, 0))
 
 
 def _frame_json(frame: Any) -> dict[str, Any]:
@@ -123,7 +115,8 @@ def gallery(
 
     from models.phantom import build_phantom, parse_spec
     from models.phantom.spec import EXAMPLE_SPEC
-    from models.ultrasound import UltrasoundConfig, UltrasoundSimulator, probe_pose_on_skin
+    from models.ultrasound import UltrasoundConfig, UltrasoundSimulator
+    from models.ultrasound.poses import probe_pose_pressed
 
     phantom = build_phantom(parse_spec(EXAMPLE_SPEC))
     try:
@@ -136,7 +129,6 @@ def gallery(
         from models.detector import SpinousProcessDetector
 
         detector = SpinousProcessDetector.load_default()
-    k = phantom.contact_stiffness_n_m
     gaps = {v.level: v.sp_tip_mm for v in phantom.vertebrae}
     l3, l4, t8 = gaps["L3"], gaps["L4"], gaps["T8"]
     mid_y = float((l3[1] + l4[1]) / 2.0)
@@ -152,7 +144,7 @@ def gallery(
     out.mkdir(parents=True, exist_ok=True)
     tiles, records = [], []
     for name, caption, x, y, force, tilt in cases:
-        T = probe_pose_on_skin(phantom, x, y, press_mm=force / k * 1000.0, tilt_lateral_deg=tilt)
+        T = probe_pose_pressed(phantom, x, y, force, (tilt, 0.0, 0.0))
         frame = sim.render(T, force)
         Image.fromarray(frame.image).save(out / f"{prefix}{name}.png")
         tile = Image.fromarray(frame.image).convert("RGB")

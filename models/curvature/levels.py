@@ -90,7 +90,8 @@ def associate(arch_y_mm: np.ndarray, predicted_mm: np.ndarray, tip_y_mm: np.ndar
     offset = (arch_y_mm[:, None] - tip_y_mm[None, :]) / pitch_mm
     misfit = np.abs(arch_y_mm[:, None] - predicted_mm[None, :]) / pitch_mm
     misfit[(offset < -0.5) | (offset > 2.2)] = np.inf
-    level_pitch = local_arch_pitch_mm(arch_y_mm, pitch_mm)
+    # levels from the first arch to each one, at the local pitch: levels between j' and j = cum[j] − cum[j']
+    cum_levels = np.concatenate([[0.0], np.cumsum(np.diff(arch_y_mm) / local_arch_pitch_mm(arch_y_mm, pitch_mm))])
     cost = np.full((m, n), np.inf)
     back = np.full((m, n, 2), -1, dtype=int)
     for j in range(m):
@@ -99,7 +100,7 @@ def associate(arch_y_mm: np.ndarray, predicted_mm: np.ndarray, tip_y_mm: np.ndar
                 continue
             best, arg = j * SKIP_COST, (-1, -1)  # every arch before j left without a tip
             for jp in range(j):
-                levels_between = float(np.sum(np.diff(arch_y_mm[jp : j + 1]) / level_pitch[jp:j]))
+                levels_between = cum_levels[j] - cum_levels[jp]
                 for kp in range(k):
                     c = cost[jp, kp] + (j - jp - 1) * SKIP_COST + GAP_COST * abs(levels_between - (k - kp))
                     if c < best:

@@ -30,7 +30,8 @@ import numpy as np
 from models.detector.randomise import WorldRecipe, perturb_frame, random_perturbation, random_scanner
 from models.errors import SpecError
 from models.phantom import PhantomSpec, build_phantom, parse_spec
-from models.ultrasound import UltrasoundFrame, UltrasoundSimulator, probe_pose_on_skin
+from models.ultrasound import UltrasoundFrame, UltrasoundSimulator
+from models.ultrasound.poses import probe_pose_pressed
 from models.ultrasound.simulator import UltrasoundConfig
 
 _SPLITS = {"train": 0, "val": 1, "eval": 2, "ci": 3}
@@ -133,17 +134,7 @@ def random_pose(
         force = float(rng.uniform(0.5, 4.0)) if rng.random() < 0.2 else float(rng.uniform(4.0, 20.0))
     if force_n is not None:
         force = float(force_n)
-    press_mm = force / phantom.contact_stiffness_n_m * 1000.0
-    T = probe_pose_on_skin(
-        phantom,
-        float(x_mid) + offset,
-        y,
-        tilt_lateral_deg=float(tilts[0]),
-        tilt_elevation_deg=float(tilts[1]),
-        yaw_deg=float(tilts[2]),
-        press_mm=press_mm,
-    )
-    return PoseSample(T, force)
+    return PoseSample(probe_pose_pressed(phantom, float(x_mid) + offset, y, force, tilts), force)
 
 
 def is_visible(frame: UltrasoundFrame) -> bool:

@@ -18,6 +18,7 @@ import numpy as np
 from models.phantom import Phantom
 from models.reconstruction.frames import DetectionLike, FrameBatch, FrameDetection, TrackedFrame
 from models.ultrasound import UltrasoundConfig, UltrasoundFrame, UltrasoundSimulator, probe_pose_on_skin
+from models.ultrasound.poses import indentation_mm
 
 
 @dataclass(frozen=True)
@@ -82,7 +83,7 @@ def iter_sweep(
     sim = simulator or UltrasoundSimulator(phantom, UltrasoundConfig(render_scale=cfg.render_scale))
     noise = noise or DetectionNoise()
     rng = np.random.default_rng(np.random.SeedSequence([noise.seed, phantom.spec.seed, 0x5EE9]))
-    press_mm = cfg.force_n / phantom.contact_stiffness_n_m * 1000.0
+    press_mm = indentation_mm(phantom, cfg.force_n)
     for i, y in enumerate(sweep_positions_mm(phantom, cfg)):
         x = float(phantom.skin.midline_mm(np.array(y))[0]) + cfg.lateral_lag_mm
         T = probe_pose_on_skin(phantom, x, float(y), press_mm=press_mm)

@@ -8,6 +8,8 @@ causes: ``press = force / contact_stiffness``). Tilts are applied about the face
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from models.phantom import Phantom
@@ -62,6 +64,31 @@ def probe_pose_on_skin(
     T[:3, :3] = R
     T[:3, 3] = centre / 1000.0
     return T
+
+
+def indentation_mm(phantom: Phantom, force_n: float) -> float:
+    """How far a contact force presses the probe into the phantom's tissue [mm]: force / contact stiffness."""
+    return force_n / phantom.contact_stiffness_n_m * 1000.0
+
+
+def probe_pose_pressed(
+    phantom: Phantom,
+    x_mm: float,
+    y_mm: float,
+    force_n: float,
+    tilts_deg: Sequence[float] | np.ndarray = (0.0, 0.0, 0.0),
+) -> np.ndarray:
+    """:func:`probe_pose_on_skin` pressed in by ``force_n`` and tilted by ``tilts_deg`` = (lateral, elevation, yaw)."""
+    lateral, elevation, yaw = (float(t) for t in tilts_deg)
+    return probe_pose_on_skin(
+        phantom,
+        x_mm,
+        y_mm,
+        tilt_lateral_deg=lateral,
+        tilt_elevation_deg=elevation,
+        yaw_deg=yaw,
+        press_mm=indentation_mm(phantom, force_n),
+    )
 
 
 def probe_pose_on_skin_m(

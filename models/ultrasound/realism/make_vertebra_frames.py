@@ -51,7 +51,7 @@ from models.phantom.spec import EXAMPLE_SPEC
 from models.ultrasound.acoustics import SPEED_OF_SOUND_M_S, TISSUES, LinearArray, reflection_coefficient
 from models.ultrasound.frame import SP_VISIBLE_HALF_WIDTH_MM, SpinousTruth
 from models.ultrasound.geometry import ProbeGeometry
-from models.ultrasound.poses import probe_pose_on_skin
+from models.ultrasound.poses import probe_pose_pressed
 from models.ultrasound.realism.make_reference import pymust_param
 from models.ultrasound.simulator import UltrasoundConfig, UltrasoundSimulator
 
@@ -112,15 +112,7 @@ def reference_poses(sim: UltrasoundSimulator, n: int = N_FRAMES, seed: int = SEE
             x_mid, _ = phantom.skin.midline_mm(np.array(y))
             offset = float(np.clip(rng.normal(0.0, 6.0), -15.0, 15.0))
             tilts = np.clip(rng.normal(0.0, 2.0, size=3), -5.0, 5.0)
-            T = probe_pose_on_skin(
-                phantom,
-                float(x_mid) + offset,
-                y,
-                tilt_lateral_deg=float(tilts[0]),
-                tilt_elevation_deg=float(tilts[1]),
-                yaw_deg=float(tilts[2]),
-                press_mm=FORCE_N / phantom.contact_stiffness_n_m * 1000.0,
-            )
+            T = probe_pose_pressed(phantom, float(x_mid) + offset, y, FORCE_N, tilts)
             sp = sim.render(T, FORCE_N).spinous
             if sp is not None and sp.half_width_mm >= SP_VISIBLE_HALF_WIDTH_MM:
                 poses.append(ReferencePose(len(poses), v.level, T, FORCE_N))
