@@ -14,11 +14,10 @@ Pipeline (each step in its own module):
 4. :mod:`~models.curvature.curves` — curves between the alternating extremes of the vertebral tilt: the end
    vertebrae are the most tilted ones. **Cobb estimate** = tilt(upper end) - tilt(lower end).
 5. :mod:`~models.curvature.levels` — arch ↔ tip association (every arch found, its tilt trusted or not) and level
-   names. **SPA** of a curve = tilt of the
-   spinous-process line at the tips of the same end vertebrae (chord from the tip below to the tip above, as in
-   ``truth.json``). If an end vertebra's tip is not known for sure, it is interpolated from the neighbouring
-   processes' arch–tip offsets and the curve says so (``spa_source`` 'tips-interpolated'); with fewer than two
-   tips the line's own tangent is used ('line').
+   names. **SPA** of a curve = tilt of the spinous-process line at the tips of the same end vertebrae (chord from
+   the tip below to the tip above, as in ``truth.json``). If an end vertebra's tip is not known for sure, it is
+   interpolated from the neighbouring processes' arch–tip offsets and the curve says so (``spa_source``
+   'tips-interpolated'); with fewer than two tips the line's own tangent is used ('line').
 
 Signs: + = convex to the patient's right (x of frame P). If no vertebral tilt can be measured at all, curves come
 from the spinous line alone (``cobb_deg`` None).
